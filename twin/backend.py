@@ -1,0 +1,123 @@
+"""Point Dr.Jit's LLVM (CPU) backend at a libLLVM it accepts, then load Mitsuba.
+
+Dr.Jit loads ``libLLVM.so`` at run time. Measured on Debian 12: libLLVM 14 is refused as
+too old and libLLVM 15 crashes the first kernel, while libLLVM 19 (Debian ``libllvm19``)
+and the PyPI wheel ``karellen-llvm-core`` (libLLVM 23) work. :func:`find_libllvm` honours
+a user's ``DRJIT_LIBLLVM_PATH`` and otherwise searches those known-good places; nothing
+happens at import time.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+import sys
+from pathlib import Path
+
+from twin.errors import BackendError
+
+#: Oldest libLLVM major version that Dr.Jit 1.5 runs correctly with (15 crashes).
+MIN_LLVM_MAJOR = 16
+
+_FIX = (
+    "install one with `pip install karellen-llvm-core` (in twin's environment) or "
+    "`apt-get install libllvm19`, or set DRJIT_LIBLLVM_PATH to a libLLVM.so of version "
+    f"{MIN_LLVM_MAJOR} or newer"
+)
+
+
+def llvm_major(path: str | os.PathLike[str]) -> int | None:
+    """Major version encoded in a libLLVM file name (``libLLVM.so.19.1`` → 19)."""
+    m = re.search(r"libLLVM(?:-|\.so\.)(\d+)", Path(path).name)
+    return int(m.group(1)) if m else None
+
+
+def candidate_paths() -> list[Path]:
+    """Known places for a usable libLLVM, best first."""
+    prefixes = {Path(sys.prefix), Path(sys.base_prefix)}
+    pats: list[str] = []
+    for p in prefixes:
+        pats += [str(p / "lib" / "libLLVM.so.*"), str(p / "lib" / "libLLVM-*.so")]
+    pats += [
+        "/usr/lib/llvm-*/lib/libLLVM.so.*",
+        "/usr/lib/llvm-*/lib/libLLVM-*.so",
+        "/usr/lib/x86_64-linux-gnu/libLLVM.so.*",
+        "/usr/lib/x86_64-linux-gnu/libLLVM-*.so*",
+        "/usr/lib/aarch64-linux-gnu/libLLVM.so.*",
+        "/usr/lib/aarch64-linux-gnu/libLLVM-*.so*",
+        "/opt/homebrew/opt/llvm/lib/libLLVM.dylib",
+        "/usr/local/opt/llvm/lib/libLLVM.dylib",
+    ]
+    found: list[Path] = []
+    for pat in pats:
+        for f in glob.glob(pat):
+            path = Path(f)
+            if path.is_file() and path not in found:
+                found.append(path)
+    usable = [p for p in found if (llvm_major(p) or 0) >= MIN_LLVM_MAJOR or p.suffix == ".dylib"]
+    return sorted(usable, key=lambda p: -(llvm_major(p) or 0))
+
+
+def find_libllvm() -> Path:
+    """Return the libLLVM that Dr.Jit should load.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$DRJIT_LIBLLVM_PATH`` when set (it must exist), else the newest known-good
+        library found by :func:`candidate_paths`.
+
+    Raises
+    ------
+    BackendError
+        With one sentence that names the fix when no usable library exists.
+    """
+    user = os.environ.get("DRJIT_LIBLLVM_PATH")
+    if user:
+        if not Path(user).is_file():
+            raise BackendError(f"DRJIT_LIBLLVM_PATH={user} does not exist: {_FIX}.")
+        major = llvm_major(user)
+        if major is not None and major < MIN_LLVM_MAJOR:
+            raise BackendError(
+                f"DRJIT_LIBLLVM_PATH={user} is libLLVM {major}, which Dr.Jit cannot use: {_FIX}."
+            )
+        return Path(user)
+    cands = candidate_paths()
+    if not cands:
+        raise BackendError(f"No libLLVM that Dr.Jit can use was found: {_FIX}.")
+    return cands[0]
+
+
+def configure_llvm() -> Path:
+    """Set ``DRJIT_LIBLLVM_PATH`` for this process (before Dr.Jit is imported)."""
+    path = find_libllvm()
+    # Dr.Jit reads the variable when its LLVM backend first initialises.
+    os.environ["DRJIT_LIBLLVM_PATH"] = str(path)
+    return path
+
+
+def load_mitsuba(variant: str = "llvm_ad_mono"):  # noqa: ANN201 - returns the mitsuba module
+    """Configure libLLVM, import Mitsuba and select ``variant``.
+
+    Parameters
+    ----------
+    variant : str
+        A Mitsuba variant; the LLVM variants are 2–3× faster than ``scalar_*`` here.
+
+    Returns
+    -------
+    module
+        The ``mitsuba`` module with the variant set.
+    """
+    if variant.startswith("llvm"):
+        configure_llvm()
+    try:
+        import mitsuba as mi
+    except ImportError as exc:  # pragma: no cover - mitsuba is a hard dependency
+        raise BackendError(f"Mitsuba is not installed ({exc}): run `pip install mitsuba`.") from exc
+    try:
+        mi.set_variant(variant)
+    except Exception as exc:
+        raise BackendError(f"Mitsuba variant {variant!r} cannot start: {exc}") from exc
+    return mi

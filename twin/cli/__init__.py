@@ -1,0 +1,1 @@
+"""The ``twin`` command line (one sub-command group per stage)."""

@@ -1,0 +1,39 @@
+"""Helpers shared by the CLI commands: consoles, JSON output, argument checks."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any
+
+from rich.console import Console
+
+from twin.errors import TwinError
+
+console = Console()
+if not console.is_terminal:  # pipes and CI logs: do not squeeze tables into 80 columns
+    console = Console(width=120)
+err_console = Console(stderr=True)
+
+
+def _clean(obj: Any) -> Any:
+    """Replace non-finite floats by None so the output is strict JSON."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    """Write ``obj`` as strict JSON (``inf`` → ``null``) to standard output."""
+    sys.stdout.write(json.dumps(_clean(obj), indent=2) + "\n")
+
+
+def require(condition: bool, option: str, reason: str) -> None:
+    """Raise a one-line :class:`TwinError` about ``option`` unless ``condition`` holds."""
+    if not condition:
+        raise TwinError(f"{option}: {reason}")

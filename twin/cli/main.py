@@ -1,0 +1,85 @@
+"""Entry point of the ``twin`` command."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from twin import __version__
+from twin.cli import optics as optics_cli
+from twin.cli import scene as scene_cli
+from twin.cli.common import console, err_console, print_json
+from twin.errors import TwinError
+
+DEFAULT_SCENE = "dual_side_truss"
+
+app = typer.Typer(
+    help="twin — digital twin of vision-based distributed displacement measurement of bridges.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+app.add_typer(optics_cli.app, name="optics")
+app.add_typer(scene_cli.app, name="scene")
+
+
+@app.command("run")
+def run_command(
+    scene: Annotated[
+        Path, typer.Argument(help="Scene TOML file or a name in scenes/.")
+    ] = Path(DEFAULT_SCENE),
+    as_json: Annotated[bool, typer.Option("--json", help="Print the layout as JSON.")] = False,
+) -> None:
+    """The main job on a scene. For now: the optics layout of every marker.
+
+    Structure, rendering, tracking and analysis stages join this command as they land.
+    """
+    from twin.optics.layout import scene_layout
+    from twin.scene.io import load_scene
+
+    sc = load_scene(scene)
+    layout = scene_layout(sc)
+    if as_json:
+        print_json(optics_cli.layout_rows(layout))
+        return
+    optics_cli.print_layout(layout, sc.name)
+    outside = [m.id for m in layout.markers if not m.in_depth_of_field]
+    clashes = [m.id for m in layout.markers if m.overlaps]
+    console.print(
+        f"{len(layout.markers)} markers; outside the depth of field: {outside or 'none'}; "
+        f"overlapping images: {clashes or 'none'}"
+    )
+
+
+@app.command("backend")
+def backend_command() -> None:
+    """Check that Dr.Jit's LLVM backend and Mitsuba work here; print the libLLVM used."""
+    from twin.backend import load_mitsuba
+
+    mi = load_mitsuba("llvm_ad_mono")
+    import drjit as dr
+    import os
+
+    value = dr.llvm.Float([1.0, 2.0, 3.0]) * 2.0
+    console.print(
+        f"libLLVM: {os.environ['DRJIT_LIBLLVM_PATH']}\nmitsuba {mi.__version__} "
+        f"variant {mi.variant()}; test kernel gave {list(value)}"
+    )
+
+
+@app.command("version")
+def version_command() -> None:
+    """Print twin's version."""
+    console.print(__version__)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI; user errors print one line and exit with code 2."""
+    try:
+        app(args=argv, prog_name="twin")
+    except TwinError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        sys.exit(exc.exit_code)

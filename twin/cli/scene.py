@@ -1,0 +1,46 @@
+"""``twin scene …``: validate and normalise scene files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from twin.cli.common import console
+from twin.scene.io import SCENES_DIR, load_scene, save_scene, scene_to_toml
+
+app = typer.Typer(help="Scene files (TOML).", no_args_is_help=True)
+
+
+@app.command("check")
+def check_command(
+    scenes: Annotated[list[Path], typer.Argument(help="Scene files to validate.")],
+) -> None:
+    """Validate scene files; the first bad one gives a one-line error and exit code 2."""
+    for path in scenes:
+        sc = load_scene(path)
+        console.print(f"{path}: ok ({sc.name}; {len(sc.markers)} markers)")
+
+
+@app.command("dump")
+def dump_command(
+    scene: Annotated[Path, typer.Argument(help="Scene file.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Write here instead of printing.")
+    ] = None,
+) -> None:
+    """Print (or write) the scene with every default filled in."""
+    sc = load_scene(scene)
+    if out is None:
+        typer.echo(scene_to_toml(sc), nl=False)
+    else:
+        save_scene(sc, out)
+        console.print(f"wrote {out}")
+
+
+@app.command("list")
+def list_command() -> None:
+    """List the scene files shipped in scenes/."""
+    for p in sorted(SCENES_DIR.glob("*.toml")):
+        console.print(f"{p.stem:20s} {load_scene(p).name}")
