@@ -119,8 +119,8 @@ class ScaleLookup:
             raise ValueError("distances and scaling factors must be 1-D and of equal length")
         if d.size < 2:
             raise ValueError("a look-up table needs at least two calibration points")
-        if np.any(np.diff(np.sort(d)) == 0):
-            raise ValueError("calibration distances must be distinct")
+        if np.any(np.diff(np.sort(d)) < 1e-3):
+            raise ValueError("calibration distances must be at least 1 mm apart")
         if np.any(s <= 0) or np.any(d <= 0):
             raise ValueError("distances and scaling factors must be > 0")
         if self.kind not in ("linear", "interpolate"):
