@@ -52,8 +52,10 @@ def test_dual_side_scene_reproduces_thesis_paths():
     assert all(m.mirrors_hit and m.in_roi and m.in_depth_of_field for m in layout.markers)
     assert not any(m.overlaps for m in layout.markers)
     # Markers 4 and 12 are the best-focused ones on each side (§3.3.3).
-    best = {s: min((m.blur_px, m.id) for m in layout.markers if m.side == s)[1]
-            for s in ("right", "left")}
+    best = {
+        s: min((m.blur_px, m.id) for m in layout.markers if m.side == s)[1]
+        for s in ("right", "left")
+    }
     assert best == {"right": 4, "left": 12}
     # Fig. 3.13(b): the scaling factor runs 0.095 → 0.157 mm/px over the paths.
     sf = [m.sf_vertical_mm_per_px for m in layout.markers]
@@ -78,16 +80,18 @@ def test_jacobian_matches_finite_differences():
     p = np.array([-0.02, 0.3, 8.3])
     jac = cam.jacobian(p)
     h = 1e-6
-    num = np.stack([(cam.project(p + h * e) - cam.project(p - h * e)) / (2 * h)
-                    for e in np.eye(3)], axis=-1)
+    num = np.stack(
+        [(cam.project(p + h * e) - cam.project(p - h * e)) / (2 * h) for e in np.eye(3)], axis=-1
+    )
     np.testing.assert_allclose(jac, num, rtol=1e-6)
 
 
 def test_thesis_scaling_factor_is_exact_for_a_camera_aimed_at_the_marker():
     """Eq. (2.7) equals the inverse projection Jacobian when the marker is on the axis."""
     pos, marker = np.array([0.0, 0.6, 0.0]), np.array([0.0, 0.0, 7.1])
-    cam = CameraModel(tuple(pos), look_at_rotation(pos, marker, [0, 1, 0]), 0.41, 5.5e-6,
-                      (2048, 2048))
+    cam = CameraModel(
+        tuple(pos), look_at_rotation(pos, marker, [0, 1, 0]), 0.41, 5.5e-6, (2048, 2048)
+    )
     exact = cam.scaling_factor(marker, [0, 1, 0])
     _, sf_v = slant_scaling_factors(7.1, 0.0, -0.6, 0.41, 5.5e-6)
     np.testing.assert_allclose(exact, sf_v, rtol=1e-12)
@@ -96,8 +100,9 @@ def test_thesis_scaling_factor_is_exact_for_a_camera_aimed_at_the_marker():
 def test_scene_scaling_factors_close_to_exact_projection():
     layout = scene_layout(load_scene("dual_side_truss"))
     for m in layout.markers:
-        assert m.sf_vertical_mm_per_px == pytest.approx(m.sf_vertical_projection_mm_per_px,
-                                                        rel=2e-3)
+        assert m.sf_vertical_mm_per_px == pytest.approx(
+            m.sf_vertical_projection_mm_per_px, rel=2e-3
+        )
 
 
 def test_thin_lens_camera_scale():

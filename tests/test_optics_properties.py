@@ -63,7 +63,8 @@ def test_eq_3_1_is_the_difference_of_eqs_3_2_and_3_3(f, n, r, e):
     near, far, depth = depth_of_field(f, n, d, e)
     den = f**4 - e**2 * n**2 * d**2
     assume(den > 0)
-    np.testing.assert_allclose(depth, 2 * e * f**2 * n * d**2 / den, rtol=1e-9)
+    np.testing.assert_allclose(far - near, 2 * e * f**2 * n * d**2 / den, rtol=1e-9)
+    np.testing.assert_allclose(depth, far - near)
 
 
 @given(vec, unit, vec)
@@ -83,8 +84,11 @@ def test_unfolding_preserves_path_length(c1, n1, c2, n2, cam, p):
     np.testing.assert_allclose(d1, d2, rtol=1e-9, atol=1e-9)
 
 
-@given(st.floats(1e-5, 1e-3), st.floats(1e-6, 1e-4), st.lists(st.floats(1, 100), min_size=2,
-                                                             max_size=10, unique=True))
+@given(
+    st.floats(1e-5, 1e-3),
+    st.floats(1e-6, 1e-4),
+    st.lists(st.floats(1, 100), min_size=2, max_size=10, unique=True),
+)
 def test_linear_lookup_recovers_a_line(a, b, ds):
     d = np.array(ds)
     assume(np.min(np.diff(np.sort(d))) > 1e-3)

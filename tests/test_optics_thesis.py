@@ -73,8 +73,9 @@ def test_depth_of_field_gain_factors():
     gains = {}
     for f, d in ((0.41, 9.3), (0.8, 50.0)):
         base = depth_of_field(f, F_NUMBER, d, PITCH)[2]
-        gains[f] = [round(float(depth_of_field(f, F_NUMBER, d, px * PITCH)[2] / base), 1)
-                    for px in (10, 40)]
+        gains[f] = [
+            round(float(depth_of_field(f, F_NUMBER, d, px * PITCH)[2] / base), 1) for px in (10, 40)
+        ]
     assert gains == {0.41: [10.1, 47.1], 0.8: [10.2, 57.3]}
 
 

@@ -14,6 +14,7 @@ import os
 import re
 import sys
 from pathlib import Path
+from types import ModuleType
 
 from twin.errors import BackendError
 
@@ -97,7 +98,7 @@ def configure_llvm() -> Path:
     return path
 
 
-def load_mitsuba(variant: str = "llvm_ad_mono"):  # noqa: ANN201 - returns the mitsuba module
+def load_mitsuba(variant: str = "llvm_ad_mono") -> ModuleType:
     """Configure libLLVM, import Mitsuba and select ``variant``.
 
     Parameters

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -28,9 +29,9 @@ app.add_typer(scene_cli.app, name="scene")
 
 @app.command("run")
 def run_command(
-    scene: Annotated[
-        Path, typer.Argument(help="Scene TOML file or a name in scenes/.")
-    ] = Path(DEFAULT_SCENE),
+    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")] = Path(
+        DEFAULT_SCENE
+    ),
     as_json: Annotated[bool, typer.Option("--json", help="Print the layout as JSON.")] = False,
 ) -> None:
     """The main job on a scene. For now: the optics layout of every marker.
@@ -61,7 +62,6 @@ def backend_command() -> None:
 
     mi = load_mitsuba("llvm_ad_mono")
     import drjit as dr
-    import os
 
     value = dr.llvm.Float([1.0, 2.0, 3.0]) * 2.0
     console.print(

@@ -13,7 +13,9 @@ from twin.optics.dof import depth_of_field, depth_of_field_exact
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.scene.io import load_scene
 
-app = typer.Typer(help="Optics relations of the thesis (Eqs. 2.1–2.8, 3.1–3.6).", no_args_is_help=True)
+app = typer.Typer(
+    help="Optics relations of the thesis (Eqs. 2.1–2.8, 3.1–3.6).", no_args_is_help=True
+)
 
 
 @app.command("dof")
