@@ -86,6 +86,12 @@ def print_layout(layout: SceneLayout, title: str) -> None:
             ",".join(map(str, m.overlaps)) or "-",
         )
     console.print(table)
+    if layout.scale_model == "pinhole":
+        console.print(
+            "a Gaussian thin lens focused at D would scale the image by D/(D − f) = "
+            f"{layout.thin_lens_ratio:.4f}: its scaling factors are "
+            f"{1 / layout.thin_lens_ratio:.4f}× these"
+        )
     console.print(
         f"depth of field at {layout.permissible_blur_px:g} px blur: "
         f"{layout.near_m:.3f}–{layout.far_m:.3f} m ({layout.depth_m:.3f} m); "

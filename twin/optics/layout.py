@@ -46,13 +46,18 @@ class MarkerLayout:
 
 @dataclass(frozen=True)
 class SceneLayout:
-    """The layout of every marker plus the scene-wide depth of field."""
+    """The layout of every marker plus the scene-wide depth of field.
+
+    ``thin_lens_ratio`` is v/f = D/(D − f): how much larger a Gaussian thin lens focused at D
+    draws the image than the thesis's pinhole scale f/d.
+    """
 
     near_m: float
     far_m: float
     depth_m: float
     permissible_blur_px: float
     scale_model: str
+    thin_lens_ratio: float
     markers: tuple[MarkerLayout, ...]
 
 
@@ -131,6 +136,7 @@ def scene_layout(scene: Scene) -> SceneLayout:
         MarkerLayout(**r, overlaps=tuple(int(rows[j]["id"]) for j in np.flatnonzero(clash[i])))
         for i, r in enumerate(rows)
     )
+    ratio = lens.focus_distance_m / (lens.focus_distance_m - lens.focal_length_m)
     return SceneLayout(
-        float(near), float(far), float(depth), lens.permissible_blur_px, model, markers
+        float(near), float(far), float(depth), lens.permissible_blur_px, model, ratio, markers
     )

@@ -119,10 +119,12 @@ class ScaleLookup:
             raise ValueError("distances and scaling factors must be 1-D and of equal length")
         if d.size < 2:
             raise ValueError("a look-up table needs at least two calibration points")
-        if np.any(np.diff(np.sort(d)) < 1e-3):
-            raise ValueError("calibration distances must be at least 1 mm apart")
         if np.any(s <= 0) or np.any(d <= 0):
             raise ValueError("distances and scaling factors must be > 0")
+        if self.kind == "linear" and np.ptp(d) < 1e-3:
+            raise ValueError("a linear look-up needs calibration distances spread over >= 1 mm")
+        if self.kind == "interpolate" and np.any(np.diff(np.sort(d)) < 1e-3):
+            raise ValueError("interpolated calibration distances must be at least 1 mm apart")
         if self.kind not in ("linear", "interpolate"):
             raise ValueError(f"unknown look-up kind {self.kind!r} (use 'linear' or 'interpolate')")
 

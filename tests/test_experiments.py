@@ -1,0 +1,44 @@
+"""The experiment scripts and notebooks run and write what they promise."""
+
+from __future__ import annotations
+
+import csv
+import runpy
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ["table_2_4", "table_3_2", "table_3_3", "fig_3_3", "fig_3_4", "fig_3_13b"]
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_writes_csv_and_png(name, tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "experiments" / f"{name}.py"), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{name}.csv", f"{name}.png"]
+    rows = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
+    assert rows
+    png = (tmp_path / f"{name}.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    if name == "table_2_4":
+        assert max(abs(float(r["difference_mm_per_px"])) for r in rows) < 1e-5
+    if name == "table_3_2":
+        assert [r["agrees"] for r in rows] == ["False", "True", "True", "False", "False", "True"]
+    if name == "fig_3_13b":
+        px = [float(r["px_per_10mm"]) for r in rows]
+        assert max(px) == pytest.approx(104.8, rel=3e-3)
+        assert min(px) == pytest.approx(63.5, rel=3e-3)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "notebooks").glob("*.py")), ids=lambda p: p.stem)
+def test_notebook_runs(path):
+    runpy.run_path(str(path), run_name="__main__")
