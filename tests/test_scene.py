@@ -112,3 +112,15 @@ def test_scene_check_and_dump(cli, tmp_path):
     out = tmp_path / "filled.toml"
     assert cli("scene", "dump", "led_truss", "--out", str(out)).code == 0
     assert load_scene(out) == load_scene("led_truss")
+
+
+def test_every_field_is_documented(cli):
+    from twin.scene.models import field_reference
+
+    rows = field_reference()
+    assert len(rows) > 50
+    assert [r["field"] for r in rows if not r["description"]] == []
+    paths = {r["field"] for r in rows}
+    assert {"lens.focal_length_m", "sensor.roi.size_px", "markers[].jig_offset_m"} <= paths
+    res = cli("scene", "schema", "--json")
+    assert res.code == 0 and '"Scene"' in res.out and "focal_length_m" in res.out

@@ -44,3 +44,24 @@ def list_command() -> None:
     """List the scene files shipped in scenes/."""
     for p in sorted(SCENES_DIR.glob("*.toml")):
         console.print(f"{p.stem:20s} {load_scene(p).name}")
+
+
+@app.command("schema")
+def schema_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print the JSON Schema.")] = False,
+) -> None:
+    """Every field of the scene format with its type, default and meaning."""
+    from rich.table import Table
+
+    from twin.cli.common import print_json
+    from twin.scene.models import Scene, field_reference
+
+    if as_json:
+        print_json(Scene.model_json_schema())
+        return
+    table = Table(title="scene file fields (SI units; unit in the name)")
+    for col in ("field", "type", "default", "description"):
+        table.add_column(col, overflow="fold")
+    for row in field_reference():
+        table.add_row(*row.values())
+    console.print(table)

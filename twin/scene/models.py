@@ -43,9 +43,9 @@ class Camera(_Model):
 class Lens(_Model):
     """Lens settings and the permissible blur used for the depth of field."""
 
-    focal_length_m: PositiveFloat
-    f_number: Annotated[float, Field(ge=1.0)]
-    focus_distance_m: PositiveFloat
+    focal_length_m: PositiveFloat = Field(description="Focal length f.")
+    f_number: Annotated[float, Field(ge=1.0)] = Field(description="Aperture number F (≥ 1).")
+    focus_distance_m: PositiveFloat = Field(description="Focus distance D (> f).")
     permissible_blur_px: Annotated[float, Field(ge=0.0)] = Field(
         default=40.0, description="Blur-circle diameter accepted inside the depth of field."
     )
@@ -67,8 +67,12 @@ class Lens(_Model):
 class Roi(_Model):
     """Region of interest read out of the sensor (the crop that raises the frame rate)."""
 
-    offset_px: tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]] = (0, 0)
-    size_px: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]]
+    offset_px: tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]] = Field(
+        default=(0, 0), description="Column and row of the ROI's top-left pixel on the sensor."
+    )
+    size_px: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = Field(
+        description="ROI width and height in pixels."
+    )
 
 
 class Sensor(_Model):
@@ -77,9 +81,9 @@ class Sensor(_Model):
     resolution_px: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = Field(
         description="Full sensor width and height in pixels."
     )
-    pixel_pitch_m: PositiveFloat
+    pixel_pitch_m: PositiveFloat = Field(description="Pixel size (square pixels).")
     roi: Roi | None = Field(default=None, description="Crop; default: the full sensor.")
-    bit_depth: Literal[8, 10, 12, 16] = 8
+    bit_depth: Literal[8, 10, 12, 16] = Field(default=8, description="Bits per pixel read out.")
 
     @model_validator(mode="after")
     def _roi_inside(self) -> Sensor:
@@ -104,24 +108,37 @@ class Sensor(_Model):
 class Illumination(_Model):
     """How the markers are lit."""
 
-    kind: Literal["coaxial", "self_luminous", "daylight"] = "coaxial"
+    kind: Literal["coaxial", "self_luminous", "daylight"] = Field(
+        default="coaxial",
+        description="Coaxial illuminator (corner cubes), self-luminous markers (LEDs) or daylight.",
+    )
     beam_splitter: str | None = Field(
         default=None, description="Name of the mirror that folds a coaxial light onto the axis."
     )
     power_w: PositiveFloat | None = Field(default=None, description="Electrical power.")
-    colour_temperature_k: PositiveFloat | None = None
+    colour_temperature_k: PositiveFloat | None = Field(
+        default=None, description="Correlated colour temperature of the source."
+    )
 
 
 class Mirror(_Model):
     """A flat mirror or plate beam splitter."""
 
-    name: str
-    kind: Literal["plate_mirror", "beam_splitter"] = "plate_mirror"
-    center_m: Vec3
-    normal: Vec3
-    size_m: tuple[PositiveFloat, PositiveFloat]
-    reflectance: Annotated[float, Field(ge=0.0, le=1.0)] = 0.95
-    transmittance: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    name: str = Field(description="Name that markers' `view` lists refer to.")
+    kind: Literal["plate_mirror", "beam_splitter"] = Field(
+        default="plate_mirror", description="Front-surface plate mirror or plate beam splitter."
+    )
+    center_m: Vec3 = Field(description="Centre of the reflecting surface (world).")
+    normal: Vec3 = Field(description="Surface normal (any length).")
+    size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        description="Width (horizontal) and height of the rectangle."
+    )
+    reflectance: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        default=0.95, description="Fraction of light reflected."
+    )
+    transmittance: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        default=0.0, description="Fraction of light transmitted (0.5 for a 50/50 splitter)."
+    )
 
     @model_validator(mode="after")
     def _physical(self) -> Mirror:
@@ -135,13 +152,17 @@ class Mirror(_Model):
 class Marker(_Model):
     """A marker rigidly attached to the structure through a jig."""
 
-    id: Annotated[int, Field(ge=0)]
-    kind: Literal["corner_cube", "hollow_corner_cube", "led", "printed"] = "corner_cube"
-    diameter_m: PositiveFloat
+    id: Annotated[int, Field(ge=0)] = Field(description="Unique marker number.")
+    kind: Literal["corner_cube", "hollow_corner_cube", "led", "printed"] = Field(
+        default="corner_cube", description="Solid glass or hollow corner cube, LED, printed target."
+    )
+    diameter_m: PositiveFloat = Field(description="Clear aperture / emitting / target diameter Φ.")
     attach_m: Vec3 = Field(description="Attachment point on the structure (world).")
     jig_offset_m: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Attachment → marker centre.")
     node: str | None = Field(default=None, description="Structure node it is attached to.")
-    side: Literal["right", "left", "centre"] = "right"
+    side: Literal["right", "left", "centre"] = Field(
+        default="right", description="Side of the bridge, as seen from the camera."
+    )
     view: tuple[str, ...] = Field(
         default=(), description="Mirrors the camera sees it through, in order from the camera."
     )
@@ -156,31 +177,39 @@ class Marker(_Model):
 class Structure(_Model):
     """The structure the markers sit on (geometry only; dynamics come later)."""
 
-    kind: Literal["warren_truss", "plate_girder", "custom"]
-    length_m: PositiveFloat
-    width_m: PositiveFloat
-    height_m: PositiveFloat
+    kind: Literal["warren_truss", "plate_girder", "custom"] = Field(
+        description="Generator used for the structural model."
+    )
+    length_m: PositiveFloat = Field(description="Span length.")
+    width_m: PositiveFloat = Field(description="Distance between the two chords / girder lines.")
+    height_m: PositiveFloat = Field(description="Truss or girder depth.")
     origin_m: Vec3 = Field(
         default=(0.0, 0.0, 0.0),
         description="Front end of the lower chords, centre of the width (world).",
     )
-    panels: Annotated[int, Field(gt=0)] | None = None
-    deck_plates: Annotated[int, Field(ge=0)] = 0
-    material: Literal["aluminium", "steel", "concrete", "composite"] = "aluminium"
+    panels: Annotated[int, Field(gt=0)] | None = Field(
+        default=None, description="Number of truss panels (trusses only)."
+    )
+    deck_plates: Annotated[int, Field(ge=0)] = Field(
+        default=0, description="Steel deck plates on the truss (ch. 3: 0, 2, 4, 6 or 8)."
+    )
+    material: Literal["aluminium", "steel", "concrete", "composite"] = Field(
+        default="aluminium", description="Main material."
+    )
 
 
 class Scene(_Model):
     """A complete measurement set-up."""
 
-    name: str
-    description: str = ""
-    camera: Camera
-    lens: Lens
-    sensor: Sensor
-    illumination: Illumination = Illumination()
-    mirrors: tuple[Mirror, ...] = ()
-    markers: tuple[Marker, ...] = Field(min_length=1)
-    structure: Structure | None = None
+    name: str = Field(description="Title shown in outputs.")
+    description: str = Field(default="", description="Free text.")
+    camera: Camera = Field(description="Camera placement and timing.")
+    lens: Lens = Field(description="Lens settings.")
+    sensor: Sensor = Field(description="Sensor geometry and read-out.")
+    illumination: Illumination = Field(default=Illumination(), description="Lighting.")
+    mirrors: tuple[Mirror, ...] = Field(default=(), description="Plane mirrors and splitters.")
+    markers: tuple[Marker, ...] = Field(min_length=1, description="At least one marker.")
+    structure: Structure | None = Field(default=None, description="The structure's geometry.")
 
     def mirror(self, name: str) -> Mirror:
         """The mirror called ``name``."""
@@ -224,3 +253,57 @@ class Scene(_Model):
                     f"markers[{i}].attach_m: marker {mk.id} lies behind the camera "
                     f"(depth {depth:.3f} m along the optical axis)"
                 )
+
+
+def _type_name(ann: object) -> str:
+    """Readable name of a field annotation (``3 × float``, ``'a' | 'b'``, ``Roi or none``)."""
+    origin = getattr(ann, "__origin__", None)
+    args = [a for a in getattr(ann, "__args__", ()) if a is not type(None)]
+    if origin is Literal:
+        return " | ".join(repr(a) for a in ann.__args__)
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"list of {_type_name(args[0])}"
+        names = {_type_name(a) for a in args}
+        return f"{len(args)} × {names.pop()}" if len(names) == 1 else str(ann)
+    if origin is Annotated or hasattr(ann, "__metadata__"):
+        return _type_name(ann.__origin__)
+    if args and len(getattr(ann, "__args__", ())) > len(args):  # Optional[X]
+        return f"{' | '.join(_type_name(a) for a in args)} or none"
+    return getattr(ann, "__name__", str(ann))
+
+
+def _models_in(ann: object) -> list[type[BaseModel]]:
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return [ann]
+    out: list[type[BaseModel]] = []
+    for a in getattr(ann, "__args__", ()):
+        out += _models_in(a)
+    return out
+
+
+def field_reference(model: type[BaseModel] = Scene, prefix: str = "") -> list[dict[str, str]]:
+    """Every field of the scene format: dotted path, type, default and description."""
+    rows: list[dict[str, str]] = []
+    for name, info in model.model_fields.items():
+        ann = info.annotation
+        nested = _models_in(ann)
+        is_list = getattr(ann, "__origin__", None) is tuple and bool(nested)
+        path = f"{prefix}{name}" + ("[]" if is_list else "")
+        if info.is_required():
+            default = "required"
+        elif nested:
+            default = "optional" if info.default is None else "defaults"
+        else:
+            default = repr(info.default)
+        rows.append(
+            {
+                "field": path,
+                "type": _type_name(ann),
+                "default": default,
+                "description": info.description or "",
+            }
+        )
+        for sub in nested:
+            rows += field_reference(sub, path + ".")
+    return rows
