@@ -174,18 +174,54 @@ class Marker(_Model):
         return np.add(self.attach_m, self.jig_offset_m)
 
 
+class StructureNode(_Model):
+    """A node of a user-described structure."""
+
+    name: str = Field(description="Node name (markers and loads refer to it).")
+    xyz_m: Vec3 = Field(description="Position (world).")
+    support: Literal["free", "pinned", "roller", "fixed"] = Field(
+        default="free", description="Support condition (roller: free along the bridge axis)."
+    )
+    mass_kg: Annotated[float, Field(ge=0.0)] = Field(default=0.0, description="Point mass.")
+
+
+class StructureSection(_Model):
+    """A cross-section of a user-described structure."""
+
+    name: str = Field(description="Section name members refer to.")
+    shape: Literal["rectangle", "flat_bar", "hollow_rectangle", "angle", "i_girder", "generic"] = (
+        Field(description="Shape; dimensions go in `dims_m`, or properties for 'generic'.")
+    )
+    dims_m: dict[str, float] = Field(
+        default_factory=dict,
+        description="Arguments of the shape's constructor in twin.structure.sections, e.g. "
+        "{width_m, height_m}; for 'generic': area_m2, iy_m4, iz_m4, j_m4, shear areas.",
+    )
+
+
+class StructureMember(_Model):
+    """A member of a user-described structure."""
+
+    n1: str = Field(description="First node name.")
+    n2: str = Field(description="Second node name.")
+    section: str = Field(description="Section name.")
+    material: Literal["aluminium", "steel", "concrete"] = Field(description="Material.")
+    kind: Literal["frame", "bar"] = Field(default="frame", description="Frame or axial bar.")
+    segments: Annotated[int, Field(ge=1)] = Field(default=1, description="Elements per member.")
+
+
 class Structure(_Model):
-    """The structure the markers sit on (geometry only; dynamics come later)."""
+    """The structure the markers sit on: a thesis generator or a user table."""
 
     kind: Literal["warren_truss", "plate_girder", "custom"] = Field(
         description="Generator used for the structural model."
     )
     length_m: PositiveFloat = Field(description="Span length.")
-    width_m: PositiveFloat = Field(description="Distance between the two chords / girder lines.")
+    width_m: PositiveFloat = Field(description="Distance between the two chords / deck width.")
     height_m: PositiveFloat = Field(description="Truss or girder depth.")
     origin_m: Vec3 = Field(
         default=(0.0, 0.0, 0.0),
-        description="Front end of the lower chords, centre of the width (world).",
+        description="Front end of the lower chords / deck, centre of the width (world).",
     )
     panels: Annotated[int, Field(gt=0)] | None = Field(
         default=None, description="Number of truss panels (trusses only)."
@@ -196,6 +232,88 @@ class Structure(_Model):
     material: Literal["aluminium", "steel", "concrete", "composite"] = Field(
         default="aluminium", description="Main material."
     )
+    supports: Literal["pinned", "fixed"] = Field(
+        default="pinned", description="Truss end supports."
+    )
+    web_members: Literal["frame", "bar"] = Field(
+        default="frame", description="Truss web as rigid-jointed frame or pin-jointed bars."
+    )
+    added_mass_kg: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="Calibrated non-structural mass spread on the lower chords."
+    )
+    joint_axial_factor: Annotated[float, Field(gt=0.0, le=1.0)] = Field(
+        default=1.0, description="Calibrated EA factor of truss members (joint slip)."
+    )
+    lateral_bracing_area_m2: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="Calibrated area of equivalent lower-plane X-bracing."
+    )
+    plate_bracing: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        default=0.0, description="Deck plates as shear panels: 0 mass only … 1 fully fixed."
+    )
+    segments: Annotated[int, Field(ge=1)] = Field(
+        default=2, description="Elements per truss chord member / girder segments ÷ 10."
+    )
+    girders: Annotated[int, Field(ge=2)] = Field(default=4, description="Girder lines.")
+    girder_spacing_m: PositiveFloat = Field(default=3.0, description="Girder spacing.")
+    modes: Annotated[int, Field(ge=1)] = Field(default=30, description="Modes kept.")
+    damping_ratio: Annotated[float, Field(ge=0.0, lt=1.0)] = Field(
+        default=0.02, description="Modal damping ratio (every mode, or at the Rayleigh points)."
+    )
+    rayleigh_hz: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        default=None, description="Rayleigh damping through these two frequencies instead."
+    )
+    nodes: tuple[StructureNode, ...] = Field(default=(), description="Custom: nodes.")
+    sections: tuple[StructureSection, ...] = Field(default=(), description="Custom: sections.")
+    members: tuple[StructureMember, ...] = Field(default=(), description="Custom: members.")
+
+    @model_validator(mode="after")
+    def _custom_complete(self) -> Structure:
+        if self.kind == "custom":
+            if not self.nodes or not self.members:
+                raise ValueError("members: a custom structure needs nodes and members")
+            names = {n.name for n in self.nodes}
+            secs = {s.name for s in self.sections}
+            for i, m in enumerate(self.members):
+                for end in ("n1", "n2"):
+                    if getattr(m, end) not in names:
+                        raise ValueError(f"members[{i}].{end}: no node named {getattr(m, end)!r}")
+                if m.section not in secs:
+                    raise ValueError(f"members[{i}].section: no section named {m.section!r}")
+        return self
+
+
+class Vehicle(_Model):
+    """One vehicle crossing the bridge as moving axle loads."""
+
+    vehicle_class: str = Field(
+        description="A Table 4.2 truck (e.g. 'three_axle_truck'), 'car' or 'kei_car'."
+    )
+    speed_m_s: PositiveFloat = Field(description="Constant speed.")
+    lane_x_m: float = Field(description="Lateral position of the wheel-load line (world x).")
+    entry_time_s: float = Field(default=0.0, description="Front axle at the start of travel.")
+    direction: Literal[1, -1] = Field(default=1, description="+1 along +z, −1 along −z.")
+
+
+class Load(_Model):
+    """The load case that drives the structure."""
+
+    kind: Literal["none", "tap", "ambient", "traffic"] = Field(
+        default="tap", description="Hand tap (ch. 2–3), ambient noise, or vehicles (ch. 4)."
+    )
+    duration_s: PositiveFloat = Field(default=10.0, description="Record length.")
+    tap_time_s: Annotated[float, Field(ge=0.0)] = Field(default=0.5, description="Tap instant.")
+    tap_force_n: float = Field(default=20.0, description="Peak tap force per node.")
+    tap_duration_s: PositiveFloat = Field(default=0.005, description="Half-sine pulse length.")
+    tap_nodes: tuple[str, ...] = Field(default=(), description="Tapped nodes.")
+    tap_direction: Vec3 = Field(default=(0.0, -1.0, 0.0), description="Tap force direction.")
+    ambient_rms_n: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.5, description="RMS of the white-noise force on each loaded node."
+    )
+    ambient_nodes_prefix: str = Field(
+        default="lower_", description="Ambient forces act on nodes whose name starts so."
+    )
+    vehicles: tuple[Vehicle, ...] = Field(default=(), description="Vehicles (traffic).")
+    seed: int = Field(default=0, description="Random seed of every stochastic part.")
 
 
 class Scene(_Model):
@@ -210,6 +328,7 @@ class Scene(_Model):
     mirrors: tuple[Mirror, ...] = Field(default=(), description="Plane mirrors and splitters.")
     markers: tuple[Marker, ...] = Field(min_length=1, description="At least one marker.")
     structure: Structure | None = Field(default=None, description="The structure's geometry.")
+    load: Load | None = Field(default=None, description="Load case driving the structure.")
 
     def mirror(self, name: str) -> Mirror:
         """The mirror called ``name``."""

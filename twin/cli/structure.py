@@ -1,0 +1,79 @@
+"""``twin modes`` and ``twin simulate``: the structural model of a scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from twin.cli.common import console, print_json, require
+from twin.scene.io import load_scene
+
+
+def modes_command(
+    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
+    count: Annotated[int, typer.Option("--count", help="Number of modes.")] = 10,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
+) -> None:
+    """Natural frequencies, kinds and damping of the scene's structure (FE model)."""
+    from twin.structure.build import build_model, scene_modes
+
+    require(count >= 1, "--count", f"must be >= 1 (got {count})")
+    sc = load_scene(scene)
+    model = build_model(sc)
+    basis = scene_modes(sc, model, n_modes=count)
+    rows = [
+        {"mode": i + 1, "frequency_hz": float(f), "kind": k, "damping_ratio": float(z)}
+        for i, (f, k, z) in enumerate(
+            zip(basis.frequencies_hz, basis.kinds, basis.damping_ratios, strict=True)
+        )
+    ]
+    if as_json:
+        print_json(rows)
+        return
+    table = Table(title=f"{sc.name}: {len(model.nodes)} nodes, {model.total_mass():.1f} kg")
+    for col in ("mode", "frequency Hz", "kind", "damping"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(
+            str(r["mode"]), f"{r['frequency_hz']:.3f}", r["kind"], f"{r['damping_ratio']:.4f}"
+        )
+    console.print(table)
+
+
+def simulate_command(
+    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder for the ground truth.")],
+) -> None:
+    """Solve the scene's load case and write the ground truth (marker motion, modes).
+
+    Writes DIR/ground_truth.npz (times, marker rest positions and displacements, modal
+    coordinates, node displacements when small), DIR/markers.csv (time, marker, dx/dy/dz
+    in mm) and DIR/modes.json.
+    """
+    from twin.structure.simulate import save_ground_truth, simulate
+
+    sc = load_scene(scene)
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+    ) as bar:
+        task = bar.add_task("structure: modal superposition", total=4)
+        gt, model, basis = simulate(
+            sc, progress=lambda done, total: bar.update(task, completed=done, total=total)
+        )
+        files = save_ground_truth(gt, out)
+    peak = abs(gt.marker_displacement_m).max(axis=(0, 1)) * 1e3
+    console.print(
+        f"{len(gt.times_s)} frames × {len(gt.marker_ids)} markers, {len(basis.kinds)} modes "
+        f"(first {basis.frequencies_hz[0]:.2f} Hz); peak marker motion x/y/z = "
+        f"{peak[0]:.3f}/{peak[1]:.3f}/{peak[2]:.3f} mm"
+    )
+    for f in files:
+        console.print(f"wrote {f}")

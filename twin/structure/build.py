@@ -1,0 +1,98 @@
+"""Build the finite-element model and modes of a scene's structure."""
+
+from __future__ import annotations
+
+from twin.errors import TwinError
+from twin.scene.models import Scene, Structure
+from twin.structure import sections as S
+from twin.structure.generators import TrussOptions, plate_girder, warren_truss
+from twin.structure.model import FEModel
+from twin.structure.modes import ModalBasis, modal_analysis, rayleigh_coefficients, rayleigh_ratios
+
+_SHAPES = {
+    "rectangle": S.rectangle,
+    "flat_bar": S.flat_bar,
+    "hollow_rectangle": S.hollow_rectangle,
+    "angle": S.angle,
+    "i_girder": S.i_girder,
+}
+
+
+def _custom(st: Structure) -> FEModel:
+    model = FEModel(name="custom")
+    for n in st.nodes:
+        idx = model.add_node(n.xyz_m, n.name)
+        if n.support != "free":
+            model.support(idx, n.support)
+        if n.mass_kg:
+            model.add_mass(idx, n.mass_kg)
+    secs = {}
+    for i, sec in enumerate(st.sections):
+        try:
+            if sec.shape == "generic":
+                secs[sec.name] = S.Section(sec.name, **sec.dims_m)
+            else:
+                secs[sec.name] = _SHAPES[sec.shape](**sec.dims_m, name=sec.name)
+        except TypeError as exc:
+            raise TwinError(f"structure.sections[{i}].dims_m: {exc}") from None
+    for mb in st.members:
+        a, b = model.node(mb.n1), model.node(mb.n2)
+        mat = S.MATERIALS[mb.material]
+        pa, pb = model.coords[a], model.coords[b]
+        prev = a
+        for k in range(1, mb.segments):
+            mid = model.add_node(tuple(pa + (pb - pa) * k / mb.segments))
+            model.add_member(prev, mid, secs[mb.section], mat, kind=mb.kind)
+            prev = mid
+        model.add_member(prev, b, secs[mb.section], mat, kind=mb.kind)
+    return model
+
+
+def build_model(scene: Scene) -> FEModel:
+    """The FE model of ``scene.structure`` (a thesis generator or the user's tables)."""
+    st = scene.structure
+    if st is None:
+        raise TwinError(f"scene {scene.name!r}: structure: the scene has no [structure] section")
+    if st.kind == "warren_truss":
+        return warren_truss(
+            length_m=st.length_m,
+            height_m=st.height_m,
+            width_m=st.width_m,
+            panels=st.panels or 8,
+            origin_m=st.origin_m,
+            deck_plates=st.deck_plates,
+            options=TrussOptions(
+                supports=st.supports,
+                web_members=st.web_members,
+                added_mass_kg=st.added_mass_kg,
+                joint_axial_factor=st.joint_axial_factor,
+                plate_bracing=st.plate_bracing,
+                lateral_bracing_area_m2=st.lateral_bracing_area_m2,
+                segments=st.segments,
+            ),
+        )
+    if st.kind == "plate_girder":
+        return plate_girder(
+            length_m=st.length_m,
+            width_m=st.width_m,
+            origin_m=st.origin_m,
+            girders=st.girders,
+            girder_spacing_m=st.girder_spacing_m,
+            segments=10 * st.segments,
+        )
+    return _custom(st)
+
+
+def scene_modes(
+    scene: Scene, model: FEModel | None = None, n_modes: int | None = None
+) -> ModalBasis:
+    """Modes of the scene's structure with the scene's damping."""
+    st = scene.structure
+    model = model or build_model(scene)
+    basis = modal_analysis(model, n_modes or st.modes, damping_ratio=st.damping_ratio)
+    if st.rayleigh_hz is not None:
+        alpha, beta = rayleigh_coefficients(
+            st.rayleigh_hz[0], st.damping_ratio, st.rayleigh_hz[1], st.damping_ratio
+        )
+        basis = basis.with_damping(rayleigh_ratios(basis.frequencies_hz, alpha, beta))
+    return basis

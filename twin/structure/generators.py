@@ -1,0 +1,267 @@
+"""Structures of the thesis: the 4 m Warren truss model (chs. 2–3) and the 25 m girder (ch. 4).
+
+World axes as everywhere in twin: x lateral (+x = left seen from the camera), y up, z
+along the bridge. ``origin_m`` is the front end of the lower chords (truss) or of the
+deck (girder), at the centre of the width.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.structure.model import FEModel
+from twin.structure.sections import (
+    ALUMINIUM,
+    CONCRETE,
+    STEEL,
+    angle,
+    composite_girder,
+    flat_bar,
+    i_girder,
+    rectangle,
+)
+from twin.structure.sections import Section
+
+#: Thesis ch. 3: a steel deck plate of 2945 g, 310 × 400 mm, on each of the 8 panels.
+DECK_PLATE_KG = 2.945
+#: Thickness of the deck plates (ch. 2.4: 2.5 mm steel).
+DECK_PLATE_THICKNESS_M = 0.0025
+#: Panels (1-based, front to back) that carry plates for each plate count (Fig. 3.7 is not
+#: available: the plates are assumed to be removed from the ends inwards, symmetrically).
+PLATE_PANELS = {0: (), 2: (4, 5), 4: (3, 4, 5, 6), 6: (2, 3, 4, 5, 6, 7), 8: tuple(range(1, 9))}
+
+
+@dataclass(frozen=True)
+class TrussOptions:
+    """Calibration choices of the truss model (see docs/structure.md)."""
+
+    supports: str = "pinned"
+    web_members: str = "frame"  # "frame" (rigid joints) or "bar" (pin-jointed web)
+    added_mass_kg: float = 0.0  # non-structural mass (joints, bolts, jigs), spread on nodes
+    joint_axial_factor: float = 1.0  # EA of every member × this (slip of bolted joints)
+    plate_bracing: float = 0.0  # 0: plates are mass only; 1: full steel shear panels
+    lateral_bracing_area_m2: float = 0.0  # X-bracing bars in the lower plane, every panel
+    segments: int = 2  # elements per chord member
+
+
+def warren_truss(
+    *,
+    length_m: float = 4.0,
+    height_m: float = 0.18,
+    width_m: float = 0.3,
+    panels: int = 8,
+    origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    deck_plates: int = 0,
+    options: TrussOptions = TrussOptions(),
+) -> FEModel:
+    """The aluminium Warren truss bridge model of thesis chs. 2–3.
+
+    Chords and end posts are L 25×25×1.2 mm angles, verticals, diagonals and transverse
+    struts FB 15×2 mm flat bars. Lower-chord panel points are named
+    ``lower_{right|left}_{k}`` (k = 0 … panels), upper ones ``upper_{side}_{k}``
+    (k = 1 … panels − 1); every chord member is split into ``options.segments`` elements.
+    The four lower end nodes carry the supports (``options.supports``).
+    """
+    if deck_plates not in PLATE_PANELS or (panels != 8 and deck_plates):
+        raise ValueError(f"deck plates must be one of {sorted(PLATE_PANELS)} on the 8-panel truss")
+    ox, oy, oz = origin_m
+    model = FEModel(name="Warren truss")
+    chord, web = angle(0.025, 0.025, 0.0012, "L 25x25x1.2"), flat_bar(0.015, 0.002, "FB 15x2")
+    web_kind = "bar" if options.web_members == "bar" else "frame"
+    step = length_m / panels
+    sides = {"right": ox - width_m / 2, "left": ox + width_m / 2}
+
+    def node(side: str, level: str, k: int) -> int:
+        name = f"{level}_{side}_{k}"
+        if name not in model.node_names:
+            y = oy + (height_m if level == "upper" else 0.0)
+            model.add_node((sides[side], y, oz + k * step), name)
+        return model.node(name)
+
+    def member(a: int, b: int, section, kind: str, group: str, segments: int = 1) -> None:
+        pa, pb = np.asarray(model.nodes[a]), np.asarray(model.nodes[b])
+        prev = a
+        for s in range(1, segments):
+            mid = model.add_node(tuple(pa + (pb - pa) * s / segments))
+            model.add_member(
+                prev,
+                mid,
+                section,
+                ALUMINIUM,
+                kind=kind,
+                group=group,
+                axial_factor=options.joint_axial_factor,
+            )
+            prev = mid
+        model.add_member(
+            prev,
+            b,
+            section,
+            ALUMINIUM,
+            kind=kind,
+            group=group,
+            axial_factor=options.joint_axial_factor,
+        )
+
+    seg = max(1, options.segments)
+    for side in sides:
+        for k in range(panels):
+            member(
+                node(side, "lower", k),
+                node(side, "lower", k + 1),
+                chord,
+                "frame",
+                "lower chord",
+                seg,
+            )
+        for k in range(1, panels - 1):
+            member(
+                node(side, "upper", k),
+                node(side, "upper", k + 1),
+                chord,
+                "frame",
+                "upper chord",
+                seg,
+            )
+        member(node(side, "lower", 0), node(side, "upper", 1), chord, "frame", "end post", seg)
+        member(
+            node(side, "lower", panels),
+            node(side, "upper", panels - 1),
+            chord,
+            "frame",
+            "end post",
+            seg,
+        )
+        for k in range(1, panels):
+            member(node(side, "lower", k), node(side, "upper", k), web, web_kind, "vertical")
+        for k in range(1, panels - 1):  # Warren zig-zag between the end posts
+            lo, up = (k + 1, k) if k % 2 else (k, k + 1)
+            member(node(side, "upper", up), node(side, "lower", lo), web, web_kind, "diagonal")
+    for k in range(panels + 1):
+        member(node("right", "lower", k), node("left", "lower", k), web, "frame", "lower strut")
+    for k in range(1, panels):
+        member(node("right", "upper", k), node("left", "upper", k), web, "frame", "upper strut")
+    if options.lateral_bracing_area_m2 > 0:
+        brace = Section("lateral bracing", options.lateral_bracing_area_m2, 0, 0, 0, 0, 0)
+        for k in range(panels):
+            for s1, s2 in (("right", "left"), ("left", "right")):
+                model.add_member(
+                    node(s1, "lower", k),
+                    node(s2, "lower", k + 1),
+                    brace,
+                    ALUMINIUM,
+                    kind="bar",
+                    group="lateral bracing",
+                )
+    for side in sides:
+        for k in (0, panels):
+            model.support(node(side, "lower", k), options.supports)
+    for p in PLATE_PANELS[deck_plates]:
+        for side in sides:
+            for k in (p - 1, p):
+                model.add_mass(node(side, "lower", k), DECK_PLATE_KG / 4)
+        if options.plate_bracing > 0:
+            # The plate as a shear panel: two crossed steel bars with the same in-plane
+            # shear stiffness G t b / a, scaled by how well the plate is fixed.
+            a, b = step, width_m
+            d = float(np.hypot(a, b))
+            area = (
+                STEEL.shear_modulus_pa
+                * DECK_PLATE_THICKNESS_M
+                * d**3
+                / (2 * STEEL.youngs_modulus_pa * a * b)
+            )
+            brace = Section("plate shear panel", options.plate_bracing * area, 0, 0, 0, 0, 0)
+            for s1, s2 in (("right", "left"), ("left", "right")):
+                model.add_member(
+                    node(s1, "lower", p - 1),
+                    node(s2, "lower", p),
+                    brace,
+                    STEEL,
+                    kind="bar",
+                    group="deck plate",
+                    mass_per_m=0.0,
+                )
+    if options.added_mass_kg > 0:
+        lower = [i for n, i in model.node_names.items() if n.startswith("lower_")]
+        for i in lower:
+            model.add_mass(i, options.added_mass_kg / len(lower))
+    return model
+
+
+def plate_girder(
+    *,
+    length_m: float = 25.0,
+    width_m: float = 12.4,
+    origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    girders: int = 4,
+    girder_spacing_m: float = 3.0,
+    segments: int = 20,
+    slab_thickness_m: float = 0.22,
+    surfacing_kg_m2: float = 180.0,
+    guardrail_kg_m: float = 60.0,
+) -> FEModel:
+    """A simply supported steel plate-girder span with a concrete deck (thesis ch. 4).
+
+    A grillage: ``girders`` composite girder lines plus the two deck-edge lines, joined by
+    slab strips at every station. Nodes ``girder_{g}_{k}`` and ``edge_{right|left}_{k}``
+    (k = 0 … segments) lie at deck level. Girders are pinned at the front end and on
+    rollers at the back. Each girder is a welded I (web 1300×12, top flange 400×25, bottom
+    flange 500×32 mm) acting compositely with its share of the slab; the slab, surfacing
+    and guardrail masses ride on the girder and edge lines.
+    """
+    ox, oy, oz = origin_m
+    model = FEModel(name="plate girder")
+    share = width_m / girders
+    girder, girder_mass = composite_girder(
+        i_girder(
+            0.40,
+            0.025,
+            1.30,
+            0.012,
+            bottom_flange_width_m=0.50,
+            bottom_flange_thickness_m=0.032,
+            name="steel I",
+        ),
+        steel_depth_m=0.032 + 1.30 + 0.025,
+        slab_width_m=share,
+        slab_thickness_m=slab_thickness_m,
+    )
+    girder_mass += share * surfacing_kg_m2
+    xs = [ox + (g - (girders - 1) / 2) * girder_spacing_m for g in range(girders)]
+    lines = [("edge_right", ox - width_m / 2)]
+    lines += [(f"girder_{g}", x) for g, x in enumerate(xs)]
+    lines += [("edge_left", ox + width_m / 2)]
+    step = length_m / segments
+    rail = rectangle(0.3, 0.3, "guardrail")
+    for name, x in lines:
+        prev = None
+        for k in range(segments + 1):
+            cur = model.add_node((x, oy, oz + k * step), f"{name}_{k}")
+            if prev is not None:
+                if name.startswith("girder"):
+                    model.add_member(
+                        prev, cur, girder, STEEL, group="girder", mass_per_m=girder_mass
+                    )
+                else:
+                    model.add_member(
+                        prev, cur, rail, STEEL, group="guardrail", mass_per_m=guardrail_kg_m
+                    )
+            prev = cur
+    for k in range(segments + 1):
+        strip = rectangle(step if 0 < k < segments else step / 2, slab_thickness_m, "slab")
+        for (na, _), (nb, _) in zip(lines[:-1], lines[1:], strict=True):
+            model.add_member(
+                model.node(f"{na}_{k}"),
+                model.node(f"{nb}_{k}"),
+                strip,
+                CONCRETE,
+                group="slab",
+                mass_per_m=0.0,
+            )
+    for g in range(girders):
+        model.support(model.node(f"girder_{g}_0"), "pinned")
+        model.support(model.node(f"girder_{g}_{segments}"), "roller")
+    return model

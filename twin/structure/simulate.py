@@ -1,0 +1,231 @@
+"""Run a scene's load case through its structure: the ground truth that drives the frames."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import TwinError
+from twin.scene.models import Scene
+from twin.structure.build import build_model, scene_modes
+from twin.structure.kinematics import marker_shapes
+from twin.structure.loads import (
+    ambient_modal_force,
+    half_sine_pulse,
+    longitudinal_lines,
+    moving_load_modal_force,
+    nodal_modal_force,
+)
+from twin.structure.model import FEModel
+from twin.structure.modes import ModalBasis
+from twin.structure.response import modal_response
+from twin.structure.vehicles import VEHICLE_CLASSES, axle_positions
+
+#: Keep full node displacements in the ground truth only below this many values.
+NODE_HISTORY_LIMIT = 20_000_000
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What the structure did: sampled at the camera's frame times t_k = k / fps."""
+
+    times_s: np.ndarray  # (T,)
+    marker_ids: np.ndarray  # (M,)
+    marker_rest_m: np.ndarray  # (M, 3) world positions at rest
+    marker_displacement_m: np.ndarray  # (T, M, 3)
+    modal_coordinates: np.ndarray  # (T, n)
+    frequencies_hz: np.ndarray
+    kinds: tuple[str, ...]
+    damping_ratios: np.ndarray
+    node_displacement_m: np.ndarray | None  # (T, N, 3) or None when too large
+
+    @property
+    def marker_positions_m(self) -> np.ndarray:
+        return self.marker_rest_m[None] + self.marker_displacement_m
+
+
+def internal_oversampling(scene: Scene) -> int:
+    """Solver steps per frame: enough to resolve a tap pulse (≥ 8 steps per pulse)."""
+    load = scene.load
+    dt = 1.0 / scene.camera.frame_rate_hz
+    if load is not None and load.kind == "tap":
+        return max(1, math.ceil(dt / (load.tap_duration_s / 8)))
+    return 1
+
+
+def modal_forces(
+    scene: Scene, model: FEModel, basis: ModalBasis, times_s: np.ndarray
+) -> np.ndarray:
+    """p(t) = Φᵀ F(t) of the scene's load case, (T, n)."""
+    load = scene.load
+    n = basis.shapes.shape[1]
+    if load is None or load.kind == "none":
+        return np.zeros((len(times_s), n))
+    if load.kind == "tap":
+        if not load.tap_nodes:
+            raise TwinError("load.tap_nodes: name the tapped nodes")
+        nodes = []
+        for i, name in enumerate(load.tap_nodes):
+            if name not in model.node_names:
+                raise TwinError(f"load.tap_nodes[{i}]: the structure has no node {name!r}")
+            nodes.append(model.node(name))
+        pulse = load.tap_force_n * half_sine_pulse(times_s, load.tap_time_s, load.tap_duration_s)
+        return nodal_modal_force(basis.shapes, nodes, np.array(load.tap_direction), pulse)
+    if load.kind == "ambient":
+        nodes = [
+            i for nm, i in model.node_names.items() if nm.startswith(load.ambient_nodes_prefix)
+        ]
+        if not nodes:
+            raise TwinError(
+                f"load.ambient_nodes_prefix: no node name starts with {load.ambient_nodes_prefix!r}"
+            )
+        return ambient_modal_force(basis.shapes, nodes, times_s, load.ambient_rms_n, seed=load.seed)
+    lines = longitudinal_lines(model, ("girder", "edge", "lower_"))
+    st = scene.structure
+    out = np.zeros((len(times_s), n))
+    for veh in load.vehicles:
+        cls = VEHICLE_CLASSES[veh.vehicle_class]
+        start = st.origin_m[2] if veh.direction == 1 else st.origin_m[2] + st.length_m
+        z = axle_positions(
+            cls,
+            times_s,
+            entry_time_s=veh.entry_time_s,
+            speed_m_s=veh.speed_m_s,
+            start_z_m=start,
+            direction=veh.direction,
+        )
+        out += moving_load_modal_force(
+            model, basis.shapes, lines, z, cls.axle_loads_n, veh.lane_x_m
+        )
+    return out
+
+
+def simulate(
+    scene: Scene,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    keep_nodes: bool | None = None,
+) -> tuple[GroundTruth, FEModel, ModalBasis]:
+    """Solve the scene's load case by modal superposition and return the ground truth.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        Called as ``progress(done, total)`` while the record is computed.
+    keep_nodes : bool, optional
+        Store all node displacements (default: when they fit in ``NODE_HISTORY_LIMIT``).
+    """
+    if scene.structure is None:
+        raise TwinError("structure: the scene has no [structure] section to simulate")
+    model = build_model(scene)
+    basis = scene_modes(scene, model)
+    load = scene.load
+    fps = scene.camera.frame_rate_hz
+    duration = load.duration_s if load is not None else 1.0
+    frames = int(round(duration * fps))
+    over = internal_oversampling(scene)
+    dt = 1.0 / (fps * over)
+    t_int = np.arange(frames * over) * dt
+    chunks = 4
+    if progress:
+        progress(0, chunks)
+    p = modal_forces(scene, model, basis, t_int)
+    if progress:
+        progress(1, chunks)
+    q, _ = modal_response(basis.omega, basis.damping_ratios, p, dt)
+    q = q[::over]
+    if progress:
+        progress(2, chunks)
+    shapes_m = marker_shapes(model, basis.shapes, scene.markers)
+    disp = np.einsum("mdn,tn->tmd", shapes_m, q)
+    if progress:
+        progress(3, chunks)
+    n_nodes = len(model.nodes)
+    if keep_nodes is None:
+        keep_nodes = frames * n_nodes * 3 <= NODE_HISTORY_LIMIT
+    nodes = None
+    if keep_nodes:
+        tr = basis.shapes.reshape(n_nodes, 6, -1)[:, :3, :]
+        nodes = np.einsum("kdn,tn->tkd", tr, q)
+    if progress:
+        progress(4, chunks)
+    gt = GroundTruth(
+        times_s=np.arange(frames) / fps,
+        marker_ids=np.array([m.id for m in scene.markers]),
+        marker_rest_m=np.array([m.position_m for m in scene.markers]),
+        marker_displacement_m=disp,
+        modal_coordinates=q,
+        frequencies_hz=basis.frequencies_hz,
+        kinds=basis.kinds,
+        damping_ratios=basis.damping_ratios,
+        node_displacement_m=nodes,
+    )
+    return gt, model, basis
+
+
+def save_ground_truth(gt: GroundTruth, out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write ``ground_truth.npz``, ``markers.csv`` and ``modes.json`` into ``out_dir``.
+
+    Each file is written to a temporary name and renamed, so an interrupted run never
+    leaves a half-written file.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def atomic(name: str, write: Callable[[str], None]) -> None:
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".tmp")
+        os.close(fd)
+        try:
+            write(tmp)
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, out / name)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        written.append(out / name)
+
+    arrays = {k: v for k, v in vars(gt).items() if isinstance(v, np.ndarray)}
+    arrays["kinds"] = np.array(gt.kinds)
+
+    def write_npz(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+
+    atomic("ground_truth.npz", write_npz)
+
+    def write_csv(tmp: str) -> None:
+        t, m = gt.marker_displacement_m.shape[:2]
+        ids = np.repeat(gt.marker_ids[None, :], t, axis=0).ravel()
+        times = np.repeat(gt.times_s, m)
+        d = gt.marker_displacement_m.reshape(-1, 3) * 1e3
+        table = np.column_stack([times, ids, d])
+        np.savetxt(
+            tmp,
+            table,
+            delimiter=",",
+            fmt=["%.6f", "%d", "%.6e", "%.6e", "%.6e"],
+            header="time_s,marker,dx_mm,dy_mm,dz_mm",
+            comments="",
+        )
+
+    atomic("markers.csv", write_csv)
+
+    def write_json(tmp: str) -> None:
+        rows = [
+            {"mode": i + 1, "frequency_hz": float(f), "kind": k, "damping_ratio": float(z)}
+            for i, (f, k, z) in enumerate(
+                zip(gt.frequencies_hz, gt.kinds, gt.damping_ratios, strict=True)
+            )
+        ]
+        Path(tmp).write_text(json.dumps(rows, indent=2))
+
+    atomic("modes.json", write_json)
+    return written
