@@ -65,7 +65,7 @@ def simulate_command(
         transient=False,
     ) as bar:
         task = bar.add_task("structure: modal superposition", total=4)
-        gt, model, basis = simulate(
+        gt, _, basis = simulate(
             sc, progress=lambda done, total: bar.update(task, completed=done, total=total)
         )
         files = save_ground_truth(gt, out)

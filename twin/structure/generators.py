@@ -8,6 +8,7 @@ deck (girder), at the centre of the width.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -16,13 +17,13 @@ from twin.structure.sections import (
     ALUMINIUM,
     CONCRETE,
     STEEL,
+    Section,
     angle,
     composite_girder,
     flat_bar,
     i_girder,
     rectangle,
 )
-from twin.structure.sections import Section
 
 #: Thesis ch. 3: a steel deck plate of 2945 g, 310 × 400 mm, on each of the 8 panels.
 DECK_PLATE_KG = 2.945
@@ -252,7 +253,7 @@ def plate_girder(
             prev = cur
     for k in range(segments + 1):
         strip = rectangle(step if 0 < k < segments else step / 2, slab_thickness_m, "slab")
-        for (na, _), (nb, _) in zip(lines[:-1], lines[1:], strict=True):
+        for (na, _), (nb, _) in pairwise(lines):
             model.add_member(
                 model.node(f"{na}_{k}"),
                 model.node(f"{nb}_{k}"),

@@ -129,7 +129,7 @@ def simulate(
     load = scene.load
     fps = scene.camera.frame_rate_hz
     duration = load.duration_s if load is not None else 1.0
-    frames = int(round(duration * fps))
+    frames = round(duration * fps)
     over = internal_oversampling(scene)
     dt = 1.0 / (fps * over)
     t_int = np.arange(frames * over) * dt
