@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from rich.console import Console
@@ -31,6 +33,17 @@ def _clean(obj: Any) -> Any:
 def print_json(obj: Any) -> None:
     """Write ``obj`` as strict JSON (``inf`` → ``null``) to standard output."""
     sys.stdout.write(json.dumps(_clean(obj), indent=2) + "\n")
+
+
+@contextmanager
+def about_scene(path: object) -> Iterator[None]:
+    """Prefix one-line errors raised while working on a scene with the scene's file."""
+    try:
+        yield
+    except TwinError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise TwinError(f"{path}: {exc}") from None
 
 
 def require(condition: bool, option: str, reason: str) -> None:

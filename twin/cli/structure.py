@@ -9,7 +9,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from twin.cli.common import console, print_json, require
+from twin.cli.common import about_scene, console, print_json, require
 from twin.scene.io import load_scene
 
 
@@ -23,8 +23,9 @@ def modes_command(
 
     require(count >= 1, "--count", f"must be >= 1 (got {count})")
     sc = load_scene(scene)
-    model = build_model(sc)
-    basis = scene_modes(sc, model, n_modes=count)
+    with about_scene(scene):
+        model = build_model(sc)
+        basis = scene_modes(sc, model, n_modes=count)
     rows = [
         {"mode": i + 1, "frequency_hz": float(f), "kind": k, "damping_ratio": float(z)}
         for i, (f, k, z) in enumerate(
@@ -57,13 +58,10 @@ def simulate_command(
     from twin.structure.simulate import save_ground_truth, simulate
 
     sc = load_scene(scene)
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-    ) as bar:
+    progress = Progress(
+        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console
+    )
+    with about_scene(scene), progress as bar:
         task = bar.add_task("structure: modal superposition", total=4)
         gt, _, basis = simulate(
             sc, progress=lambda done, total: bar.update(task, completed=done, total=total)

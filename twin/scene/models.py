@@ -293,6 +293,17 @@ class Vehicle(_Model):
     entry_time_s: float = Field(default=0.0, description="Front axle at the start of travel.")
     direction: Literal[1, -1] = Field(default=1, description="+1 along +z, −1 along −z.")
 
+    @model_validator(mode="after")
+    def _known_class(self) -> Vehicle:
+        from twin.structure.vehicles import VEHICLE_CLASSES
+
+        if self.vehicle_class not in VEHICLE_CLASSES:
+            raise ValueError(
+                f"vehicle_class: unknown {self.vehicle_class!r} "
+                f"(one of {', '.join(sorted(VEHICLE_CLASSES))})"
+            )
+        return self
+
 
 class Load(_Model):
     """The load case that drives the structure."""

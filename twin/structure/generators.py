@@ -236,7 +236,7 @@ def plate_girder(
     lines += [(f"girder_{g}", x) for g, x in enumerate(xs)]
     lines += [("edge_left", ox + width_m / 2)]
     step = length_m / segments
-    rail = rectangle(0.3, 0.3, "guardrail")
+    rail = rectangle(1.0, slab_thickness_m, "deck edge")
     for name, x in lines:
         prev = None
         for k in range(segments + 1):
