@@ -89,19 +89,26 @@ def modal_forces(
         return ambient_modal_force(basis.shapes, nodes, times_s, load.ambient_rms_n, seed=load.seed)
     lines = longitudinal_lines(model, ("girder", "edge", "lower_"))
     st = scene.structure
+    z0, z1 = st.origin_m[2], st.origin_m[2] + st.length_m
     out = np.zeros((len(times_s), n))
     for veh in load.vehicles:
         cls = VEHICLE_CLASSES[veh.vehicle_class]
-        start = st.origin_m[2] if veh.direction == 1 else st.origin_m[2] + st.length_m
+        start = z0 if veh.direction == 1 else z1
+        # only the samples while some axle is on the span carry load
+        on_span = (st.length_m + max(cls.axle_offsets_m)) / veh.speed_m_s
+        lo, hi = np.searchsorted(times_s, [veh.entry_time_s, veh.entry_time_s + on_span])
+        if hi <= lo:
+            continue
+        t = times_s[lo:hi]
         z = axle_positions(
             cls,
-            times_s,
+            t,
             entry_time_s=veh.entry_time_s,
             speed_m_s=veh.speed_m_s,
             start_z_m=start,
             direction=veh.direction,
         )
-        out += moving_load_modal_force(
+        out[lo:hi] += moving_load_modal_force(
             model, basis.shapes, lines, z, cls.axle_loads_n, veh.lane_x_m
         )
     return out
