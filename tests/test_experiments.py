@@ -11,7 +11,16 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXPERIMENTS = ["table_2_4", "table_3_2", "table_3_3", "fig_3_3", "fig_3_4", "fig_3_13b"]
+EXPERIMENTS = [
+    "table_2_4",
+    "table_3_2",
+    "table_3_3",
+    "fig_3_3",
+    "fig_3_4",
+    "fig_3_13b",
+    "table_3_4",
+    "girder_trucks",
+]
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)

@@ -146,3 +146,23 @@ def test_bad_tap_node_names_the_file_and_field(cli, scene_copy):
         res.code == 2 and f"{path}: load.tap_nodes[0]: the structure has no node 'upper_9'" in line
     )
     assert not (path.parent / "o").exists()
+
+
+def test_contact_sensors_agree_with_the_marker_motion():
+    sc = load_scene("cc_truss")
+    gt, model, _ = simulate(sc)
+    t_acc, acc = gt.sensors["accelerometer"]
+    t_las, las = gt.sensors["laser"]
+    assert np.diff(t_acc).mean() == pytest.approx(1 / 480) and len(t_acc) == 4800
+    np.testing.assert_allclose(t_las, gt.times_s)
+    # the laser reads the node under marker 4 (no jig offset): noise is 2 µm
+    node = model.node("lower_right_4")
+    truth = gt.node_displacement_m[:, node, 1]
+    assert np.std(las - truth) == pytest.approx(2e-6, rel=0.1)
+    # double-differentiating the displacement of the accelerometer node gives its reading
+    n3 = model.node("lower_right_3")
+    d = gt.node_displacement_m[:, n3, 1]
+    acc_fd = np.gradient(np.gradient(d, 1 / 240), 1 / 240)
+    late = slice(480, None)  # after the tap, where 240 Hz resolves the motion
+    err = np.std(acc_fd[late] - acc[::2][late])
+    assert err < 0.2 * np.std(acc[::2][late]) + 0.03

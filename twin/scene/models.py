@@ -305,6 +305,24 @@ class Vehicle(_Model):
         return self
 
 
+class ContactSensor(_Model):
+    """A virtual contact sensor on the structure (to check the camera, as in the thesis)."""
+
+    name: str = Field(description="Sensor name.")
+    kind: Literal["accelerometer", "laser"] = Field(
+        description="Accelerometer (Fig. 2.15: RION PV-87 at 480 Hz) or laser displacement "
+        "sensor (§2.4.3.1: Keyence LK-G405)."
+    )
+    node: str = Field(description="Structure node it is fixed to (or aims at).")
+    axis: Vec3 = Field(default=(0.0, 1.0, 0.0), description="Measuring direction.")
+    rate_hz: PositiveFloat = Field(
+        default=480.0, description="Sample rate: an integer multiple or divisor of the frame rate."
+    )
+    noise_rms: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="White noise RMS (m/s² for accelerometers, m for lasers)."
+    )
+
+
 class Load(_Model):
     """The load case that drives the structure."""
 
@@ -340,6 +358,9 @@ class Scene(_Model):
     markers: tuple[Marker, ...] = Field(min_length=1, description="At least one marker.")
     structure: Structure | None = Field(default=None, description="The structure's geometry.")
     load: Load | None = Field(default=None, description="Load case driving the structure.")
+    contact_sensors: tuple[ContactSensor, ...] = Field(
+        default=(), description="Virtual accelerometers and laser displacement sensors."
+    )
 
     def mirror(self, name: str) -> Mirror:
         """The mirror called ``name``."""

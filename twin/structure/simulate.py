@@ -7,7 +7,7 @@ import math
 import os
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +45,7 @@ class GroundTruth:
     kinds: tuple[str, ...]
     damping_ratios: np.ndarray
     node_displacement_m: np.ndarray | None  # (T, N, 3) or None when too large
+    sensors: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     @property
     def marker_positions_m(self) -> np.ndarray:
@@ -52,12 +53,58 @@ class GroundTruth:
 
 
 def internal_oversampling(scene: Scene) -> int:
-    """Solver steps per frame: enough to resolve a tap pulse (≥ 8 steps per pulse)."""
+    """Solver steps per frame: enough to resolve a tap pulse (≥ 8 steps per pulse) and a
+    whole number of steps per sample of every contact sensor."""
     load = scene.load
-    dt = 1.0 / scene.camera.frame_rate_hz
+    fps = scene.camera.frame_rate_hz
+    over = 1
     if load is not None and load.kind == "tap":
-        return max(1, math.ceil(dt / (load.tap_duration_s / 8)))
-    return 1
+        over = max(1, math.ceil(1.0 / fps / (load.tap_duration_s / 8)))
+    for i, sen in enumerate(scene.contact_sensors):
+        ratio = sen.rate_hz / fps
+        if ratio >= 1:
+            if abs(ratio - round(ratio)) > 1e-9:
+                raise TwinError(
+                    f"contact_sensors[{i}].rate_hz: {sen.rate_hz:g} Hz is not a "
+                    f"whole multiple of the {fps:g} fps frame rate"
+                )
+            over = math.lcm(over, round(ratio))
+        elif abs(1 / ratio - round(1 / ratio)) > 1e-9:
+            raise TwinError(
+                f"contact_sensors[{i}].rate_hz: {sen.rate_hz:g} Hz does not divide "
+                f"the {fps:g} fps frame rate"
+            )
+    return over
+
+
+def sensor_records(
+    scene: Scene,
+    model: FEModel,
+    basis: ModalBasis,
+    t: np.ndarray,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    p: np.ndarray,
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Samples (times, values) of every contact sensor, with its noise (seeded)."""
+    out = {}
+    rng = np.random.default_rng(scene.load.seed if scene.load else 0)
+    dt = t[1] - t[0] if len(t) > 1 else 1.0
+    for i, sen in enumerate(scene.contact_sensors):
+        if sen.node not in model.node_names:
+            raise TwinError(f"contact_sensors[{i}].node: the structure has no node {sen.node!r}")
+        n = model.node(sen.node)
+        axis = np.asarray(sen.axis, float) / np.linalg.norm(sen.axis)
+        gain = basis.shapes[6 * n : 6 * n + 3].T @ axis  # (modes,)
+        step = max(1, round(1.0 / (sen.rate_hz * dt)))
+        if sen.kind == "accelerometer":
+            acc = p - 2 * basis.damping_ratios * basis.omega * qdot - basis.omega**2 * q
+            values = acc[::step] @ gain
+        else:
+            values = q[::step] @ gain
+        values = values + rng.normal(0.0, sen.noise_rms, size=values.shape)
+        out[sen.name] = (t[::step], values)
+    return out
 
 
 def modal_forces(
@@ -146,8 +193,9 @@ def simulate(
     p = modal_forces(scene, model, basis, t_int)
     if progress:
         progress(1, chunks)
-    q, _ = modal_response(basis.omega, basis.damping_ratios, p, dt)
-    q = q[::over]
+    q_int, qdot = modal_response(basis.omega, basis.damping_ratios, p, dt)
+    sensors = sensor_records(scene, model, basis, t_int, q_int, qdot, p)
+    q = q_int[::over]
     if progress:
         progress(2, chunks)
     shapes_m = marker_shapes(model, basis.shapes, scene.markers)
@@ -173,6 +221,7 @@ def simulate(
         kinds=basis.kinds,
         damping_ratios=basis.damping_ratios,
         node_displacement_m=nodes,
+        sensors=sensors,
     )
     return gt, model, basis
 
@@ -201,6 +250,9 @@ def save_ground_truth(gt: GroundTruth, out_dir: str | os.PathLike[str]) -> list[
 
     arrays = {k: v for k, v in vars(gt).items() if isinstance(v, np.ndarray)}
     arrays["kinds"] = np.array(gt.kinds)
+    for name, (ts, vals) in gt.sensors.items():
+        arrays[f"sensor_{name}_times_s"] = ts
+        arrays[f"sensor_{name}_values"] = vals
 
     def write_npz(tmp: str) -> None:
         with open(tmp, "wb") as fh:
