@@ -108,24 +108,10 @@ def warren_truss(
 
     seg = max(1, options.segments)
     for side in sides:
-        for k in range(panels):
-            member(
-                node(side, "lower", k),
-                node(side, "lower", k + 1),
-                chord,
-                "frame",
-                "lower chord",
-                seg,
-            )
-        for k in range(1, panels - 1):
-            member(
-                node(side, "upper", k),
-                node(side, "upper", k + 1),
-                chord,
-                "frame",
-                "upper chord",
-                seg,
-            )
+        for level, first, last in (("lower", 0, panels), ("upper", 1, panels - 1)):
+            for k in range(first, last):
+                a, b = node(side, level, k), node(side, level, k + 1)
+                member(a, b, chord, "frame", f"{level} chord", seg)
         member(node(side, "lower", 0), node(side, "upper", 1), chord, "frame", "end post", seg)
         member(
             node(side, "lower", panels),

@@ -117,27 +117,13 @@ class FEModel:
         c = self.coords
         rows, cols, kv, mv = [], [], [], []
         for mb in self.members:
+            common = dict(
+                mass_per_m=mb.mass_per_m, lumped=self.lumped, axial_factor=mb.axial_factor
+            )
             if mb.kind == "frame":
-                k, m = frame_element(
-                    c[mb.n1],
-                    c[mb.n2],
-                    mb.section,
-                    mb.material,
-                    mass_per_m=mb.mass_per_m,
-                    lumped=self.lumped,
-                    timoshenko=self.timoshenko,
-                    axial_factor=mb.axial_factor,
-                )
-            else:
-                k, m = bar_element(
-                    c[mb.n1],
-                    c[mb.n2],
-                    mb.section,
-                    mb.material,
-                    mass_per_m=mb.mass_per_m,
-                    lumped=self.lumped,
-                    axial_factor=mb.axial_factor,
-                )
+                common["timoshenko"] = self.timoshenko
+            element = frame_element if mb.kind == "frame" else bar_element
+            k, m = element(c[mb.n1], c[mb.n2], mb.section, mb.material, **common)
             idx = np.r_[6 * mb.n1 : 6 * mb.n1 + 6, 6 * mb.n2 : 6 * mb.n2 + 6]
             rows.append(np.repeat(idx, 12))
             cols.append(np.tile(idx, 12))
