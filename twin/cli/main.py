@@ -11,6 +11,7 @@ import typer
 
 from twin import __version__
 from twin.cli import optics as optics_cli
+from twin.cli import render as render_cli
 from twin.cli import scene as scene_cli
 from twin.cli import structure as structure_cli
 from twin.cli.common import console, err_console, print_json
@@ -28,6 +29,7 @@ app.add_typer(optics_cli.app, name="optics")
 app.add_typer(scene_cli.app, name="scene")
 app.command("modes")(structure_cli.modes_command)
 app.command("simulate")(structure_cli.simulate_command)
+app.command("render")(render_cli.render_command)
 
 
 @app.command("run")

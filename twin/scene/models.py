@@ -29,6 +29,13 @@ class Camera(_Model):
     up: Vec3 = Field(default=(0.0, 1.0, 0.0), description="World direction shown as image up.")
     frame_rate_hz: PositiveFloat = Field(default=240.0, description="Frames per second.")
     exposure_s: PositiveFloat = Field(default=0.002, description="Exposure time per frame.")
+    sway_amplitude_rad: tuple[float, float] = Field(
+        default=(0.0, 0.0),
+        description="Camera self-vibration: peak pitch and yaw of the camera head (radians).",
+    )
+    sway_frequency_hz: PositiveFloat = Field(
+        default=2.0, description="Frequency of the camera sway (tripod mode)."
+    )
 
     @model_validator(mode="after")
     def _exposure_fits(self) -> Camera:
@@ -84,6 +91,19 @@ class Sensor(_Model):
     pixel_pitch_m: PositiveFloat = Field(description="Pixel size (square pixels).")
     roi: Roi | None = Field(default=None, description="Crop; default: the full sensor.")
     bit_depth: Literal[8, 10, 12, 16] = Field(default=8, description="Bits per pixel read out.")
+    full_well_e: PositiveFloat = Field(default=13500.0, description="Full-well capacity, e⁻.")
+    read_noise_e: Annotated[float, Field(ge=0.0)] = Field(
+        default=13.0, description="Read noise RMS, e⁻ (CMOSIS CMV4000 in the Ximea MQ042)."
+    )
+    dark_level_dn: Annotated[float, Field(ge=0.0)] = Field(
+        default=2.0, description="Black level added to every pixel, DN."
+    )
+    electrons_per_radiance_s: PositiveFloat = Field(
+        default=1.21e7,
+        description="Photo-electrons per pixel per second of exposure for unit scene radiance "
+        "(optics, quantum efficiency and gain together); calibrated so the direct-side corner "
+        "cubes peak near 122 DN as in Fig. 3.12.",
+    )
 
     @model_validator(mode="after")
     def _roi_inside(self) -> Sensor:
@@ -118,6 +138,12 @@ class Illumination(_Model):
     power_w: PositiveFloat | None = Field(default=None, description="Electrical power.")
     colour_temperature_k: PositiveFloat | None = Field(
         default=None, description="Correlated colour temperature of the source."
+    )
+    radiance: PositiveFloat = Field(
+        default=1.0, description="Source radiance (coaxial disk, LED face or sky), relative."
+    )
+    background_radiance: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="Radiance of the scene behind the markers, same units."
     )
 
 

@@ -1,0 +1,70 @@
+"""``twin render``: physically based frames of a scene (Mitsuba 3)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from twin.cli.common import about_scene, console, require
+from twin.scene.io import load_scene
+
+
+def render_command(
+    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")],
+    frames: Annotated[
+        str | None, typer.Option("--frames", help="START:STOP frame range (default all).")
+    ] = None,
+    mode: Annotated[
+        str, typer.Option("--mode", help="fast (render once, move exactly) or full (render all).")
+    ] = "fast",
+    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 128,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", help="Processes for the fast path.")] = min(
+        2, os.cpu_count() or 1
+    ),
+) -> None:
+    """Render the scene's frames to DIR/frames/*.png with the ground truth beside them.
+
+    Writes DIR/frames/frame_NNNNNN.png (8-bit ROI frames), DIR/ground_truth.npz,
+    DIR/markers.csv, DIR/modes.json, DIR/scene.toml and DIR/render.json (crops, rest
+    positions, photometric factors, expected peak DN of every marker).
+    """
+    from twin.render.run import render_run
+
+    require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+    require(workers >= 1, "--workers", f"must be >= 1 (got {workers})")
+    sc = load_scene(scene)
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+    )
+    with about_scene(scene), Progress(*columns, console=console) as bar:
+        tasks: dict[str, int] = {}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(f"render: {stage}", total=total)
+            bar.update(tasks[stage], completed=done)
+
+        meta = render_run(
+            sc,
+            out,
+            frames=frames,
+            mode=mode,
+            spp=spp,
+            seed=seed,
+            workers=workers,
+            progress=progress,
+        )
+    peaks = [m["peak_mean_dn"] for m in meta["markers"]]
+    console.print(
+        f"wrote {meta['frames'][1] - meta['frames'][0]} frames ({mode}, {spp} spp) to "
+        f"{out / 'frames'}; expected marker peaks {min(peaks):.0f}–{max(peaks):.0f} DN"
+    )

@@ -1,0 +1,118 @@
+"""Physically rendered marker appearances (Mitsuba) and their photometry."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import ModuleType
+
+import numpy as np
+
+from twin.optics.camera import CameraModel
+from twin.optics.layout import scene_layout
+from twin.optics.mirrors import unfold_points
+from twin.optics.view import camera_model, mirror_chain
+from twin.render.mitsuba_scene import CropSpec, marker_scene_dict
+from twin.scene.models import Marker, Scene
+
+#: Extra pixels around a marker's apparent diameter in its crop (room for its motion).
+CROP_MARGIN_PX = 16
+
+
+@dataclass(frozen=True)
+class MarkerAppearance:
+    """A marker rendered at rest: radiance image of its crop and where it sits."""
+
+    marker_id: int
+    image: np.ndarray  # (height, width) float32, scene radiance incl. photometric factor
+    crop: CropSpec
+    rest_uv_px: tuple[float, float]  # projected centre (full-sensor pixels)
+
+
+def photometric_factor(scene: Scene, marker: Marker) -> float:
+    """Fraction of the source radiance that reaches the camera through splitters/mirrors.
+
+    Coaxial light folded by a 50/50 plate beam splitter reaches a direct-side marker by
+    reflection and returns by transmission (R·T); a marker seen via the splitter's
+    reflection is lit through it (T) and returns by reflection (R). Every other mirror on
+    the way is passed twice (R²). Self-luminous markers and daylight pass each mirror once,
+    and the splitter in front of the lens in transmission (T).
+    """
+    ill = scene.illumination
+    splitter = scene.mirror(ill.beam_splitter) if ill.beam_splitter else None
+    others = [scene.mirror(n) for n in marker.view if splitter is None or n != splitter.name]
+    if ill.kind == "coaxial":
+        f = splitter.reflectance * splitter.transmittance if splitter else 1.0
+        return f * math.prod(m.reflectance**2 for m in others)
+    f = 1.0
+    if splitter is not None:
+        f = splitter.reflectance if splitter.name in marker.view else splitter.transmittance
+    return f * math.prod(m.reflectance for m in others)
+
+
+def virtual_position(scene: Scene, marker: Marker, real_position_m: np.ndarray) -> np.ndarray:
+    """Where the camera sees a marker at ``real_position_m`` (unfolded through its mirrors)."""
+    return unfold_points(real_position_m, mirror_chain(scene, marker))
+
+
+def marker_crops(scene: Scene, *, margin_px: int = CROP_MARGIN_PX) -> list[CropSpec]:
+    """A crop for every marker around its predicted image, inside the sensor."""
+    w, h = scene.sensor.resolution_px
+    crops = []
+    for m in scene_layout(scene).markers:
+        size = 2 * math.ceil((m.apparent_diameter_px * 1.15 + 2 * margin_px) / 2)
+        u0 = min(max(round(m.u_px) - size // 2, 0), w - size)
+        v0 = min(max(round(m.v_px) - size // 2, 0), h - size)
+        crops.append(CropSpec(int(u0), int(v0), size, size))
+    return crops
+
+
+def render_crop(
+    mi: ModuleType,
+    scene: Scene,
+    marker: Marker,
+    virtual_m: np.ndarray,
+    crop: CropSpec,
+    *,
+    spp: int,
+    seed: int,
+    camera: CameraModel | None = None,
+) -> np.ndarray:
+    """Radiance image of ``marker`` (at virtual position ``virtual_m``) in ``crop``."""
+    d = marker_scene_dict(
+        mi,
+        scene,
+        marker,
+        np.asarray(virtual_m, float),
+        crop,
+        spp=spp,
+        seed=seed,
+        camera_position_m=None if camera is None else np.asarray(camera.position_m),
+        camera_rotation=None if camera is None else camera.rotation,
+        radiance=scene.illumination.radiance,
+    )
+    img = np.array(mi.render(mi.load_dict(d)), dtype=np.float32)[..., 0]
+    return img * np.float32(photometric_factor(scene, marker))
+
+
+def render_appearances(
+    mi: ModuleType,
+    scene: Scene,
+    *,
+    spp: int,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[MarkerAppearance]:
+    """Render every marker once at rest (the fast path's physical input)."""
+    cam = camera_model(scene)
+    out = []
+    crops = marker_crops(scene)
+    for i, (mk, crop) in enumerate(zip(scene.markers, crops, strict=True)):
+        virt = virtual_position(scene, mk, mk.position_m)
+        img = render_crop(mi, scene, mk, virt, crop, spp=spp, seed=seed + 7919 * i)
+        uv = cam.project(virt)
+        out.append(MarkerAppearance(mk.id, img, crop, (float(uv[0]), float(uv[1]))))
+        if progress:
+            progress(i + 1, len(scene.markers))
+    return out

@@ -1,0 +1,180 @@
+"""Frame sequences: markers moved by their exact motion (fast) or re-rendered (full).
+
+Fast path: each marker's appearance is rendered once at rest (Mitsuba, physically); a
+frame then places it at the sub-pixel image position of the marker's true 3-D position,
+by linear interpolation — which moves an image's intensity centroid by exactly the shift
+— averaged over sub-samples of the exposure (motion blur). Full path: every frame is
+rendered by Mitsuba at the sub-exposure positions (spp shared between them). Both then go
+through the same sensor model with a seeded generator per frame, so the same scene and
+seed give the same frames bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from types import ModuleType
+
+import cv2
+import numpy as np
+
+from twin.optics.camera import CameraModel
+from twin.optics.mirrors import unfold_points
+from twin.optics.view import camera_model, mirror_chain
+from twin.render.appearance import MarkerAppearance, render_crop, virtual_position
+from twin.render.sensor_model import SensorResponse
+from twin.scene.models import Scene
+from twin.structure.simulate import GroundTruth
+
+
+def _rot(axis: int, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    r = np.eye(3)
+    i, j = [(1, 2), (0, 2), (0, 1)][axis]
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def camera_at(scene: Scene, t_s: float, base: CameraModel | None = None) -> CameraModel:
+    """The camera at time t: the scene's pose with its sway (pitch, yaw) applied."""
+    cam = base or camera_model(scene)
+    pitch_amp, yaw_amp = scene.camera.sway_amplitude_rad
+    if pitch_amp == 0 and yaw_amp == 0:
+        return cam
+    w = 2 * np.pi * scene.camera.sway_frequency_hz * t_s
+    delta = _rot(0, pitch_amp * np.sin(w)) @ _rot(1, yaw_amp * np.cos(w))
+    return CameraModel(
+        cam.position_m,
+        delta @ cam.rotation,
+        cam.image_distance_m,
+        cam.pixel_pitch_m,
+        cam.resolution_px,
+    )
+
+
+def sub_exposure_times(scene: Scene, t_frame_s: float, samples: int) -> np.ndarray:
+    """Mid-points of ``samples`` equal parts of the exposure starting at ``t_frame_s``."""
+    return t_frame_s + (np.arange(samples) + 0.5) / samples * scene.camera.exposure_s
+
+
+def marker_positions_at(gt: GroundTruth, times_s: np.ndarray) -> np.ndarray:
+    """Real marker positions at arbitrary times (linear between samples), (T, M, 3)."""
+    t = np.asarray(times_s, float)
+    i = np.clip(np.searchsorted(gt.times_s, t) - 1, 0, len(gt.times_s) - 2)
+    w = np.clip((t - gt.times_s[i]) / (gt.times_s[i + 1] - gt.times_s[i]), 0.0, 1.0)
+    d = gt.marker_displacement_m
+    disp = (1 - w)[:, None, None] * d[i] + w[:, None, None] * d[i + 1]
+    return gt.marker_rest_m[None] + disp
+
+
+@dataclass
+class FrameRenderer:
+    """Produces the ROI frames of a scene from its ground truth."""
+
+    scene: Scene
+    appearances: list[MarkerAppearance]
+    seed: int = 0
+    exposure_samples: int = 3
+
+    def __post_init__(self) -> None:
+        self.sensor = SensorResponse.from_scene(self.scene)
+        self.roi = self.scene.sensor.roi_box
+        self.camera = camera_model(self.scene)
+        self.chains = [mirror_chain(self.scene, m) for m in self.scene.markers]
+
+    def _blank(self) -> np.ndarray:
+        _, _, w, h = self.roi
+        return np.full((h, w), self.scene.illumination.background_radiance, np.float32)
+
+    def _add(self, frame: np.ndarray, img: np.ndarray, u0: int, v0: int) -> None:
+        ru, rv, w, h = self.roi
+        x0, y0 = u0 - ru, v0 - rv
+        xs, ys = max(x0, 0), max(y0, 0)
+        xe, ye = min(x0 + img.shape[1], w), min(y0 + img.shape[0], h)
+        if xe > xs and ye > ys:
+            frame[ys:ye, xs:xe] += img[ys - y0 : ye - y0, xs - x0 : xe - x0]
+
+    def radiance_fast(self, gt: GroundTruth, k: int) -> np.ndarray:
+        """Noise-free radiance of frame k by the fast path."""
+        times = sub_exposure_times(self.scene, gt.times_s[k], self.exposure_samples)
+        pos = marker_positions_at(gt, times)
+        frame = self._blank()
+        cams = [camera_at(self.scene, t, self.camera) for t in times]
+        for j, app in enumerate(self.appearances):
+            virt = unfold_points(pos[:, j], self.chains[j])  # (samples, 3)
+            acc = np.zeros_like(app.image)
+            for s, cam in enumerate(cams):
+                uv = cam.project(virt[s])
+                du, dv = uv[0] - app.rest_uv_px[0], uv[1] - app.rest_uv_px[1]
+                m = np.float32([[1, 0, du], [0, 1, dv]])
+                acc += cv2.warpAffine(
+                    app.image,
+                    m,
+                    app.image.shape[::-1],
+                    flags=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=0,
+                )
+            self._add(frame, acc / len(times), app.crop.u0, app.crop.v0)
+        return frame
+
+    def radiance_full(self, mi: ModuleType, gt: GroundTruth, k: int, *, spp: int) -> np.ndarray:
+        """Noise-free radiance of frame k rendered by Mitsuba at every sub-exposure time."""
+        times = sub_exposure_times(self.scene, gt.times_s[k], self.exposure_samples)
+        pos = marker_positions_at(gt, times)
+        frame = self._blank()
+        per = max(1, spp // len(times))
+        for j, app in enumerate(self.appearances):
+            mk = self.scene.markers[j]
+            acc = np.zeros_like(app.image)
+            for s, t in enumerate(times):
+                cam = camera_at(self.scene, t)
+                virt = virtual_position(self.scene, mk, pos[s, j])
+                acc += render_crop(
+                    mi,
+                    self.scene,
+                    mk,
+                    virt,
+                    app.crop,
+                    spp=per,
+                    seed=self.seed + 104729 * k + 7919 * j + s,
+                    camera=cam,
+                )
+            self._add(frame, acc / len(times), app.crop.u0, app.crop.v0)
+        return frame
+
+    def expose(self, radiance: np.ndarray, k: int) -> np.ndarray:
+        """The sensor's read-out of frame k (its own seeded noise stream)."""
+        rng = np.random.default_rng([self.seed, k])
+        ru, rv, _, _ = self.roi
+        boxes = [
+            (a.crop.v0 - rv, a.crop.u0 - ru, a.crop.height, a.crop.width) for a in self.appearances
+        ]
+        return self.sensor.expose(
+            radiance,
+            self.scene.camera.exposure_s,
+            rng,
+            background=self.scene.illumination.background_radiance,
+            boxes=boxes,
+        )
+
+    def frames(
+        self,
+        gt: GroundTruth,
+        indices: range,
+        *,
+        mode: str = "fast",
+        mi: ModuleType | None = None,
+        spp: int = 64,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield (frame index, uint8 frame) for ``indices``."""
+        for n, k in enumerate(indices):
+            rad = (
+                self.radiance_fast(gt, k)
+                if mode == "fast"
+                else self.radiance_full(mi, gt, k, spp=spp)
+            )
+            yield k, self.expose(rad, k)
+            if progress:
+                progress(n + 1, len(indices))

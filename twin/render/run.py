@@ -1,0 +1,133 @@
+"""Render a scene's frame sequence to disk: PNG frames, ground truth and metadata."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from twin.backend import load_mitsuba
+from twin.errors import TwinError
+from twin.render.appearance import photometric_factor, render_appearances
+from twin.render.frames import FrameRenderer
+from twin.scene.io import save_scene
+from twin.scene.models import Scene
+from twin.structure.simulate import GroundTruth, save_ground_truth, simulate
+
+_WORKER: dict = {}
+
+
+def parse_frames(spec: str | None, total: int) -> range:
+    """``START:STOP`` (either side optional) → range of frame indices within ``total``."""
+    if not spec:
+        return range(total)
+    try:
+        a, b = spec.split(":", 1) if ":" in spec else (spec, str(int(spec) + 1))
+        start = int(a) if a else 0
+        stop = int(b) if b else total
+    except ValueError:
+        raise TwinError(f"--frames: {spec!r} is not START:STOP") from None
+    if not 0 <= start < stop <= total:
+        raise TwinError(f"--frames: {spec!r} is outside the record's 0:{total} frames")
+    return range(start, stop)
+
+
+def write_png(path: Path, frame: np.ndarray) -> None:
+    """Write an image atomically (temporary file, then rename)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    try:
+        if not cv2.imwrite(tmp, frame):
+            raise TwinError(f"{path}: could not write the frame")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _init_worker(renderer: FrameRenderer, gt: GroundTruth, folder: str) -> None:
+    _WORKER.update(renderer=renderer, gt=gt, folder=Path(folder))
+
+
+def _fast_frame(k: int) -> int:
+    r, gt, folder = _WORKER["renderer"], _WORKER["gt"], _WORKER["folder"]
+    write_png(folder / f"frame_{k:06d}.png", r.expose(r.radiance_fast(gt, k), k))
+    return k
+
+
+def render_run(
+    scene: Scene,
+    out_dir: str | os.PathLike[str],
+    *,
+    frames: str | None = None,
+    mode: str = "fast",
+    spp: int = 128,
+    seed: int = 0,
+    workers: int = 1,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict:
+    """Simulate, render and write a run; returns the metadata written to ``render.json``."""
+    if mode not in ("fast", "full"):
+        raise TwinError(f"--mode: {mode!r} is not 'fast' or 'full'")
+    out = Path(out_dir)
+    frame_dir = out / "frames"
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    gt, _, _ = simulate(scene)
+    indices = parse_frames(frames, len(gt.times_s))
+    save_ground_truth(gt, out)
+    save_scene(scene, out / "scene.toml")
+    mi = load_mitsuba("llvm_ad_mono")
+    apps = render_appearances(
+        mi,
+        scene,
+        spp=spp,
+        seed=seed,
+        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
+    )
+    renderer = FrameRenderer(scene, apps, seed=seed)
+    done = 0
+    if mode == "fast" and workers > 1:
+        with ProcessPoolExecutor(
+            workers, initializer=_init_worker, initargs=(renderer, gt, str(frame_dir))
+        ) as pool:
+            for _ in pool.map(_fast_frame, indices, chunksize=16):
+                done += 1
+                if progress:
+                    progress("frames", done, len(indices))
+    else:
+        for k, frame in renderer.frames(gt, indices, mode=mode, mi=mi, spp=spp):
+            write_png(frame_dir / f"frame_{k:06d}.png", frame)
+            done += 1
+            if progress:
+                progress("frames", done, len(indices))
+    meta = {
+        "scene": scene.name,
+        "mode": mode,
+        "spp": spp,
+        "seed": seed,
+        "frames": [indices.start, indices.stop],
+        "frame_rate_hz": scene.camera.frame_rate_hz,
+        "roi_px": list(scene.sensor.roi_box),
+        "frame_files": "frames/frame_{index:06d}.png",
+        "markers": [
+            {
+                "id": a.marker_id,
+                "crop_px": [a.crop.u0, a.crop.v0, a.crop.width, a.crop.height],
+                "rest_uv_px": list(a.rest_uv_px),
+                "photometric_factor": photometric_factor(scene, m),
+                "peak_mean_dn": float(
+                    renderer.sensor.mean_dn(a.image, scene.camera.exposure_s).max()
+                ),
+            }
+            for a, m in zip(apps, scene.markers, strict=True)
+        ],
+    }
+    (out / "render.json").write_text(json.dumps(meta, indent=2))
+    return meta

@@ -1,0 +1,118 @@
+"""Sensor: photo-electrons from rendered radiance, shot and read noise, full well, 8-bit ADC."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.scene.models import Scene
+
+
+@dataclass(frozen=True)
+class SensorResponse:
+    """How a pixel turns scene radiance into a digital number.
+
+    mean e⁻ = radiance · electrons_per_radiance_s · exposure; then Poisson shot noise,
+    Gaussian read noise, clipping at the full well, gain = (2^bits − 1) / full well DN/e⁻,
+    the dark (black) level, rounding and saturation.
+    """
+
+    electrons_per_radiance_s: float
+    full_well_e: float
+    read_noise_e: float
+    dark_level_dn: float
+    bits: int = 8
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> SensorResponse:
+        s = scene.sensor
+        return cls(
+            s.electrons_per_radiance_s, s.full_well_e, s.read_noise_e, s.dark_level_dn, s.bit_depth
+        )
+
+    @property
+    def max_dn(self) -> int:
+        return 2**self.bits - 1
+
+    @property
+    def gain_dn_per_e(self) -> float:
+        return self.max_dn / self.full_well_e
+
+    def mean_dn(self, radiance: np.ndarray, exposure_s: float) -> np.ndarray:
+        """Noise-free expected value in DN (before rounding), for calibration and checks."""
+        e = np.minimum(radiance * self.electrons_per_radiance_s * exposure_s, self.full_well_e)
+        return np.minimum(e * self.gain_dn_per_e + self.dark_level_dn, self.max_dn)
+
+    @property
+    def dtype(self) -> type:
+        return np.uint8 if self.bits == 8 else np.uint16
+
+    def _read_out(self, mean_e: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Shot + read noise → DN. The sum of Poisson(λ) shot noise and N(0, σ²) read noise
+        is drawn as N(λ, λ + σ²): exact in mean and variance; at 8 bits one DN is
+        full_well/255 ≈ 53 e⁻, so the Poisson skew (λ^-1/2) is far below one level where it
+        is not already hidden by the 13 e⁻ read noise."""
+        lam = np.asarray(mean_e, dtype=np.float32)
+        z = rng.standard_normal(lam.shape, dtype=np.float32)
+        e = lam + np.sqrt(lam + np.float32(self.read_noise_e**2)) * z
+        np.clip(e, 0.0, self.full_well_e, out=e)
+        dn = np.rint(e * np.float32(self.gain_dn_per_e) + np.float32(self.dark_level_dn))
+        return np.clip(dn, 0, self.max_dn).astype(self.dtype)
+
+    def level_distribution(self, mean_e: float) -> np.ndarray:
+        """Probability of each DN for a pixel with ``mean_e`` expected electrons (exact:
+        Poisson shot noise ⊗ Gaussian read noise, clipped, gained, offset and rounded)."""
+        from scipy.stats import norm, poisson
+
+        lo, hi = poisson.ppf([1e-12, 1 - 1e-12], mean_e) if mean_e > 0 else (0, 0)
+        k = np.arange(int(lo), int(hi) + 1)
+        pk = poisson.pmf(k, mean_e) if mean_e > 0 else np.ones(1)
+        edges = (np.arange(self.max_dn + 2) - 0.5 - self.dark_level_dn) / self.gain_dn_per_e
+        sigma = max(self.read_noise_e, 1e-9)
+        cdf = norm.cdf((edges[None, :] - k[:, None]) / sigma)  # P(e < edge) per k
+        cdf[:, 0], cdf[:, -1] = 0.0, 1.0  # clipping into the first and last level
+        cdf = np.where(edges[None, :] > self.full_well_e, 1.0, cdf)  # full-well clip
+        return pk @ np.diff(cdf, axis=1)
+
+    def expose(
+        self,
+        radiance: np.ndarray,
+        exposure_s: float,
+        rng: np.random.Generator,
+        *,
+        background: float = 0.0,
+        boxes: list[tuple[int, int, int, int]] | None = None,
+    ) -> np.ndarray:
+        """One noisy read-out of a radiance image → unsigned integer frame.
+
+        With ``boxes`` ((row0, col0, height, width) regions that hold everything brighter
+        than the uniform ``background``), pixels outside them are drawn from the
+        background's exact DN distribution through an inverse-CDF table of 16-bit uniforms,
+        and only the boxes get explicit noise. Without boxes every pixel is explicit.
+        """
+        scale = np.float32(self.electrons_per_radiance_s * exposure_s)
+        if boxes is None:
+            return self._read_out(np.clip(radiance, 0.0, None) * scale, rng)
+        table = self._table(float(background) * float(scale))
+        u = rng.integers(0, 65536, size=radiance.shape, dtype=np.uint16)
+        out = np.take(table, u)
+        h, w = radiance.shape
+        for r0, c0, bh, bw in boxes:
+            r0, c0 = max(r0, 0), max(c0, 0)
+            r1, c1 = min(r0 + bh, h), min(c0 + bw, w)
+            if r1 > r0 and c1 > c0:
+                out[r0:r1, c0:c1] = self._read_out(radiance[r0:r1, c0:c1] * scale, rng)
+        return out
+
+    def _table(self, mean_e: float) -> np.ndarray:
+        key = round(mean_e, 6)
+        cache = self.__dict__.setdefault("_tables", {})
+        if key not in cache:
+            cdf = np.cumsum(self.level_distribution(mean_e))
+            cache[key] = (
+                np.searchsorted(cdf, (np.arange(65536) + 0.5) / 65536)
+                .clip(0, self.max_dn)
+                .astype(self.dtype)
+            )
+        return cache[key]
