@@ -50,7 +50,8 @@ def binarised_diameter(disk_radius: float, blur_radius: float, threshold: float)
     if blur_radius <= 0:
         return 2 * disk_radius
     lo, hi = max(disk_radius - blur_radius, 0.0), disk_radius + blur_radius
-    f = lambda x: (
-        float(defocused_disk_profile(np.array([x]), disk_radius, blur_radius)[0]) - threshold
-    )
+
+    def f(x):
+        return float(defocused_disk_profile(np.array([x]), disk_radius, blur_radius)[0]) - threshold
+
     return 2 * brentq(f, lo, hi, xtol=1e-9 * (hi + 1e-12))
