@@ -60,6 +60,22 @@ def _mesh_file(kind: str, diameter_m: float) -> str:
     return str(path)
 
 
+def camera_to_world(origin: np.ndarray, look: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Mitsuba's look-at matrix (columns: left, up, forward, origin), built in float64.
+
+    ``ScalarTransform4f.look_at`` forms ``target − origin`` in single precision; with the
+    camera ~10³ m from the origin of the (scaled) local scene that tilts the view by
+    ~0.1 px. Building the rotation in double precision avoids it.
+    """
+    fwd = look / np.linalg.norm(look)
+    left = np.cross(up, fwd)
+    left /= np.linalg.norm(left)
+    new_up = np.cross(fwd, left)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, fwd, origin
+    return m
+
+
 def camera_lens(scene: Scene) -> tuple[float, float]:
     """Image distance f_img used for the field of view, and the Mitsuba aperture radius."""
     lens = scene.lens
@@ -117,7 +133,9 @@ def marker_scene_dict(
         "fov_axis": "x",
         "aperture_radius": ap_r,
         "focus_distance": scene.lens.focus_distance_m * k,
-        "to_world": T().look_at(origin=rel_cam.tolist(), target=(rel_cam + look).tolist(), up=up),
+        "to_world": T(
+            camera_to_world(rel_cam, np.asarray(look, float), np.asarray(up, float)).tolist()
+        ),
         "film": {
             "type": "hdrfilm",
             "width": w_px,

@@ -1,0 +1,223 @@
+"""Rendering: the camera and marker images against the optics, the fast path against full
+renders, photometry, the sensor and determinism. Renders are small crops at modest spp."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from twin.backend import load_mitsuba
+from twin.optics.dof import blur_diameter, image_scale
+from twin.optics.layout import scene_layout
+from twin.optics.psf import binarised_diameter
+from twin.optics.view import camera_model
+from twin.render.appearance import (
+    photometric_factor,
+    render_appearances,
+    render_crop,
+    virtual_position,
+)
+from twin.render.frames import FrameRenderer, camera_at
+from twin.render.mitsuba_scene import CropSpec
+from twin.render.sensor_model import SensorResponse
+from twin.scene import load_scene
+from twin.structure.simulate import simulate
+
+PITCH = 5.5e-6
+
+
+@pytest.fixture(scope="module")
+def mi():
+    return load_mitsuba("llvm_ad_mono")
+
+
+def single_marker_scene(distance_m: float, kind: str, scale_model: str = "pinhole"):
+    """The cc_truss camera with one marker on the optical axis at ``distance_m``."""
+    sc = load_scene("cc_truss")
+    cam = np.array(sc.camera.position_m)
+    axis = np.array(sc.camera.look_at_m) - cam
+    pos = cam + axis / np.linalg.norm(axis) * distance_m
+    mk = sc.markers[4].model_copy(
+        update={"kind": kind, "attach_m": tuple(pos), "jig_offset_m": (0.0, 0.0, 0.0)}
+    )
+    lens = sc.lens.model_copy(update={"scale_model": scale_model})
+    return sc.model_copy(
+        update={
+            "markers": (mk,),
+            "lens": lens,
+            "mirrors": (),
+            "illumination": sc.illumination.model_copy(update={"beam_splitter": None}),
+        }
+    )
+
+
+def crop_around(uv, size):
+    return CropSpec(int(round(uv[0])) - size // 2, int(round(uv[1])) - size // 2, size, size)
+
+
+def centroid(img, crop):
+    ys, xs = np.mgrid[: img.shape[0], : img.shape[1]]
+    w = img / img.sum()
+    return np.array([(w * xs).sum() + crop.u0, (w * ys).sum() + crop.v0])
+
+
+@pytest.mark.parametrize("kind", ["led", "corner_cube"])
+def test_apparent_diameter_matches_the_thin_lens_at_the_threshold(mi, kind):
+    errors = {}
+    for d in (7.3, 9.3, 11.3):
+        sc = single_marker_scene(d, kind)
+        mk = sc.markers[0]
+        uv = camera_model(sc).project(mk.position_m)
+        crop = crop_around(uv, 136)
+        img = render_crop(mi, sc, mk, mk.position_m, crop, spp=128, seed=1)
+        plateau = np.median(img[img > 0.5 * img.max()])
+        measured = 2 / np.sqrt(np.pi) * np.sqrt((img > 0.08 * plateau).sum())  # Eq. (3.8)
+        a = float(image_scale(d, 0.41, 9.3)) * mk.diameter_m / PITCH / 2
+        b = float(blur_diameter(d, 0.41, 32, 9.3)) / PITCH / 2
+        errors[d] = measured - binarised_diameter(a, b, 0.08)
+        eq_3_5 = 2 * (a + b)
+        assert measured < eq_3_5 or d == 9.3  # Eq. 3.5 counts the whole blur skirt
+    assert max(abs(e) for e in errors.values()) < 1.0, errors
+
+
+@pytest.mark.parametrize("scale_model", ["pinhole", "thin_lens"])
+def test_ten_millimetre_jig_gives_the_scaling_factor(mi, scale_model):
+    """§2.4.3.1 / §3.3.3: a 10 mm vertical stage motion, rendered, gives the scaling factor
+    within 0.5 % of the camera model's value."""
+    for d in (7.3, 11.3):
+        sc = single_marker_scene(d, "corner_cube", scale_model)
+        mk = sc.markers[0]
+        cam = camera_model(sc)
+        pos = []
+        for dy in (0.0, 0.010):
+            p = mk.position_m + np.array([0.0, dy, 0.0])
+            crop = crop_around(cam.project(p), 128)
+            pos.append(centroid(render_crop(mi, sc, mk, p, crop, spp=96, seed=2), crop))
+        shift = np.linalg.norm(pos[1] - pos[0])
+        expected = 1e-3 * scene_layout(sc).markers[0].sf_vertical_projection_mm_per_px
+        assert 0.010 / shift == pytest.approx(expected, rel=5e-3)
+
+
+@pytest.fixture(scope="module")
+def moving_pair():
+    """The dual-side scene reduced to markers 4 (direct) and 13 (through both mirrors)."""
+    sc = load_scene("dual_side_truss")
+    sc = sc.model_copy(update={"markers": (sc.markers[4], sc.markers[13])})
+    gt, _, _ = simulate(sc)
+    return sc, gt
+
+
+def test_fast_path_matches_full_renders(mi, moving_pair):
+    sc, gt = moving_pair
+    apps = render_appearances(mi, sc, spp=256, seed=3)
+    fr = FrameRenderer(sc, apps, seed=3)
+    ru, rv, _, _ = sc.sensor.roi_box
+    diffs = []
+    for k in (123, 126, 131):  # just after the tap at 0.5 s: fast motion, motion blur
+        fast, full = fr.radiance_fast(gt, k), fr.radiance_full(mi, gt, k, spp=384)
+        for app in apps:
+            box = (
+                slice(app.crop.v0 - rv, app.crop.v0 - rv + app.crop.height),
+                slice(app.crop.u0 - ru, app.crop.u0 - ru + app.crop.width),
+            )
+            diffs.append(centroid(fast[box], app.crop) - centroid(full[box], app.crop))
+    moved = np.abs(gt.marker_displacement_m[[123, 126, 131]]).max()
+    assert moved > 1e-4  # the check set really moves (> 0.1 mm)
+    rms = float(np.sqrt(np.mean(np.square(diffs))))
+    assert rms < 0.02, rms
+
+
+def test_same_seed_same_frames(mi, moving_pair):
+    sc, gt = moving_pair
+    apps = render_appearances(mi, sc, spp=16, seed=5)
+    again = render_appearances(mi, sc, spp=16, seed=5)
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(apps, again, strict=True))
+    f1 = FrameRenderer(sc, apps, seed=5).expose(
+        FrameRenderer(sc, apps, seed=5).radiance_fast(gt, 130), 130
+    )
+    f2 = FrameRenderer(sc, again, seed=5).expose(
+        FrameRenderer(sc, again, seed=5).radiance_fast(gt, 130), 130
+    )
+    f3 = FrameRenderer(sc, apps, seed=6).expose(
+        FrameRenderer(sc, apps, seed=6).radiance_fast(gt, 130), 130
+    )
+    assert np.array_equal(f1, f2) and not np.array_equal(f1, f3)
+
+
+def test_peak_brightness_direct_and_through_the_mirrors(mi):
+    """Fig. 3.12: peaks 115–128 on the direct side, 105–120 through the mirrors."""
+    sc = load_scene("dual_side_truss")
+    apps = render_appearances(mi, sc, spp=16)
+    sensor = SensorResponse.from_scene(sc)
+    peak = {
+        a.marker_id: float(np.percentile(sensor.mean_dn(a.image, sc.camera.exposure_s), 99))
+        for a in apps
+    }
+    direct = [peak[m.id] for m in sc.markers if not m.view]
+    mirror = [peak[m.id] for m in sc.markers if m.view]
+    assert 115 <= min(direct) and max(direct) <= 128
+    assert 105 <= min(mirror) and max(mirror) <= 120
+    assert np.mean(mirror) < np.mean(direct)
+    assert photometric_factor(sc, sc.markers[0]) == pytest.approx(0.25)
+    assert photometric_factor(sc, sc.markers[9]) == pytest.approx(0.25 * 0.95**2)
+
+
+def test_sensor_model():
+    s = SensorResponse(1.21e7, 13500, 13, 2)
+    dist = s.level_distribution(0.0)
+    assert dist.sum() == pytest.approx(1.0) and int(np.argmax(dist)) == 2
+    rng = np.random.default_rng(0)
+    flat = np.full((300, 300), 0.05, np.float32)
+    lut = s.expose(flat, 0.002, rng, background=0.05, boxes=[])
+    explicit = s.expose(flat, 0.002, rng)
+    assert lut.mean() == pytest.approx(explicit.mean(), abs=0.02)
+    assert lut.std() == pytest.approx(explicit.std(), rel=0.03)
+    assert s.expose(np.full((4, 4), 10.0, np.float32), 0.002, rng).min() == 255  # saturates
+    assert s.mean_dn(np.float32(0.25), 0.002) == pytest.approx(
+        2 + 0.25 * 1.21e7 * 0.002 * 255 / 13500
+    )
+
+
+def test_camera_sway_moves_every_marker_alike():
+    sc = load_scene("dual_side_truss")
+    sway = sc.camera.model_copy(
+        update={"sway_amplitude_rad": (2e-5, 1e-5), "sway_frequency_hz": 3.0}
+    )
+    sc = sc.model_copy(update={"camera": sway})
+    fid = sc.markers[0]  # a fiducial on the front pedestal: only the camera moves it
+    p = virtual_position(sc, fid, fid.position_m)
+    uv = np.array([camera_at(sc, t).project(p) for t in np.linspace(0, 1 / 3, 20)])
+    span = uv.max(axis=0) - uv.min(axis=0)
+    f_px = 0.41 / PITCH
+    assert span[1] == pytest.approx(2 * 2e-5 * f_px, rel=0.05)
+    assert span[0] == pytest.approx(2 * 1e-5 * f_px, rel=0.05)
+
+
+def test_render_command_writes_frames_and_truth(cli, tmp_path):
+    out = tmp_path / "run"
+    res = cli(
+        "render",
+        "dual_side_truss",
+        "--out",
+        str(out),
+        "--frames",
+        "118:126",
+        "--spp",
+        "8",
+        "--workers",
+        "1",
+    )
+    assert res.code == 0, res.err
+    pngs = sorted((out / "frames").iterdir())
+    assert [p.name for p in pngs] == [f"frame_{k:06d}.png" for k in range(118, 126)]
+    frame = cv2.imread(str(pngs[0]), cv2.IMREAD_UNCHANGED)
+    assert frame.shape == (2048, 752) and frame.dtype == np.uint8
+    assert 100 < frame.max() < 140 and np.median(frame) == 2  # dark background level
+    meta = json.loads((out / "render.json").read_text())
+    assert len(meta["markers"]) == 18 and meta["frames"] == [118, 126]
+    assert (out / "ground_truth.npz").exists() and (out / "scene.toml").exists()
+    bad = cli("render", "dual_side_truss", "--out", str(out), "--frames", "5:99999")
+    assert bad.code == 2 and "--frames" in bad.err
