@@ -55,7 +55,7 @@ def single_marker_scene(distance_m: float, kind: str, scale_model: str = "pinhol
 
 
 def crop_around(uv, size):
-    return CropSpec(int(round(uv[0])) - size // 2, int(round(uv[1])) - size // 2, size, size)
+    return CropSpec(round(uv[0]) - size // 2, round(uv[1]) - size // 2, size, size)
 
 
 def centroid(img, crop):
