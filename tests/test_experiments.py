@@ -20,6 +20,7 @@ EXPERIMENTS = [
     "fig_3_13b",
     "table_3_4",
     "girder_trucks",
+    "fig_3_11_3_12",
 ]
 
 
@@ -42,6 +43,14 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
         assert max(abs(float(r["difference_mm_per_px"])) for r in rows) < 1e-5
     if name == "table_3_2":
         assert [r["agrees"] for r in rows] == ["False", "True", "True", "False", "False", "True"]
+    if name == "fig_3_11_3_12":
+        err = [abs(float(r["diameter_px"]) - float(r["thin_lens_px"])) for r in rows]
+        assert max(err) < 1.0
+        peaks = {r["side"]: [] for r in rows}
+        for r in rows:
+            peaks[r["side"]].append(int(r["peak_dn"]))
+        assert 115 <= min(peaks["right"]) <= max(peaks["right"]) <= 128
+        assert 105 <= min(peaks["left"]) <= max(peaks["left"]) <= 120
     if name == "fig_3_13b":
         px = [float(r["px_per_10mm"]) for r in rows]
         assert max(px) == pytest.approx(104.8, rel=3e-3)

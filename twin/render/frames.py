@@ -27,6 +27,10 @@ from twin.scene.models import Scene
 from twin.structure.simulate import GroundTruth
 
 
+#: Below this image motion during one exposure (px) a marker is drawn once, unblurred.
+STILL_PX = 0.05
+
+
 def _rot(axis: int, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     r = np.eye(3)
@@ -95,19 +99,29 @@ class FrameRenderer:
             frame[ys:ye, xs:xe] += img[ys - y0 : ye - y0, xs - x0 : xe - x0]
 
     def radiance_fast(self, gt: GroundTruth, k: int) -> np.ndarray:
-        """Noise-free radiance of frame k by the fast path."""
+        """Noise-free radiance of frame k by the fast path.
+
+        A marker whose image moves less than ``STILL_PX`` during the exposure is placed
+        once at its mid-exposure position (for motion that slow the box blur changes
+        neither the centroid nor the shape measurably); otherwise the image is averaged
+        over ``exposure_samples`` sub-exposure positions.
+        """
         times = sub_exposure_times(self.scene, gt.times_s[k], self.exposure_samples)
         pos = marker_positions_at(gt, times)
         frame = self._blank()
         cams = [camera_at(self.scene, t, self.camera) for t in times]
+        mid = len(times) // 2
         for j, app in enumerate(self.appearances):
             virt = unfold_points(pos[:, j], self.chains[j])  # (samples, 3)
-            acc = np.zeros_like(app.image)
-            for s, cam in enumerate(cams):
-                uv = cam.project(virt[s])
-                du, dv = uv[0] - app.rest_uv_px[0], uv[1] - app.rest_uv_px[1]
-                m = np.float32([[1, 0, du], [0, 1, dv]])
-                acc += cv2.warpAffine(
+            uvs = np.array([cam.project(v) for cam, v in zip(cams, virt, strict=True)])
+            if np.abs(uvs[-1] - uvs[0]).max() < STILL_PX:
+                uvs = uvs[mid : mid + 1] if len(uvs) % 2 else uvs.mean(axis=0, keepdims=True)
+            acc = None
+            for uv in uvs:
+                m = np.float32(
+                    [[1, 0, uv[0] - app.rest_uv_px[0]], [0, 1, uv[1] - app.rest_uv_px[1]]]
+                )
+                img = cv2.warpAffine(
                     app.image,
                     m,
                     app.image.shape[::-1],
@@ -115,7 +129,8 @@ class FrameRenderer:
                     borderMode=cv2.BORDER_CONSTANT,
                     borderValue=0,
                 )
-            self._add(frame, acc / len(times), app.crop.u0, app.crop.v0)
+                acc = img if acc is None else acc + img
+            self._add(frame, acc / len(uvs) if len(uvs) > 1 else acc, app.crop.u0, app.crop.v0)
         return frame
 
     def radiance_full(self, mi: ModuleType, gt: GroundTruth, k: int, *, spp: int) -> np.ndarray:

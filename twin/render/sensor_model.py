@@ -56,7 +56,7 @@ class SensorResponse:
         lam = np.asarray(mean_e, dtype=np.float32)
         z = rng.standard_normal(lam.shape, dtype=np.float32)
         e = lam + np.sqrt(lam + np.float32(self.read_noise_e**2)) * z
-        np.clip(e, 0.0, self.full_well_e, out=e)
+        np.minimum(e, np.float32(self.full_well_e), out=e)  # read noise may go below 0 e⁻
         dn = np.rint(e * np.float32(self.gain_dn_per_e) + np.float32(self.dark_level_dn))
         return np.clip(dn, 0, self.max_dn).astype(self.dtype)
 
@@ -87,16 +87,23 @@ class SensorResponse:
         """One noisy read-out of a radiance image → unsigned integer frame.
 
         With ``boxes`` ((row0, col0, height, width) regions that hold everything brighter
-        than the uniform ``background``), pixels outside them are drawn from the
-        background's exact DN distribution through an inverse-CDF table of 16-bit uniforms,
-        and only the boxes get explicit noise. Without boxes every pixel is explicit.
+        than the uniform ``background``), pixels outside them are drawn exactly from the
+        background's DN distribution: every pixel starts at the most likely level and a
+        Poisson number of uniformly placed "hits" (mean −N·ln(1 − p), p the probability of
+        any other level) re-draws the hit pixels from the other levels, which makes each
+        pixel independent with exactly that distribution (Poissonisation). Only the boxes
+        get explicit noise. Without boxes every pixel is explicit.
         """
         scale = np.float32(self.electrons_per_radiance_s * exposure_s)
         if boxes is None:
             return self._read_out(np.clip(radiance, 0.0, None) * scale, rng)
-        table = self._table(float(background) * float(scale))
-        u = rng.integers(0, 65536, size=radiance.shape, dtype=np.uint16)
-        out = np.take(table, u)
+        levels, mode, p_other, others = self._background(float(background) * float(scale))
+        out = np.full(radiance.shape, mode, dtype=self.dtype)
+        if p_other > 0:
+            n = out.size
+            hits = rng.poisson(-n * np.log1p(-p_other))
+            flat = out.reshape(-1)
+            flat[rng.integers(0, n, size=hits)] = rng.choice(levels, size=hits, p=others)
         h, w = radiance.shape
         for r0, c0, bh, bw in boxes:
             r0, c0 = max(r0, 0), max(c0, 0)
@@ -105,14 +112,16 @@ class SensorResponse:
                 out[r0:r1, c0:c1] = self._read_out(radiance[r0:r1, c0:c1] * scale, rng)
         return out
 
-    def _table(self, mean_e: float) -> np.ndarray:
+    def _background(self, mean_e: float) -> tuple[np.ndarray, int, float, np.ndarray]:
+        """Levels other than the mode, the mode, P(not mode) and the conditional p's."""
         key = round(mean_e, 6)
-        cache = self.__dict__.setdefault("_tables", {})
+        cache = self.__dict__.setdefault("_bg", {})
         if key not in cache:
-            cdf = np.cumsum(self.level_distribution(mean_e))
-            cache[key] = (
-                np.searchsorted(cdf, (np.arange(65536) + 0.5) / 65536)
-                .clip(0, self.max_dn)
-                .astype(self.dtype)
-            )
+            dist = self.level_distribution(mean_e)
+            mode = int(np.argmax(dist))
+            levels = np.array([i for i in range(len(dist)) if i != mode], dtype=self.dtype)
+            rest = np.delete(dist, mode)
+            p_other = float(rest.sum())
+            cond = rest / p_other if p_other > 0 else rest
+            cache[key] = (levels, mode, p_other, cond)
         return cache[key]

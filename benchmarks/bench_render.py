@@ -1,0 +1,81 @@
+"""Rendering benchmarks (CPU, llvm_ad_mono).
+
+Run: ``.venv/bin/python benchmarks/bench_render.py``. Prints
+- ``crop_spp_N``: seconds per physically rendered 150×150 corner-cube crop at N spp,
+  against the 16-spp crop as the baseline;
+- ``fast_path_fps``: frames per second of the fast path (render once, move exactly, motion
+  blur from 3 sub-exposure samples, sensor noise) for the 18-marker dual-side scene
+  (752×2048 frames), in one process and with 2 worker processes, against the full path
+  (every marker re-rendered per frame at 64 spp) as the baseline. Target: ≥ 240 frames/s.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from twin.backend import load_mitsuba
+from twin.optics.view import camera_model
+from twin.render.appearance import render_appearances, render_crop
+from twin.render.frames import FrameRenderer
+from twin.render.mitsuba_scene import CropSpec
+from twin.scene import load_scene
+from twin.structure.simulate import simulate
+
+_STATE: dict = {}
+
+
+def _init(renderer: FrameRenderer, gt) -> None:  # noqa: ANN001 - GroundTruth
+    _STATE.update(r=renderer, gt=gt)
+
+
+def _frame(k: int) -> int:
+    r = _STATE["r"]
+    r.expose(r.radiance_fast(_STATE["gt"], k), k)
+    return k
+
+
+def main() -> None:
+    mi = load_mitsuba("llvm_ad_mono")
+    sc = load_scene("dual_side_truss")
+    mk = sc.markers[4]
+    uv = camera_model(sc).project(mk.position_m)
+    crop = CropSpec(int(uv[0]) - 75, int(uv[1]) - 75, 150, 150)
+    render_crop(mi, sc, mk, mk.position_m, crop, spp=4, seed=0)  # compile once
+    times = {}
+    for spp in (16, 64, 256):
+        t0 = time.perf_counter()
+        for rep in range(3):
+            render_crop(mi, sc, mk, mk.position_m, crop, spp=spp, seed=rep)
+        times[spp] = (time.perf_counter() - t0) / 3
+    for spp, t in times.items():
+        print(f"crop_spp_{spp}: {t:.3f} s (baseline: {times[16]:.3f}, ratio: {times[16] / t:.2f}x)")
+
+    gt, _, _ = simulate(sc)
+    apps = render_appearances(mi, sc, spp=64)
+    fr = FrameRenderer(sc, apps)
+    frames = range(120, 600)
+    t0 = time.perf_counter()
+    for k in frames:
+        fr.expose(fr.radiance_fast(gt, k), k)
+    fps1 = len(frames) / (time.perf_counter() - t0)
+    with ProcessPoolExecutor(2, initializer=_init, initargs=(fr, gt)) as pool:
+        list(pool.map(_frame, range(0, 32)))  # warm the workers
+        t0 = time.perf_counter()
+        list(pool.map(_frame, frames, chunksize=24))
+        fps2 = len(frames) / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    fr.radiance_full(mi, gt, 130, spp=64)
+    full_fps = 1 / (time.perf_counter() - t0)
+    print(
+        f"fast_path_fps_1_process: {fps1:.1f} frames/s (baseline: {full_fps:.3f}, ratio: "
+        f"{fps1 / full_fps:.0f}x; baseline = full path)"
+    )
+    print(
+        f"fast_path_fps_2_processes: {fps2:.1f} frames/s (baseline: {full_fps:.3f}, ratio: "
+        f"{fps2 / full_fps:.0f}x; target 240)"
+    )
+
+
+if __name__ == "__main__":
+    main()
