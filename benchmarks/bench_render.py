@@ -20,12 +20,12 @@ from twin.render.appearance import render_appearances, render_crop
 from twin.render.frames import FrameRenderer
 from twin.render.mitsuba_scene import CropSpec
 from twin.scene import load_scene
-from twin.structure.simulate import simulate
+from twin.structure.simulate import GroundTruth, simulate
 
 _STATE: dict = {}
 
 
-def _init(renderer: FrameRenderer, gt) -> None:  # noqa: ANN001 - GroundTruth
+def _init(renderer: FrameRenderer, gt: GroundTruth) -> None:
     _STATE.update(r=renderer, gt=gt)
 
 

@@ -77,9 +77,10 @@ def main() -> None:
     save_figure(fig, out / "fig_3_11_3_12.png")
     print_table("Figs. 3.11 / 3.12 — rendered dual-side corner cubes", rows)
     err = [r["diameter_px"] - r["thin_lens_px"] for r in rows]
+    eq35 = np.mean([r["diameter_px"] - r["eq_3_5_px"] for r in rows])
     print(
         f"rendered − thin lens: mean {np.mean(err):+.2f} px, max |.| {np.max(np.abs(err)):.2f} px;"
-        f" rendered − Eq. 3.5: mean {np.mean([r['diameter_px'] - r['eq_3_5_px'] for r in rows]):+.2f} px"
+        f" rendered − Eq. 3.5: mean {eq35:+.2f} px"
     )
     print(f"wrote {out / 'fig_3_11_3_12.csv'} and {out / 'fig_3_11_3_12.png'}")
 

@@ -26,7 +26,6 @@ from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Scene
 from twin.structure.simulate import GroundTruth
 
-
 #: Below this image motion during one exposure (px) a marker is drawn once, unblurred.
 STILL_PX = 0.05
 
