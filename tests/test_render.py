@@ -221,3 +221,18 @@ def test_render_command_writes_frames_and_truth(cli, tmp_path):
     assert (out / "ground_truth.npz").exists() and (out / "scene.toml").exists()
     bad = cli("render", "dual_side_truss", "--out", str(out), "--frames", "5:99999")
     assert bad.code == 2 and "--frames" in bad.err
+
+
+def test_printed_targets_in_daylight(mi):
+    """Ch. 4: 60 mm speckle targets lit by the sky, on a grey backdrop."""
+    sc = load_scene("field_girder")
+    sc = sc.model_copy(update={"markers": sc.markers[1:3]})
+    apps = render_appearances(mi, sc, spp=16)
+    for app in apps:
+        img = app.image
+        corners = np.concatenate([img[:4, :4].ravel(), img[-4:, -4:].ravel()])
+        assert corners.mean() == pytest.approx(sc.illumination.background_radiance, rel=0.1)
+        c = img.shape[0] // 2
+        core = img[c - 10 : c + 10, c - 10 : c + 10]
+        assert core.std() > 0.15  # a speckle pattern, not a flat patch
+        assert 0.0 < core.min() < 0.2 and 0.6 < core.max() < 1.0  # print 0.05–0.9 × 0.9

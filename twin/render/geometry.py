@@ -94,3 +94,17 @@ def orientation_to(direction: np.ndarray) -> np.ndarray:
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return np.column_stack([x, y, z])
+
+
+def speckle_pattern(size_px: int = 256, *, speckle_fraction: float = 0.5, seed: int = 0) -> np.ndarray:
+    """A printed DIC speckle pattern: black/white, isotropic speckles ~size/10 across.
+
+    Seeded white noise, smoothed by a Gaussian and thresholded at the quantile that gives
+    ``speckle_fraction`` black; float32 reflectance in [0.05, 0.9] (toner on paper).
+    """
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(seed)
+    field = gaussian_filter(rng.standard_normal((size_px, size_px)), size_px / 40, mode="wrap")
+    black = field < np.quantile(field, speckle_fraction)
+    return np.where(black, 0.05, 0.9).astype(np.float32)

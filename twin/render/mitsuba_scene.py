@@ -34,6 +34,9 @@ COAXIAL_MARGIN = 1.3
 #: every length (camera distance, aperture, focus distance, marker) leaves the image
 #: unchanged and the offset negligible.
 SCENE_SCALE = 100.0
+#: Reflectance of the grey backdrop behind printed targets (set the scene's
+#: ``illumination.background_radiance`` to this × the daylight radiance).
+BACKDROP_REFLECTANCE = 0.2
 
 
 @dataclass(frozen=True)
@@ -198,12 +201,23 @@ def marker_scene_dict(
             "bsdf": {"type": "diffuse", "reflectance": 0.0},
             "emitter": {"type": "area", "radiance": {"type": "uniform", "value": radiance}},
         }
-    else:
+    else:  # printed target: a square of side `diameter_m` with a speckle print, daylight
+        pattern = geometry.speckle_pattern(seed=marker.id)
+        half = marker.diameter_m * k / 2
         d["marker"] = {
-            "type": "ply",
-            "filename": _mesh_file("disk", marker.diameter_m),
-            "to_world": pose,
-            "bsdf": {"type": "diffuse", "reflectance": 0.8},
+            "type": "rectangle",
+            "to_world": pose @ T().scale([half / k, half / k, 1.0]),
+            "bsdf": {"type": "diffuse",
+                     "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(pattern[..., None]),
+                                     "raw": True, "filter_type": "bilinear"}},
+        }
+        # a grey backdrop (guardrail, deck) 2 cm behind, so the crop blends into the frame's
+        # background of BACKDROP_REFLECTANCE × radiance
+        d["backdrop"] = {
+            "type": "rectangle",
+            "to_world": pose @ T().translate([0.0, 0.0, -0.02]) @ T().scale(
+                [4 * half / k, 4 * half / k, 1.0]),
+            "bsdf": {"type": "diffuse", "reflectance": BACKDROP_REFLECTANCE},
         }
         d["daylight"] = {"type": "constant", "radiance": {"type": "uniform", "value": radiance}}
     return d
