@@ -21,6 +21,7 @@ EXPERIMENTS = [
     "table_3_4",
     "girder_trucks",
     "fig_3_11_3_12",
+    "fig_3_13_render",
 ]
 
 
@@ -31,7 +32,7 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
         capture_output=True,
         text=True,
         check=False,
-        timeout=120,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{name}.csv", f"{name}.png"]
@@ -51,6 +52,9 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
             peaks[r["side"]].append(int(r["peak_dn"]))
         assert 115 <= min(peaks["right"]) <= max(peaks["right"]) <= 128
         assert 105 <= min(peaks["left"]) <= max(peaks["left"]) <= 120
+    if name == "fig_3_13_render":
+        assert max(abs(float(r["thin_error_percent"])) for r in rows) < 0.5
+        assert max(abs(float(r["pinhole_error_percent"])) for r in rows) < 0.5
     if name == "fig_3_13b":
         px = [float(r["px_per_10mm"]) for r in rows]
         assert max(px) == pytest.approx(104.8, rel=3e-3)

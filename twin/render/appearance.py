@@ -56,15 +56,20 @@ def virtual_position(scene: Scene, marker: Marker, real_position_m: np.ndarray) 
     return unfold_points(real_position_m, mirror_chain(scene, marker))
 
 
+def centered_crop(scene: Scene, uv_px: np.ndarray, size_px: int) -> CropSpec:
+    """A square crop of ``size_px`` around a pixel position, shifted to stay on the sensor."""
+    w, h = scene.sensor.resolution_px
+    u0 = min(max(round(uv_px[0]) - size_px // 2, 0), w - size_px)
+    v0 = min(max(round(uv_px[1]) - size_px // 2, 0), h - size_px)
+    return CropSpec(int(u0), int(v0), size_px, size_px)
+
+
 def marker_crops(scene: Scene, *, margin_px: int = CROP_MARGIN_PX) -> list[CropSpec]:
     """A crop for every marker around its predicted image, inside the sensor."""
-    w, h = scene.sensor.resolution_px
     crops = []
     for m in scene_layout(scene).markers:
         size = 2 * math.ceil((m.apparent_diameter_px * 1.15 + 2 * margin_px) / 2)
-        u0 = min(max(round(m.u_px) - size // 2, 0), w - size)
-        v0 = min(max(round(m.v_px) - size // 2, 0), h - size)
-        crops.append(CropSpec(int(u0), int(v0), size, size))
+        crops.append(centered_crop(scene, np.array([m.u_px, m.v_px]), size))
     return crops
 
 

@@ -96,7 +96,9 @@ def orientation_to(direction: np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def speckle_pattern(size_px: int = 256, *, speckle_fraction: float = 0.5, seed: int = 0) -> np.ndarray:
+def speckle_pattern(
+    size_px: int = 256, *, speckle_fraction: float = 0.5, seed: int = 0
+) -> np.ndarray:
     """A printed DIC speckle pattern: black/white, isotropic speckles ~size/10 across.
 
     Seeded white noise, smoothed by a Gaussian and thresholded at the quantile that gives

@@ -207,16 +207,23 @@ def marker_scene_dict(
         d["marker"] = {
             "type": "rectangle",
             "to_world": pose @ T().scale([half / k, half / k, 1.0]),
-            "bsdf": {"type": "diffuse",
-                     "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(pattern[..., None]),
-                                     "raw": True, "filter_type": "bilinear"}},
+            "bsdf": {
+                "type": "diffuse",
+                "reflectance": {
+                    "type": "bitmap",
+                    "bitmap": mi.Bitmap(pattern[..., None]),
+                    "raw": True,
+                    "filter_type": "bilinear",
+                },
+            },
         }
         # a grey backdrop (guardrail, deck) 2 cm behind, so the crop blends into the frame's
         # background of BACKDROP_REFLECTANCE × radiance
         d["backdrop"] = {
             "type": "rectangle",
-            "to_world": pose @ T().translate([0.0, 0.0, -0.02]) @ T().scale(
-                [4 * half / k, 4 * half / k, 1.0]),
+            "to_world": pose
+            @ T().translate([0.0, 0.0, -0.02])
+            @ T().scale([4 * half / k, 4 * half / k, 1.0]),
             "bsdf": {"type": "diffuse", "reflectance": BACKDROP_REFLECTANCE},
         }
         d["daylight"] = {"type": "constant", "radiance": {"type": "uniform", "value": radiance}}
