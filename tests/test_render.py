@@ -236,3 +236,30 @@ def test_printed_targets_in_daylight(mi):
         core = img[c - 10 : c + 10, c - 10 : c + 10]
         assert core.std() > 0.15  # a speckle pattern, not a flat patch
         assert 0.0 < core.min() < 0.2 and 0.6 < core.max() < 1.0  # print 0.05–0.9 × 0.9
+
+
+def test_explicit_mirrors_confirm_the_unfolding(mi):
+    """Markers 9 and 17 rendered with the splitter and plate mirror as geometry appear where
+    the unfolded render puts them, once Mitsuba's known ray offsets at the mirrors
+    (predicted_offset_shift_px, ~9 px) are added; same size; similar brightness."""
+    from twin.render.appearance import marker_crops
+    from twin.render.explicit import explicit_mirror_crop, predicted_offset_shift_px
+
+    sc = load_scene("dual_side_truss")
+    crops = marker_crops(sc)
+    for i in (9, 17):
+        mk, crop = sc.markers[i], crops[i]
+        unfolded = render_crop(
+            mi, sc, mk, virtual_position(sc, mk, mk.position_m), crop, spp=64, seed=1
+        )
+        explicit = explicit_mirror_crop(mi, sc, mk, crop, spp=256, seed=1)
+        residual = (
+            centroid(explicit, crop) - centroid(unfolded, crop) - predicted_offset_shift_px(sc, mk)
+        )
+        assert abs(residual[1]) < 0.15 and abs(residual[0]) < 2.0, residual
+        sizes = []
+        for img in (unfolded, explicit):
+            plateau = np.median(img[img > 0.5 * img.max()])
+            sizes.append(2 * np.sqrt((img > 0.3 * plateau).sum() / np.pi))
+        assert sizes[1] == pytest.approx(sizes[0], abs=2.5)
+        assert explicit.sum() == pytest.approx(unfolded.sum(), rel=0.2)
