@@ -263,3 +263,15 @@ def test_explicit_mirrors_confirm_the_unfolding(mi):
             sizes.append(2 * np.sqrt((img > 0.3 * plateau).sum() / np.pi))
         assert sizes[1] == pytest.approx(sizes[0], abs=2.5)
         assert explicit.sum() == pytest.approx(unfolded.sum(), rel=0.2)
+
+
+def test_fast_path_refuses_a_marker_leaving_its_crop(mi, moving_pair):
+    from twin.errors import TwinError
+    from twin.render.appearance import motion_margin_px
+
+    sc, gt = moving_pair
+    margin = motion_margin_px(sc, gt.marker_displacement_m)
+    assert 4 < margin < 20  # ~1 mm of tap motion at 0.1 mm/px, plus 4 px
+    tight = render_appearances(mi, sc, spp=4, margin_px=0)
+    with pytest.raises(TwinError, match="beyond its 0 px crop margin"):
+        FrameRenderer(sc, tight).radiance_fast(gt, 125)

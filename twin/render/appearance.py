@@ -16,7 +16,7 @@ from twin.optics.view import camera_model, mirror_chain
 from twin.render.mitsuba_scene import CropSpec, marker_scene_dict
 from twin.scene.models import Marker, Scene
 
-#: Extra pixels around a marker's apparent diameter in its crop (room for its motion).
+#: Default room (pixels) around a marker's image in its crop for its motion.
 CROP_MARGIN_PX = 16
 
 
@@ -28,6 +28,7 @@ class MarkerAppearance:
     image: np.ndarray  # (height, width) float32, scene radiance incl. photometric factor
     crop: CropSpec
     rest_uv_px: tuple[float, float]  # projected centre (full-sensor pixels)
+    margin_px: int = CROP_MARGIN_PX  # how far the image may move inside the crop
 
 
 def photometric_factor(scene: Scene, marker: Marker) -> float:
@@ -68,7 +69,7 @@ def marker_crops(scene: Scene, *, margin_px: int = CROP_MARGIN_PX) -> list[CropS
     """A crop for every marker around its predicted image, inside the sensor."""
     crops = []
     for m in scene_layout(scene).markers:
-        size = 2 * math.ceil((m.apparent_diameter_px * 1.15 + 2 * margin_px) / 2)
+        size = 2 * math.ceil((m.apparent_diameter_px * 1.05 + 2 * margin_px) / 2)
         crops.append(centered_crop(scene, np.array([m.u_px, m.v_px]), size))
     return crops
 
@@ -107,17 +108,37 @@ def render_appearances(
     *,
     spp: int,
     seed: int = 0,
+    margin_px: int = CROP_MARGIN_PX,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[MarkerAppearance]:
-    """Render every marker once at rest (the fast path's physical input)."""
+    """Render every marker once at rest (the fast path's physical input).
+
+    ``margin_px`` is the room around each image for its motion (see
+    :func:`motion_margin_px`); the fast path refuses a frame where a marker leaves it.
+    """
     cam = camera_model(scene)
     out = []
-    crops = marker_crops(scene)
+    crops = marker_crops(scene, margin_px=margin_px)
     for i, (mk, crop) in enumerate(zip(scene.markers, crops, strict=True)):
         virt = virtual_position(scene, mk, mk.position_m)
         img = render_crop(mi, scene, mk, virt, crop, spp=spp, seed=seed + 7919 * i)
         uv = cam.project(virt)
-        out.append(MarkerAppearance(mk.id, img, crop, (float(uv[0]), float(uv[1]))))
+        out.append(MarkerAppearance(mk.id, img, crop, (float(uv[0]), float(uv[1])), margin_px))
         if progress:
             progress(i + 1, len(scene.markers))
     return out
+
+
+def motion_margin_px(scene: Scene, marker_displacement_m: np.ndarray) -> int:
+    """Crop margin that holds every marker's image over a record: its largest image motion
+    (displacement over the smallest scaling factor, plus the camera sway) and 4 px."""
+    sf = (
+        min(
+            min(m.sf_lateral_projection_mm_per_px, m.sf_vertical_projection_mm_per_px)
+            for m in scene_layout(scene).markers
+        )
+        * 1e-3
+    )
+    motion = float(np.abs(marker_displacement_m).max()) / sf if marker_displacement_m.size else 0.0
+    sway = max(abs(a) for a in scene.camera.sway_amplitude_rad) * camera_model(scene).focal_px
+    return math.ceil(motion + sway) + 4

@@ -18,6 +18,7 @@ from types import ModuleType
 import cv2
 import numpy as np
 
+from twin.errors import TwinError
 from twin.optics.camera import CameraModel
 from twin.optics.mirrors import unfold_points
 from twin.optics.view import camera_model, mirror_chain
@@ -108,11 +109,21 @@ class FrameRenderer:
         times = sub_exposure_times(self.scene, gt.times_s[k], self.exposure_samples)
         pos = marker_positions_at(gt, times)
         frame = self._blank()
-        cams = [camera_at(self.scene, t, self.camera) for t in times]
+        virt = np.stack([unfold_points(pos[:, j], ch) for j, ch in enumerate(self.chains)], 1)
+        uv_all = np.stack(
+            [camera_at(self.scene, t, self.camera).project(virt[s]) for s, t in enumerate(times)],
+            axis=1,
+        )  # (markers, samples, 2)
         mid = len(times) // 2
         for j, app in enumerate(self.appearances):
-            virt = unfold_points(pos[:, j], self.chains[j])  # (samples, 3)
-            uvs = np.array([cam.project(v) for cam, v in zip(cams, virt, strict=True)])
+            uvs = uv_all[j]
+            shift = np.abs(uvs - np.asarray(app.rest_uv_px)).max()
+            if shift > app.margin_px:
+                raise TwinError(
+                    f"marker {app.marker_id} moves {shift:.1f} px, beyond its "
+                    f"{app.margin_px} px crop margin: render the appearances with a larger "
+                    "margin"
+                )
             if np.abs(uvs[-1] - uvs[0]).max() < STILL_PX:
                 uvs = uvs[mid : mid + 1] if len(uvs) % 2 else uvs.mean(axis=0, keepdims=True)
             acc = None

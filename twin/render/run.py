@@ -14,7 +14,7 @@ import numpy as np
 
 from twin.backend import load_mitsuba
 from twin.errors import TwinError
-from twin.render.appearance import photometric_factor, render_appearances
+from twin.render.appearance import motion_margin_px, photometric_factor, render_appearances
 from twin.render.frames import FrameRenderer
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
@@ -89,6 +89,7 @@ def render_run(
         scene,
         spp=spp,
         seed=seed,
+        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
         progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
     )
     renderer = FrameRenderer(scene, apps, seed=seed)
