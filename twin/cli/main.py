@@ -14,6 +14,7 @@ from twin.cli import optics as optics_cli
 from twin.cli import render as render_cli
 from twin.cli import scene as scene_cli
 from twin.cli import structure as structure_cli
+from twin.cli import tracking as tracking_cli
 from twin.cli.common import console, err_console, print_json
 from twin.errors import TwinError
 
@@ -30,6 +31,8 @@ app.add_typer(scene_cli.app, name="scene")
 app.command("modes")(structure_cli.modes_command)
 app.command("simulate")(structure_cli.simulate_command)
 app.command("render")(render_cli.render_command)
+app.command("track")(tracking_cli.track_command)
+app.command("score")(tracking_cli.score_command)
 
 
 @app.command("run")

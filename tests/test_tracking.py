@@ -1,0 +1,163 @@
+"""Tracking: centroids of known images, flags, frame sources, and the closed loop
+render → track → score against the ground truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from twin.errors import TwinError
+from twin.tracking.centroid import (
+    AT_EDGE,
+    LOST,
+    SATURATED,
+    binary_moments,
+    quality_flags,
+    weighted_centroid,
+)
+from twin.tracking.rois import Roi, load_rois, overlapping, save_rois
+from twin.tracking.sources import iter_frames
+from twin.tracking.track import track
+
+REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
+
+
+def blurred_disk(cx: float, cy: float, radius: float, size: int = 120, peak: float = 120.0):
+    yy, xx = np.mgrid[:size, :size]
+    r = np.hypot(xx - cx, yy - cy)
+    return np.clip((radius + 3 - r) / 6, 0, 1) * peak + 2  # a 6-px soft edge on 2 DN
+
+
+@pytest.mark.parametrize(("cx", "cy"), [(60.0, 60.0), (57.3, 61.85), (63.71, 55.12)])
+def test_centroids_of_a_known_disk(cx, cy):
+    img = blurred_disk(cx, cy, 30.0)
+    mom = binary_moments(img[None], 10.0)
+    x, y = mom.centroid
+    # binarisation "pixel-locks" the centroid by a few hundredths of a pixel
+    assert x[0] == pytest.approx(cx, abs=0.05) and y[0] == pytest.approx(cy, abs=0.05)
+    wx, wy = weighted_centroid(img[None], 2.0)
+    assert wx[0] == pytest.approx(cx, abs=2e-3) and wy[0] == pytest.approx(cy, abs=2e-3)
+    # Eq. (3.8): the binarised area's equivalent diameter; the soft edge crosses 10 DN at
+    # r = 30 + 3 − 6·(8/120)
+    assert mom.equivalent_diameter[0] == pytest.approx(2 * (33 - 0.4), abs=0.3)
+
+
+def test_flags():
+    empty = np.full((1, 40, 40), 2.0)
+    sat = blurred_disk(20, 20, 8, 40, 300).clip(0, 255)[None]
+    edge = blurred_disk(5, 20, 8, 40)[None]
+    for img, flag in ((empty, LOST), (sat, SATURATED), (edge, AT_EDGE)):
+        f = quality_flags(img, 10.0, binary_moments(img, 10.0))
+        assert f[0] & flag
+
+
+def test_tracking_a_moving_disk_with_nan_for_lost_frames():
+    truth = [(50.0 + 0.37 * k, 60.0 - 0.21 * k) for k in range(10)]
+    frames = []
+    for k, (x, y) in enumerate(truth):
+        f = blurred_disk(x, y, 20.0, 160).astype(np.uint8)
+        if k == 4:
+            f[:] = 2  # the marker is occluded in frame 4
+        frames.append((k, f))
+    tr = track(iter(frames), [Roi(7, 10, 10, 120, 120)], threshold=10.0, chunk=3)
+    assert np.isnan(tr.x_px[4, 0]) and tr.flags[4, 0] & LOST
+    good = [k for k in range(10) if k != 4]
+    np.testing.assert_allclose(tr.x_px[good, 0], [truth[k][0] for k in good], atol=0.08)
+    np.testing.assert_allclose(tr.y_px[good, 0], [truth[k][1] for k in good], atol=0.08)
+    wt = track(iter(frames), [Roi(7, 10, 10, 120, 120)], threshold=10.0, method="weighted")
+    np.testing.assert_allclose(wt.x_px[good, 0], [truth[k][0] for k in good], atol=0.02)
+
+
+def test_roi_files(tmp_path):
+    rois = [Roi(0, 0, 0, 50, 50), Roi(1, 40, 0, 50, 50), Roi(2, 200, 0, 30, 30)]
+    assert overlapping(rois) == [(0, 1)]
+    save_rois(rois, tmp_path / "r.json")
+    assert load_rois(tmp_path / "r.json", (100, 300)) == rois
+    with pytest.raises(TwinError, match="outside the 100×60 frame"):
+        load_rois(tmp_path / "r.json", (60, 100))
+    (tmp_path / "bad.json").write_text('[{"marker_id": 0, "x0": 1}]')
+    with pytest.raises(TwinError, match=r"bad.json: \[0\]: needs integer"):
+        load_rois(tmp_path / "bad.json")
+
+
+def test_image_folder_with_a_wrong_frame_is_one_clear_error(tmp_path):
+    for k in range(3):
+        cv2.imwrite(str(tmp_path / f"frame_{k:06d}.png"), np.zeros((40, 60), np.uint8))
+    cv2.imwrite(str(tmp_path / "frame_000003.png"), np.zeros((41, 60), np.uint8))
+    with pytest.raises(
+        TwinError, match=r"frame_000003.png: frame of 60×41 px, the others are 60×40"
+    ):
+        list(iter_frames(tmp_path))
+
+
+@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
+def test_real_recordings_are_read():
+    frames = list(iter_frames(REALDATA / "data_showcase.cih"))
+    assert len(frames) == 75 and frames[0][1].shape == (40, 640)
+    video = list(iter_frames(REALDATA / "tacoma_bridge.mp4"))
+    assert len(video) == 248 and video[0][1].shape == (250, 334)
+
+
+@pytest.fixture(scope="module")
+def rendered_run(tmp_path_factory):
+    """A short rendered run of the dual-side truss (the tap and its first 0.5 s)."""
+    from twin.cli.main import main
+
+    out = tmp_path_factory.mktemp("run") / "dual"
+    try:
+        main(
+            [
+                "render",
+                "dual_side_truss",
+                "--out",
+                str(out),
+                "--frames",
+                "0:240",
+                "--spp",
+                "32",
+                "--workers",
+                "1",
+            ]
+        )
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    return out
+
+
+def test_closed_loop_render_track_score(rendered_run, cli):
+    res = cli("score", str(rendered_run), "--json")
+    assert res.code == 0, res.err
+    data = json.loads(res.out)
+    rows = data["markers"]
+    assert len(rows) == 36 and data["frames"] == 240
+    assert {"rmse_mm", "max_error_mm", "bias_mm", "noise_mm"} <= set(rows[0])
+    moving = [r for r in rows if r["axis"] == "vertical" and r["true_peak_mm"] > 0.3]
+    assert len(moving) >= 10  # the tap moves the chord markers by tenths of a mm
+    assert max(r["rmse_mm"] for r in rows) < 0.02  # 0.2 px at 0.1 mm/px
+    assert all(r["flagged"] == 0 for r in rows)
+    assert (rendered_run / "score.png").exists()
+
+
+def test_track_command_writes_the_tidy_table(rendered_run, cli, tmp_path):
+    assert cli("track", str(rendered_run)).code == 0
+    lines = (rendered_run / "tracks.csv").read_text().splitlines()
+    assert lines[0] == "time_s,frame,marker,axis,position_px,px,mm,flags"
+    assert len(lines) == 1 + 240 * 18 * 2
+    # external frames need --rois
+    res = cli("track", str(rendered_run / "frames"), "--out", str(tmp_path / "t.csv"))
+    assert res.code == 2 and "--rois" in res.err
+    save_rois([Roi(4, 600, 810, 110, 110)], tmp_path / "rois.json")
+    res = cli(
+        "track",
+        str(rendered_run / "frames"),
+        "--rois",
+        str(tmp_path / "rois.json"),
+        "--out",
+        str(tmp_path / "t.csv"),
+    )
+    assert res.code == 0, res.err
+    assert len((tmp_path / "t.csv").read_text().splitlines()) == 1 + 240 * 2

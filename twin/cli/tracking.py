@@ -1,0 +1,107 @@
+"""``twin track`` and ``twin score``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from twin.cli.common import console, print_json, require
+from twin.errors import TwinError
+
+
+def track_command(
+    source: Annotated[
+        Path, typer.Argument(help="A rendered run folder, an image folder, a video or a .cih file.")
+    ],
+    rois: Annotated[
+        Path | None, typer.Option("--rois", help="ROI file (JSON) for external frames.")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Tracks CSV (default RUN/tracks.csv).")
+    ] = None,
+    threshold: Annotated[
+        float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
+    ] = 10.0,
+    method: Annotated[
+        str, typer.Option("--method", help="binary (Eqs. 3.7–3.11) or weighted.")
+    ] = "binary",
+    fiducial: Annotated[
+        int | None,
+        typer.Option("--fiducial", help="Marker id for ego-motion compensation (Eq. 4.1)."),
+    ] = None,
+) -> None:
+    """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags)."""
+    from twin.tracking.rois import load_rois, overlapping
+    from twin.tracking.run import is_run, track_run, write_tracks_csv
+    from twin.tracking.sources import iter_frames
+    from twin.tracking.track import track
+
+    require(threshold >= 0, "--threshold", f"must be >= 0 (got {threshold:g})")
+    if is_run(source):
+        tracks, d_px, d_m, scene = track_run(
+            source, threshold=threshold, method=method, fiducial=fiducial
+        )
+        dest = out or source / "tracks.csv"
+        write_tracks_csv(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
+    else:
+        if rois is None:
+            raise TwinError(f"{source}: --rois: needed for frames that are not a rendered run")
+        if out is None:
+            raise TwinError(f"{source}: --out: name the tracks file")
+        frames = iter_frames(source)
+        first = next(frames)
+        roi_list = load_rois(rois, first[1].shape)
+        for a, b in overlapping(roi_list):
+            console.print(f"warning: ROIs of markers {a} and {b} overlap")
+
+        def chained():
+            yield first
+            yield from frames
+
+        tracks = track(chained(), roi_list, threshold=threshold, method=method)
+        uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
+        d_px = uv - np.nanmean(uv[:1], axis=0)[None]
+        dest = out
+        write_tracks_csv(dest, tracks, None, d_px, None)
+    lost = int((tracks.flags != 0).sum())
+    console.print(
+        f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
+        f"({lost} flagged samples) → {dest}"
+    )
+
+
+def score_command(
+    run: Annotated[Path, typer.Argument(help="A rendered run folder (twin render).")],
+    threshold: Annotated[
+        float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
+    ] = 10.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Track a rendered run and score it against its ground truth (per marker and axis)."""
+    from twin.tracking.run import score_run
+
+    result = score_run(run, threshold=threshold)
+    if as_json:
+        print_json(result)
+        return
+    table = Table(title=f"{run}: tracked against true displacement ({result['frames']} frames)")
+    for col in ("marker", "axis", "RMSE mm", "max mm", "bias mm", "noise mm", "RMSE px", "flagged"):
+        table.add_column(col, justify="right")
+    for r in result["markers"]:
+        f = lambda v, p=4: "-" if v is None else f"{v:.{p}f}"  # noqa: E731
+        table.add_row(
+            str(r["marker"]),
+            r["axis"],
+            f(r["rmse_mm"]),
+            f(r["max_error_mm"]),
+            f(r["bias_mm"]),
+            f(r["noise_mm"]),
+            f(r["rmse_px"], 3),
+            str(r["flagged"]),
+        )
+    console.print(table)
+    console.print(f"wrote {run / 'score.json'} and {run / 'score.png'}")

@@ -1,0 +1,1 @@
+"""Tracking: ROIs, binarised-moment and weighted centroids, frame sources, px → mm."""

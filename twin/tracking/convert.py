@@ -1,0 +1,71 @@
+"""Pixels → millimetres: per-marker conversion, rest positions, fiducial compensation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twin.optics.mirrors import unfold_points, unfold_vectors
+from twin.optics.view import camera_model, mirror_chain
+from twin.scene.models import Scene
+from twin.tracking.track import Tracks
+
+
+def pixel_to_world(scene: Scene) -> np.ndarray:
+    """(M, 2, 2) matrices taking an image displacement (Δu, Δv) in px to the marker's
+    lateral and vertical displacement (Δx, Δy) in metres.
+
+    The inverse of the projection Jacobian restricted to world x and y, taken through the
+    marker's mirrors: the exact, signed generalisation of the scaling factors of
+    Eqs. (2.6)–(2.8) (which it equals for a camera aimed at the marker), assuming no motion
+    along the bridge axis as the thesis does.
+    """
+    cam = camera_model(scene)
+    out = []
+    for mk in scene.markers:
+        chain = mirror_chain(scene, mk)
+        virt = unfold_points(mk.position_m, chain)
+        jac = cam.jacobian(virt) @ unfold_vectors(np.eye(3), chain).T  # d(uv)/d(real xyz)
+        out.append(np.linalg.inv(jac[:, :2]))
+    return np.array(out)
+
+
+def rest_position(values: np.ndarray, frames: slice = slice(0, 1)) -> np.ndarray:
+    """Rest position per marker: the mean over ``frames`` (default t = 0, just before the
+    tap as in Fig. 3.15), ignoring NaN."""
+    sel = values[frames]
+    count = np.isfinite(sel).sum(axis=0)
+    total = np.nansum(sel, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / count, np.nan)
+
+
+def displacements_m(
+    tracks: Tracks,
+    scene: Scene,
+    *,
+    rest_frames: slice = slice(0, 1),
+    fiducial: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel and world displacements of every marker from its rest position.
+
+    With ``fiducial`` (a marker id on an abutment) its image motion is subtracted from
+    every marker's before conversion — camera ego-motion compensation, Eq. (4.1).
+
+    Returns
+    -------
+    d_px : (T, M, 2) ndarray
+        (Δu, Δv) in pixels.
+    d_m : (T, M, 2) ndarray
+        (Δx lateral, Δy vertical) in metres.
+    """
+    uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
+    d_px = uv - rest_position(uv, rest_frames)[None]
+    if fiducial is not None:
+        j = int(np.flatnonzero(tracks.marker_ids == fiducial)[0])
+        d_px = d_px - d_px[:, j : j + 1]
+    mats = pixel_to_world(scene)
+    order = [
+        next(i for i, m in enumerate(scene.markers) if m.id == mid) for mid in tracks.marker_ids
+    ]
+    d_m = np.einsum("mij,tmj->tmi", mats[order], d_px)
+    return d_px, d_m

@@ -1,0 +1,92 @@
+"""Regions of interest: placed from the predicted marker images, or read from a file."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from twin.errors import TwinError
+from twin.optics.layout import scene_layout
+from twin.scene.models import Scene
+
+
+@dataclass(frozen=True)
+class Roi:
+    """A marker's region of interest in *frame* pixels (the ROI crop of the sensor)."""
+
+    marker_id: int
+    x0: int
+    y0: int
+    width: int
+    height: int
+
+    def overlaps(self, other: Roi) -> bool:
+        return not (
+            self.x0 + self.width <= other.x0
+            or other.x0 + other.width <= self.x0
+            or self.y0 + self.height <= other.y0
+            or other.y0 + other.height <= self.y0
+        )
+
+
+def rois_from_scene(scene: Scene, *, size_px: int | None = None, margin_px: int = 12) -> list[Roi]:
+    """One square ROI per marker around its predicted image (``twin.optics`` layout),
+    in frame coordinates; size = apparent diameter (Eq. 3.5) + 2·margin unless given."""
+    u0, v0, w, h = scene.sensor.roi_box
+    out = []
+    for m in scene_layout(scene).markers:
+        s = size_px or 2 * math.ceil((m.apparent_diameter_px + 2 * margin_px) / 2)
+        x = min(max(round(m.u_px - u0) - s // 2, 0), w - s)
+        y = min(max(round(m.v_px - v0) - s // 2, 0), h - s)
+        out.append(Roi(m.id, int(x), int(y), s, s))
+    return out
+
+
+def overlapping(rois: list[Roi]) -> list[tuple[int, int]]:
+    """Pairs of marker ids whose ROIs overlap (their tracking may merge the markers)."""
+    return [
+        (a.marker_id, b.marker_id)
+        for i, a in enumerate(rois)
+        for b in rois[i + 1 :]
+        if a.overlaps(b)
+    ]
+
+
+def save_rois(rois: list[Roi], path: str | os.PathLike[str]) -> None:
+    Path(path).write_text(json.dumps([asdict(r) for r in rois], indent=2))
+
+
+def load_rois(
+    path: str | os.PathLike[str], frame_shape: tuple[int, int] | None = None
+) -> list[Roi]:
+    """Read ROIs from JSON: a list of {marker_id, x0, y0, width, height}."""
+    p = Path(path)
+    try:
+        rows = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise TwinError(f"{p}: cannot read ROIs ({exc})") from None
+    if not isinstance(rows, list) or not rows:
+        raise TwinError(f"{p}: expected a non-empty JSON list of ROIs")
+    out = []
+    for i, r in enumerate(rows):
+        try:
+            roi = Roi(
+                int(r["marker_id"]), int(r["x0"]), int(r["y0"]), int(r["width"]), int(r["height"])
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise TwinError(
+                f"{p}: [{i}]: needs integer marker_id, x0, y0, width, height ({exc})"
+            ) from None
+        if roi.width <= 0 or roi.height <= 0 or roi.x0 < 0 or roi.y0 < 0:
+            raise TwinError(f"{p}: [{i}]: ROI must have x0, y0 >= 0 and a positive size")
+        if frame_shape and (
+            roi.x0 + roi.width > frame_shape[1] or roi.y0 + roi.height > frame_shape[0]
+        ):
+            raise TwinError(
+                f"{p}: [{i}]: ROI extends outside the {frame_shape[1]}×{frame_shape[0]} frame"
+            )
+        out.append(roi)
+    return out

@@ -1,0 +1,147 @@
+"""Track a rendered run (or any frames) and write the tidy table; score a run."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import TwinError
+from twin.scene.io import load_scene
+from twin.scene.models import Scene
+from twin.structure.simulate import GroundTruth
+from twin.tracking.centroid import flag_names
+from twin.tracking.convert import displacements_m, pixel_to_world
+from twin.tracking.rois import Roi, rois_from_scene
+from twin.tracking.sources import iter_frames
+from twin.tracking.track import Tracks, track
+from twin.validate.score import AXES, score_tracks
+
+
+def is_run(path: Path) -> bool:
+    return (path / "scene.toml").is_file() and (path / "frames").is_dir()
+
+
+def run_rois(run_dir: Path) -> list[Roi]:
+    """ROIs of a rendered run: each marker's predicted image plus a 12 px margin."""
+    return rois_from_scene(load_scene(run_dir / "scene.toml"))
+
+
+def write_tracks_csv(
+    path: Path, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
+) -> None:
+    """Tidy table: time_s, frame, marker, axis, px, mm, flags (atomic write)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time_s", "frame", "marker", "axis", "position_px", "px", "mm", "flags"])
+        for t, k in enumerate(tracks.frame_index):
+            for j, mid in enumerate(tracks.marker_ids):
+                for a, axis in enumerate(AXES):
+                    pos = (tracks.x_px if a == 0 else tracks.y_px)[t, j]
+                    w.writerow(
+                        [
+                            f"{k / fps:.6f}" if fps else "",
+                            int(k),
+                            int(mid),
+                            axis,
+                            f"{pos:.4f}",
+                            "" if d_px is None else f"{d_px[t, j, a]:.4f}",
+                            "" if d_m is None else f"{d_m[t, j, a] * 1e3:.5f}",
+                            flag_names(int(tracks.flags[t, j])),
+                        ]
+                    )
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def track_run(
+    run_dir: str | os.PathLike[str],
+    *,
+    threshold: float = 10.0,
+    method: str = "binary",
+    fiducial: int | None = None,
+    progress: Callable[[int], None] | None = None,
+):
+    """Track a rendered run folder; returns (tracks, d_px, d_m, scene)."""
+    run = Path(run_dir)
+    if not is_run(run):
+        raise TwinError(f"{run}: not a rendered run (needs scene.toml and frames/)")
+    scene = load_scene(run / "scene.toml")
+    tracks = track(
+        iter_frames(run), run_rois(run), threshold=threshold, method=method, progress=progress
+    )
+    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
+    return tracks, d_px, d_m, scene
+
+
+def load_truth(run: Path) -> GroundTruth:
+    data = np.load(run / "ground_truth.npz")
+    return GroundTruth(
+        times_s=data["times_s"],
+        marker_ids=data["marker_ids"],
+        marker_rest_m=data["marker_rest_m"],
+        marker_displacement_m=data["marker_displacement_m"],
+        modal_coordinates=data["modal_coordinates"],
+        frequencies_hz=data["frequencies_hz"],
+        kinds=tuple(data["kinds"]),
+        damping_ratios=data["damping_ratios"],
+        node_displacement_m=None,
+    )
+
+
+def score_run(run_dir: str | os.PathLike[str], *, threshold: float = 10.0) -> dict:
+    """Track a run and score it against its ground truth; writes score.json and score.png."""
+    run = Path(run_dir)
+    tracks, _, d_m, scene = track_run(run, threshold=threshold)
+    gt = load_truth(run)
+    mats = pixel_to_world(scene)
+    order = [
+        next(i for i, m in enumerate(scene.markers) if m.id == mid) for mid in tracks.marker_ids
+    ]
+    px_per_m = np.stack([np.linalg.norm(np.linalg.inv(mats[i]), axis=0) for i in order])
+    rows = score_tracks(tracks, d_m, gt, scene, px_per_m)
+    result = {
+        "run": str(run),
+        "threshold": threshold,
+        "frames": len(tracks.frame_index),
+        "markers": rows,
+    }
+    (run / "score.json").write_text(json.dumps(result, indent=2))
+    _plot(run / "score.png", tracks, d_m, gt, scene, rows)
+    return result
+
+
+def _plot(
+    path: Path, tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene, rows: list
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from twin.validate.score import truth_at_frames
+
+    truth = truth_at_frames(gt, scene, tracks.frame_index)
+    t = tracks.frame_index / scene.camera.frame_rate_hz
+    moving = [r for r in rows if r["axis"] == "vertical" and r["true_peak_mm"]]
+    pick = (
+        max(moving, key=lambda r: r["true_peak_mm"])["marker"] if moving else tracks.marker_ids[0]
+    )
+    j = int(np.flatnonzero(tracks.marker_ids == pick)[0])
+    g = list(gt.marker_ids).index(pick)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for a, ax in enumerate(axes):
+        ax.plot(t, truth[:, g, a] * 1e3, "k-", lw=1, label="true (mid-exposure)")
+        ax.plot(t, d_m[:, j, a] * 1e3, "C0.", ms=2, label="tracked")
+        ax.set_ylabel(f"{AXES[a]} (mm)")
+    axes[0].set_title(f"marker {pick}: tracked against true displacement")
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlabel("time (s)")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)

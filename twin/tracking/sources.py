@@ -1,0 +1,95 @@
+"""Frame sources: a rendered run, a folder of PNG/TIFF images, a video file, Photron MRAW."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from twin.errors import TwinError
+
+IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
+
+
+def _check(frame: np.ndarray | None, name: str, shape: tuple[int, int] | None) -> np.ndarray:
+    if frame is None:
+        raise TwinError(f"{name}: not a readable image")
+    if frame.ndim == 3:
+        frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    if frame.dtype not in (np.uint8, np.uint16):
+        raise TwinError(f"{name}: pixel type {frame.dtype} (need 8- or 16-bit grey)")
+    if shape is not None and frame.shape != shape:
+        raise TwinError(
+            f"{name}: frame of {frame.shape[1]}×{frame.shape[0]} px, the others are "
+            f"{shape[1]}×{shape[0]}"
+        )
+    return frame
+
+
+def _mraw(cih: Path) -> Iterator[tuple[int, np.ndarray]]:
+    meta = {}
+    for line in cih.read_text(errors="replace").splitlines():
+        if ":" in line:
+            k, v = line.split(":", 1)
+            meta[k.strip()] = v.strip()
+    try:
+        w, h = int(meta["Image Width"]), int(meta["Image Height"])
+        n = int(meta["Total Frame"])
+        bits = int(meta.get("Color Bit", meta.get("EffectiveBit Depth", "8")))
+    except (KeyError, ValueError) as exc:
+        raise TwinError(f"{cih}: not a Photron .cih header ({exc})") from None
+    if bits != 8:
+        raise TwinError(f"{cih}: only 8-bit MRAW files are supported (got {bits} bits)")
+    raw = np.memmap(cih.with_suffix(".mraw"), dtype=np.uint8, mode="r")
+    if raw.size < n * w * h:
+        raise TwinError(f"{cih.with_suffix('.mraw')}: holds {raw.size} bytes, needs {n * w * h}")
+    frames = raw[: n * w * h].reshape(n, h, w)
+    for k in range(n):
+        yield k, np.asarray(frames[k])
+
+
+def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield (index, grey frame) from a run folder, an image folder, a video or a .cih file.
+
+    Raises TwinError naming the file for an unreadable frame, or one whose size or pixel
+    type differs from the first.
+    """
+    p = Path(source)
+    if (p / "frames").is_dir():
+        p = p / "frames"
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        if not files:
+            raise TwinError(f"{p}: no PNG or TIFF frames")
+        shape = None
+        for i, f in enumerate(files):
+            digits = "".join(c for c in f.stem if c.isdigit())
+            frame = _check(cv2.imread(str(f), cv2.IMREAD_UNCHANGED), str(f), shape)
+            shape = frame.shape
+            yield (int(digits) if digits else i), frame
+        return
+    if not p.exists():
+        raise TwinError(f"{p}: no such file or folder")
+    if p.suffix.lower() == ".cih":
+        yield from _mraw(p)
+        return
+    cap = cv2.VideoCapture(str(p))
+    if not cap.isOpened():
+        raise TwinError(f"{p}: not a readable video")
+    shape, k = None, 0
+    try:
+        while True:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            frame = _check(frame, f"{p} frame {k}", shape)
+            shape = frame.shape
+            yield k, frame
+            k += 1
+    finally:
+        cap.release()
+    if k == 0:
+        raise TwinError(f"{p}: the video has no frames")
