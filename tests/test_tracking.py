@@ -161,3 +161,22 @@ def test_track_command_writes_the_tidy_table(rendered_run, cli, tmp_path):
     )
     assert res.code == 0, res.err
     assert len((tmp_path / "t.csv").read_text().splitlines()) == 1 + 240 * 2
+
+
+def test_compiled_kernel_equals_numpy_moments():
+    from twin.tracking.kernels import batch_moments
+
+    rng = np.random.default_rng(3)
+    frames = rng.integers(0, 40, size=(5, 90, 130), dtype=np.uint8)
+    frames[2, 30:50, 40:70] = 255
+    rois = np.array([[3, 4, 60, 50], [50, 20, 70, 60]])
+    mom, flags = batch_moments(frames, rois, 10.7, 255)
+    for r, (x0, y0, w, h) in enumerate(rois):
+        sub = frames[:, y0 : y0 + h, x0 : x0 + w]
+        ref = binary_moments(sub, 10.7)
+        np.testing.assert_array_equal(mom[:, r, 0], ref.m00)
+        np.testing.assert_array_equal(mom[:, r, 1], ref.m10)
+        np.testing.assert_array_equal(mom[:, r, 2], ref.m01)
+        q = quality_flags(sub, 10.7, ref)
+        np.testing.assert_array_equal(flags[:, r, 0] > 0, (q & SATURATED) > 0)
+        np.testing.assert_array_equal(flags[:, r, 1] > 0, (q & AT_EDGE) > 0)

@@ -8,7 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.errors import TwinError
-from twin.tracking.centroid import SIZE_JUMP, binary_moments, quality_flags, weighted_centroid
+from twin.tracking.centroid import (
+    AT_EDGE,
+    LOST,
+    SATURATED,
+    SIZE_JUMP,
+    binary_moments,
+    quality_flags,
+    weighted_centroid,
+)
+from twin.tracking.kernels import batch_moments
 from twin.tracking.rois import Roi
 
 
@@ -48,6 +57,8 @@ def track(
     for i, r in enumerate(rois):
         by_size.setdefault((r.height, r.width), []).append(i)
     groups = [np.array(v) for v in by_size.values()]
+    checked_shapes: set[tuple[int, ...]] = set()
+    roi_table = np.array([[r.x0, r.y0, r.width, r.height] for r in rois], dtype=np.int64)
     idx, xs, ys, ds, fl = [], [], [], [], []
     reference = None
     buf: list[tuple[int, np.ndarray]] = []
@@ -57,13 +68,36 @@ def track(
         if not buf:
             return
         for k, frame in buf:
+            if frame.shape in checked_shapes:
+                continue
             for r in rois:
                 if r.y0 + r.height > frame.shape[0] or r.x0 + r.width > frame.shape[1]:
                     raise TwinError(
                         f"frame {k}: ROI of marker {r.marker_id} lies outside the "
                         f"{frame.shape[1]}×{frame.shape[0]} frame"
                     )
+            checked_shapes.add(frame.shape)
         sat = 255 if buf[0][1].dtype == np.uint8 else 65535
+        fast = None
+        if method == "binary" and buf[0][1].dtype in (np.uint8, np.uint16):
+            parts = [batch_moments(f[None], roi_table, threshold, sat) for _, f in buf]
+            if parts[0] is not None:
+                fast = (
+                    np.concatenate([p[0] for p in parts]),
+                    np.concatenate([p[1] for p in parts]),
+                )
+        if fast is not None:
+            mom, fl2 = fast
+            m00 = mom[..., 0]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                x, y = mom[..., 1] / m00, mom[..., 2] / m00
+            flags = (
+                np.where(m00 == 0, LOST, 0)
+                | np.where(fl2[..., 0] > 0, SATURATED, 0)
+                | np.where(fl2[..., 1] > 0, AT_EDGE, 0)
+            )
+            finish(x, y, m00, flags)
+            return
         stacks = [
             np.stack([_stack(f, [rois[i] for i in grp]) for _, f in buf]) for grp in groups
         ]  # per size group: (n, markers, H, W)
@@ -83,17 +117,21 @@ def track(
         x = cat([p[0] for p in parts])
         y = cat([p[1] for p in parts])
         m00 = cat([p[2].m00 for p in parts])
-        if reference is None:
-            reference = np.where(m00[0] > 0, m00[0], np.nan)
         flags = cat(
             [
                 quality_flags(st, threshold, p[2], saturation=sat)
                 for st, p in zip(stacks, parts, strict=True)
             ]
         )
+        finish(x, y, m00, flags)
+
+    def finish(x: np.ndarray, y: np.ndarray, m00: np.ndarray, flags: np.ndarray) -> None:
+        nonlocal reference
+        if reference is None:
+            reference = np.where(m00[0] > 0, m00[0], np.nan)
         with np.errstate(invalid="ignore", divide="ignore"):
             jump = np.abs(m00 / reference - 1.0) > 0.3
-        flags |= np.where(jump, SIZE_JUMP, 0)
+        flags = flags | np.where(jump, SIZE_JUMP, 0)
         ox = np.array([r.x0 for r in rois], float)
         oy = np.array([r.y0 for r in rois], float)
         bad = flags != 0

@@ -1,0 +1,65 @@
+"""Tracking benchmark: centroids of 18 markers (150×150 ROIs) on 752×2048 8-bit frames.
+
+Run: ``.venv/bin/python benchmarks/bench_tracking.py``. Baseline measured in the same run:
+a plain loop of ``cv2.threshold`` + ``cv2.moments`` per ROI. The frames are synthetic
+blurred disks at the dual-side scene's ROI positions (rendering is not what is timed).
+``centroid_kernel`` is the compiled moment pass alone (frames already in memory);
+``track_18_markers`` the whole :func:`twin.tracking.track.track` (stacking, flags, NaN).
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from twin.scene import load_scene
+from twin.tracking.kernels import batch_moments
+from twin.tracking.rois import rois_from_scene
+from twin.tracking.track import track
+
+
+def frames(n: int) -> list[tuple[int, np.ndarray]]:
+    rois = rois_from_scene(load_scene("dual_side_truss"), size_px=150)
+    base = np.full((2048, 752), 2, np.uint8)
+    yy, xx = np.mgrid[:150, :150]
+    disk = (np.clip((40 - np.hypot(xx - 75, yy - 75)) / 6, 0, 1) * 118 + 2).astype(np.uint8)
+    for r in rois:
+        base[r.y0 : r.y0 + 150, r.x0 : r.x0 + 150] = np.maximum(
+            base[r.y0 : r.y0 + 150, r.x0 : r.x0 + 150], disk
+        )
+    return [(k, np.roll(base, k % 3, axis=0)) for k in range(n)], rois
+
+
+def main() -> None:
+    data, rois = frames(400)
+    t0 = time.perf_counter()
+    for _, f in data:
+        for r in rois:
+            _, b = cv2.threshold(f[r.y0 : r.y0 + 150, r.x0 : r.x0 + 150], 10, 1, cv2.THRESH_BINARY)
+            m = cv2.moments(b, binaryImage=True)
+            _ = m["m10"] / m["m00"], m["m01"] / m["m00"]
+    base_fps = len(data) / (time.perf_counter() - t0)
+    track(iter(data[:64]), rois)  # warm-up (compiles the kernel)
+    stack = np.stack([f for _, f in data])
+    table = np.array([[r.x0, r.y0, r.width, r.height] for r in rois])
+    t0 = time.perf_counter()
+    for _ in range(3):
+        batch_moments(stack, table, 10, 255)
+    k_fps = 3 * len(data) / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    track(iter(data), rois, chunk=64)
+    fps = len(data) / (time.perf_counter() - t0)
+    print(
+        f"centroid_kernel: {k_fps:.0f} frames/s (baseline: {base_fps:.0f}, ratio: "
+        f"{k_fps / base_fps:.2f}x; target 10000)"
+    )
+    print(
+        f"track_18_markers: {fps:.0f} frames/s (baseline: {base_fps:.0f}, ratio: "
+        f"{fps / base_fps:.2f}x)"
+    )
+
+
+if __name__ == "__main__":
+    main()
