@@ -180,3 +180,35 @@ def test_compiled_kernel_equals_numpy_moments():
         q = quality_flags(sub, 10.7, ref)
         np.testing.assert_array_equal(flags[:, r, 0] > 0, (q & SATURATED) > 0)
         np.testing.assert_array_equal(flags[:, r, 1] > 0, (q & AT_EDGE) > 0)
+
+
+def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
+    from twin.backend import load_mitsuba
+    from twin.render.appearance import render_appearances
+    from twin.render.sensor_model import SensorResponse
+    from twin.scene import load_scene
+    from twin.tracking.dic import Facet, dic_displacements
+
+    mi = load_mitsuba("llvm_ad_mono")
+    sc = load_scene("field_girder")
+    sc = sc.model_copy(update={"markers": (sc.markers[4],)})
+    img = render_appearances(mi, sc, spp=32)[0].image
+    sensor = SensorResponse.from_scene(sc)
+    rng = np.random.default_rng(0)
+    shifts = [(0.0, 0.0), (0.25, 0.0), (0.5, -0.3), (1.3, 0.7), (-2.2, 1.6)]
+    frames = []
+    for dx, dy in shifts:
+        m = np.float32([[1, 0, dx], [0, 1, dy]])
+        moved = cv2.warpAffine(
+            img, m, img.shape[::-1], flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE
+        )
+        frames.append(sensor.expose(moved, sc.camera.exposure_s, rng))
+    size = img.shape[0] // 2
+    x0 = (img.shape[1] - size) // 2
+    d, score = dic_displacements(frames[0], frames, [Facet(4, x0, x0, size)], search_px=6)
+    np.testing.assert_allclose(d[:, 0], shifts, atol=0.02)
+    assert score.min() > 0.8
+    # an occluded facet is NaN, not a wrong number
+    blank = np.full_like(frames[0], 40)
+    d2, _ = dic_displacements(frames[0], [blank], [Facet(4, x0, x0, size)], search_px=6)
+    assert np.isnan(d2).all()

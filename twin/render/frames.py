@@ -126,6 +126,11 @@ class FrameRenderer:
                 )
             if np.abs(uvs[-1] - uvs[0]).max() < STILL_PX:
                 uvs = uvs[mid : mid + 1] if len(uvs) % 2 else uvs.mean(axis=0, keepdims=True)
+            # linear interpolation moves a blurred disk's centroid exactly; a printed texture
+            # needs cubic (linear smooths it and biases DIC by ~0.04 px, measured)
+            interp = (
+                cv2.INTER_CUBIC if self.scene.markers[j].kind == "printed" else cv2.INTER_LINEAR
+            )
             acc = None
             for uv in uvs:
                 m = np.float32(
@@ -135,7 +140,7 @@ class FrameRenderer:
                     app.image,
                     m,
                     app.image.shape[::-1],
-                    flags=cv2.INTER_LINEAR,
+                    flags=interp,
                     borderMode=cv2.BORDER_CONSTANT,
                     borderValue=0,
                 )

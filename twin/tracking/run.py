@@ -6,7 +6,7 @@ import csv
 import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,44 @@ def is_run(path: Path) -> bool:
 def run_rois(run_dir: Path) -> list[Roi]:
     """ROIs of a rendered run: each marker's predicted image plus a 12 px margin."""
     return rois_from_scene(load_scene(run_dir / "scene.toml"))
+
+
+def track_dic(
+    frames: Iterable[tuple[int, np.ndarray]], rois: list[Roi], *, margin_px: int = 12
+) -> Tracks:
+    """DIC of printed targets: a facet of 80 % of each target's image, forward against the
+    first frame; positions are the facet centres in frame pixels (NaN when lost)."""
+    from twin.tracking.centroid import LOST
+    from twin.tracking.dic import Facet, dic_displacements
+
+    frames = iter(frames)
+    k0, ref = next(frames)
+    facets = []
+    for r in rois:
+        size = max(8, round(0.8 * (r.width - 2 * margin_px)))
+        facets.append(
+            Facet(r.marker_id, r.x0 + (r.width - size) // 2, r.y0 + (r.height - size) // 2, size)
+        )
+    idx = [k0]
+
+    def rest():
+        yield ref
+        for k, f in frames:
+            idx.append(k)
+            yield f
+
+    d, _ = dic_displacements(ref, rest(), facets, search_px=margin_px // 2)
+    cx = np.array([f.x0 + (f.size - 1) / 2 for f in facets])
+    cy = np.array([f.y0 + (f.size - 1) / 2 for f in facets])
+    lost = np.isnan(d[..., 0])
+    return Tracks(
+        np.array(idx),
+        np.array([f.marker_id for f in facets]),
+        cx + d[..., 0],
+        cy + d[..., 1],
+        np.full(lost.shape, np.nan),
+        np.where(lost, LOST, 0),
+    )
 
 
 def write_tracks_csv(
@@ -73,9 +111,16 @@ def track_run(
     if not is_run(run):
         raise TwinError(f"{run}: not a rendered run (needs scene.toml and frames/)")
     scene = load_scene(run / "scene.toml")
-    tracks = track(
-        iter_frames(run), run_rois(run), threshold=threshold, method=method, progress=progress
-    )
+    if all(m.kind == "printed" for m in scene.markers):  # ch. 4 targets: DIC
+        tracks = track_dic(iter_frames(run), run_rois(run))
+    else:
+        tracks = track(
+            iter_frames(run),
+            run_rois(run),
+            threshold=threshold,
+            method=method,
+            progress=progress,
+        )
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
     return tracks, d_px, d_m, scene
 
