@@ -59,6 +59,42 @@ def main() -> None:
         f"track_18_markers: {fps:.0f} frames/s (baseline: {base_fps:.0f}, ratio: "
         f"{fps / base_fps:.2f}x)"
     )
+    dic_benchmark()
+
+
+def dic_benchmark() -> None:
+    """8 facets of 40 px on 1920×1080 frames (ch. 4), against integer ZNCC alone."""
+    from twin.render.geometry import speckle_pattern
+    from twin.tracking.dic import Facet, dic_displacements
+
+    rng = np.random.default_rng(0)
+    frame = np.full((1080, 1920), 40, np.float32)
+    facets = []
+    for i in range(8):
+        x, y = 300 + 160 * i, 400 + 20 * i
+        patch = cv2.resize(speckle_pattern(128, seed=i), (48, 48), interpolation=cv2.INTER_AREA)
+        frame[y : y + 48, x : x + 48] = patch * 220
+        facets.append(Facet(i, x + 4, y + 4, 40))
+    frames = []
+    for k in range(120):
+        m = np.float32([[1, 0, 0.3 * np.sin(k / 9)], [0, 1, 0.5 * np.cos(k / 7)]])
+        moved = cv2.warpAffine(frame, m, (1920, 1080), flags=cv2.INTER_CUBIC)
+        frames.append(np.clip(moved + rng.normal(0, 1.5, moved.shape), 0, 255).astype(np.uint8))
+    ref = frames[0]
+    t0 = time.perf_counter()
+    for f in frames:
+        for fc in facets:
+            win = f[fc.y0 - 6 : fc.y0 + fc.size + 6, fc.x0 - 6 : fc.x0 + fc.size + 6]
+            tpl = ref[fc.y0 : fc.y0 + fc.size, fc.x0 : fc.x0 + fc.size]
+            cv2.minMaxLoc(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED))
+    base = len(frames) / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    dic_displacements(ref, frames, facets, search_px=6)
+    fps = len(frames) / (time.perf_counter() - t0)
+    print(
+        f"dic_8_facets_1920x1080: {fps:.0f} frames/s (baseline: {base:.0f}, ratio: "
+        f"{fps / base:.2f}x; baseline = integer ZNCC only; target 60)"
+    )
 
 
 if __name__ == "__main__":
