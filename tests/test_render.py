@@ -181,6 +181,14 @@ def test_sensor_model():
     )
 
 
+def test_image_irradiance_falls_as_one_over_f_number_squared():
+    sc = load_scene("dual_side_truss")
+    f16 = sc.model_copy(update={"lens": sc.lens.model_copy(update={"f_number": 16.0})})
+    a, b = SensorResponse.from_scene(sc), SensorResponse.from_scene(f16)
+    assert b.electrons_per_radiance_s == pytest.approx(4 * a.electrons_per_radiance_s)
+    assert a.electrons_per_radiance_s == pytest.approx(1.239e10 / 32**2)
+
+
 def test_camera_sway_moves_every_marker_alike():
     sc = load_scene("dual_side_truss")
     sway = sc.camera.model_copy(
@@ -234,8 +242,9 @@ def test_printed_targets_in_daylight(mi):
         assert corners.mean() == pytest.approx(sc.illumination.background_radiance, rel=0.1)
         c = img.shape[0] // 2
         core = img[c - 10 : c + 10, c - 10 : c + 10]
-        assert core.std() > 0.15  # a speckle pattern, not a flat patch
-        assert 0.0 < core.min() < 0.2 and 0.6 < core.max() < 1.0  # print 0.05–0.9 × 0.9
+        sky = sc.illumination.radiance
+        assert core.std() > 0.15 * sky  # a speckle pattern, not a flat patch
+        assert 0.0 < core.min() < 0.2 * sky and 0.6 * sky < core.max() < 1.2 * sky  # 0.05–0.9
 
 
 def test_explicit_mirrors_confirm_the_unfolding(mi):

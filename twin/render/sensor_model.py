@@ -26,10 +26,10 @@ class SensorResponse:
 
     @classmethod
     def from_scene(cls, scene: Scene) -> SensorResponse:
+        """The scene's sensor behind its lens: image irradiance ∝ radiance / F²."""
         s = scene.sensor
-        return cls(
-            s.electrons_per_radiance_s, s.full_well_e, s.read_noise_e, s.dark_level_dn, s.bit_depth
-        )
+        per_s = s.electrons_per_radiance_s / scene.lens.f_number**2
+        return cls(per_s, s.full_well_e, s.read_noise_e, s.dark_level_dn, s.bit_depth)
 
     @property
     def max_dn(self) -> int:

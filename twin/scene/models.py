@@ -99,10 +99,11 @@ class Sensor(_Model):
         default=2.0, description="Black level added to every pixel, DN."
     )
     electrons_per_radiance_s: PositiveFloat = Field(
-        default=1.21e7,
+        default=1.239e10,
         description="Photo-electrons per pixel per second of exposure for unit scene radiance "
-        "(optics, quantum efficiency and gain together); calibrated so the direct-side corner "
-        "cubes peak near 122 DN as in Fig. 3.12.",
+        "at F/1 (pixel area, quantum efficiency and transmission together; the image "
+        "irradiance then falls as 1/F²); calibrated so the direct-side corner cubes peak "
+        "near 122 DN at F/32 as in Fig. 3.12.",
     )
 
     @model_validator(mode="after")
