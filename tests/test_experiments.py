@@ -22,6 +22,9 @@ EXPERIMENTS = [
     "girder_trucks",
     "fig_3_11_3_12",
     "fig_3_13_render",
+    "jig_calibration",
+    "accuracy_map",
+    "threshold_bias",
 ]
 
 
@@ -55,6 +58,24 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
     if name == "fig_3_13_render":
         assert max(abs(float(r["thin_error_percent"])) for r in rows) < 0.5
         assert max(abs(float(r["pinhole_error_percent"])) for r in rows) < 0.5
+    if name == "jig_calibration":
+        assert max(abs(float(r["error_percent"])) for r in rows) < 0.5
+        far = next(r for r in rows if r["id"] == "17")
+        assert float(far["tracked_shift_px"]) == pytest.approx(63.5, rel=3e-3)
+    if name == "accuracy_map":
+        focused = [r for r in rows if r["focus"] == "on marker"]
+        assert max(float(r["rmse_mm"]) for r in focused) < 0.1
+        broken = next(
+            r
+            for r in rows
+            if r["focus"] == "9.3 m" and r["f_number"] == "11.0" and r["distance_m"] == "60.0"
+        )
+        assert float(broken["rmse_mm"]) > 1.0 and broken["in_dof_40px"] == "False"
+    if name == "threshold_bias":
+        assert max(abs(float(r["weighted_bias_v_px"])) for r in rows) < 0.02
+        sharp = next(r for r in rows if r["distance_m"] == "9.3" and r["theta_dn"] == "5")
+        blurred = next(r for r in rows if r["distance_m"] == "7.3" and r["theta_dn"] == "5")
+        assert float(sharp["scatter_px"]) > 2 * float(blurred["scatter_px"])
     if name == "fig_3_13b":
         px = [float(r["px_per_10mm"]) for r in rows]
         assert max(px) == pytest.approx(104.8, rel=3e-3)
