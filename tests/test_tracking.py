@@ -212,3 +212,30 @@ def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
     blank = np.full_like(frames[0], 40)
     d2, _ = dic_displacements(frames[0], [blank], [Facet(4, x0, x0, size)], search_px=6)
     assert np.isnan(d2).all()
+
+
+@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
+def test_dic_on_the_real_beam_recording(cli, tmp_path):
+    """The Photron recording of a vibrating beam: DIC follows it without losing it, and the
+    motion is an oscillation of a few tenths of a pixel, as the footage shows."""
+    save_rois([Roi(0, 280, 2, 36, 36)], tmp_path / "rois.json")
+    out = tmp_path / "beam.parquet"
+    res = cli(
+        "track",
+        str(REALDATA / "data_showcase.cih"),
+        "--rois",
+        str(tmp_path / "rois.json"),
+        "--out",
+        str(out),
+        "--method",
+        "dic",
+    )
+    assert res.code == 0, res.err
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out).to_pylist()
+    v = np.array([r["px"] for r in table if r["axis"] == "vertical"])
+    assert len(v) == 75 and np.isfinite(v).all()
+    assert 0.1 < np.ptp(v) < 2.0
+    spectrum = np.abs(np.fft.rfft(v - v.mean()))
+    assert spectrum[1:].argmax() + 1 > 2  # an oscillation, not a drift

@@ -21,13 +21,15 @@ def track_command(
         Path | None, typer.Option("--rois", help="ROI file (JSON) for external frames.")
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Tracks CSV (default RUN/tracks.csv).")
+        Path | None,
+        typer.Option("--out", help="Tracks table, .csv or .parquet (default RUN/tracks.csv)."),
     ] = None,
     threshold: Annotated[
         float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
     ] = 10.0,
     method: Annotated[
-        str, typer.Option("--method", help="binary (Eqs. 3.7–3.11) or weighted.")
+        str,
+        typer.Option("--method", help="binary (Eqs. 3.7–3.11), weighted, or dic (ZNCC facets)."),
     ] = "binary",
     fiducial: Annotated[
         int | None,
@@ -36,7 +38,7 @@ def track_command(
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags)."""
     from twin.tracking.rois import load_rois, overlapping
-    from twin.tracking.run import is_run, track_run, write_tracks_csv
+    from twin.tracking.run import is_run, track_run, write_tracks
     from twin.tracking.sources import iter_frames
     from twin.tracking.track import track
 
@@ -46,7 +48,7 @@ def track_command(
             source, threshold=threshold, method=method, fiducial=fiducial
         )
         dest = out or source / "tracks.csv"
-        write_tracks_csv(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
+        write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
     else:
         if rois is None:
             raise TwinError(f"{source}: --rois: needed for frames that are not a rendered run")
@@ -62,11 +64,16 @@ def track_command(
             yield first
             yield from frames
 
-        tracks = track(chained(), roi_list, threshold=threshold, method=method)
+        if method == "dic":
+            from twin.tracking.run import track_dic
+
+            tracks = track_dic(chained(), roi_list, margin_px=16, facet_scale=1.0)
+        else:
+            tracks = track(chained(), roi_list, threshold=threshold, method=method)
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
         d_px = uv - np.nanmean(uv[:1], axis=0)[None]
         dest = out
-        write_tracks_csv(dest, tracks, None, d_px, None)
+        write_tracks(dest, tracks, None, d_px, None)
     lost = int((tracks.flags != 0).sum())
     console.print(
         f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "

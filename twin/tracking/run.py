@@ -33,10 +33,15 @@ def run_rois(run_dir: Path) -> list[Roi]:
 
 
 def track_dic(
-    frames: Iterable[tuple[int, np.ndarray]], rois: list[Roi], *, margin_px: int = 12
+    frames: Iterable[tuple[int, np.ndarray]],
+    rois: list[Roi],
+    *,
+    margin_px: int = 12,
+    facet_scale: float = 0.8,
 ) -> Tracks:
-    """DIC of printed targets: a facet of 80 % of each target's image, forward against the
-    first frame; positions are the facet centres in frame pixels (NaN when lost)."""
+    """DIC: a facet of ``facet_scale`` × (ROI − 2·margin) centred in each ROI, searched
+    ±margin/2 px, forward against the first frame; positions are the facet centres in frame
+    pixels (NaN when the correlation is lost)."""
     from twin.tracking.centroid import LOST
     from twin.tracking.dic import Facet, dic_displacements
 
@@ -44,7 +49,7 @@ def track_dic(
     k0, ref = next(frames)
     facets = []
     for r in rois:
-        size = max(8, round(0.8 * (r.width - 2 * margin_px)))
+        size = max(8, round(facet_scale * (min(r.width, r.height) - 2 * margin_px)))
         facets.append(
             Facet(r.marker_id, r.x0 + (r.width - size) // 2, r.y0 + (r.height - size) // 2, size)
         )
@@ -70,10 +75,14 @@ def track_dic(
     )
 
 
-def write_tracks_csv(
+def write_tracks(
     path: Path, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
 ) -> None:
-    """Tidy table: time_s, frame, marker, axis, px, mm, flags (atomic write)."""
+    """Tidy table: time_s, frame, marker, axis, position_px, px, mm, flags — Parquet when
+    ``path`` ends in ``.parquet``, else CSV (atomic write either way)."""
+    if path.suffix.lower() == ".parquet":
+        _write_parquet(path, tracks, fps, d_px, d_m)
+        return
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     with os.fdopen(fd, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -94,6 +103,36 @@ def write_tracks_csv(
                             flag_names(int(tracks.flags[t, j])),
                         ]
                     )
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def _write_parquet(
+    path: Path, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
+) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    t, m = tracks.x_px.shape
+    frame = np.repeat(tracks.frame_index, m * 2)
+    marker = np.tile(np.repeat(tracks.marker_ids, 2), t)
+    axis = np.tile(np.array(AXES * m), t)
+    pos = np.stack([tracks.x_px, tracks.y_px], axis=-1).ravel()
+    table = pa.table(
+        {
+            "time_s": frame / fps if fps else np.full(frame.shape, np.nan),
+            "frame": frame,
+            "marker": marker,
+            "axis": axis,
+            "position_px": pos,
+            "px": d_px.ravel() if d_px is not None else np.full(pos.shape, np.nan),
+            "mm": d_m.ravel() * 1e3 if d_m is not None else np.full(pos.shape, np.nan),
+            "flags": np.repeat([flag_names(int(f)) for f in tracks.flags.ravel()], 2),
+        }
+    )
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    pq.write_table(table, tmp)
     os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
