@@ -239,3 +239,15 @@ def test_dic_on_the_real_beam_recording(cli, tmp_path):
     assert 0.1 < np.ptp(v) < 2.0
     spectrum = np.abs(np.fft.rfft(v - v.mean()))
     assert spectrum[1:].argmax() + 1 > 2  # an oscillation, not a drift
+
+
+def test_lookup_table_scaling_is_close_to_the_projection(rendered_run, cli):
+    """Eq. (3.12)'s look-up table s(D) against the exact per-marker conversion."""
+    exact = json.loads(cli("score", str(rendered_run), "--json").out)["markers"]
+    res = cli("score", str(rendered_run), "--scaling", "lut", "--json")
+    lut = json.loads(res.out)
+    assert res.code == 0 and lut["scaling"] == "lut"
+    for a, b in zip(exact, lut["markers"], strict=True):
+        assert b["rmse_mm"] == pytest.approx(a["rmse_mm"], rel=0.05, abs=2e-4)
+    bad = cli("score", str(rendered_run), "--scaling", "magic")
+    assert bad.code == 2 and "--scaling" in bad.err

@@ -31,6 +31,10 @@ def track_command(
         str,
         typer.Option("--method", help="binary (Eqs. 3.7–3.11), weighted, or dic (ZNCC facets)."),
     ] = "binary",
+    scaling: Annotated[
+        str,
+        typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. 3.12)."),
+    ] = "projection",
     fiducial: Annotated[
         int | None,
         typer.Option("--fiducial", help="Marker id for ego-motion compensation (Eq. 4.1)."),
@@ -43,9 +47,10 @@ def track_command(
     from twin.tracking.track import track
 
     require(threshold >= 0, "--threshold", f"must be >= 0 (got {threshold:g})")
+    require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     if is_run(source):
         tracks, d_px, d_m, scene = track_run(
-            source, threshold=threshold, method=method, fiducial=fiducial
+            source, threshold=threshold, method=method, fiducial=fiducial, scaling=scaling
         )
         dest = out or source / "tracks.csv"
         write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
@@ -86,12 +91,17 @@ def score_command(
     threshold: Annotated[
         float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
     ] = 10.0,
+    scaling: Annotated[
+        str,
+        typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. 3.12)."),
+    ] = "projection",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Track a rendered run and score it against its ground truth (per marker and axis)."""
     from twin.tracking.run import score_run
 
-    result = score_run(run, threshold=threshold)
+    require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
+    result = score_run(run, threshold=threshold, scaling=scaling)
     if as_json:
         print_json(result)
         return

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from twin.optics.layout import scene_layout
 from twin.optics.mirrors import unfold_points, unfold_vectors
+from twin.optics.scaling import ScaleLookup
 from twin.optics.view import camera_model, mirror_chain
 from twin.scene.models import Scene
 from twin.tracking.track import Tracks
@@ -39,17 +41,33 @@ def rest_position(values: np.ndarray, frames: slice = slice(0, 1)) -> np.ndarray
         return np.where(count > 0, total / count, np.nan)
 
 
+def lookup_conversion(scene: Scene) -> np.ndarray:
+    """(M, 2, 2) diagonal conversions of Eq. (3.12): (X, Y) = s(D_i)·(x, y), with s(D) the
+    linear look-up table fitted to the markers' scaling factors against optical path and
+    the signs of each marker's image axes (mirrored markers flip the lateral one)."""
+    lay = scene_layout(scene).markers
+    lut = ScaleLookup.from_points(
+        [m.optical_path_m for m in lay], [m.sf_vertical_mm_per_px * 1e-3 for m in lay]
+    )
+    signs = np.sign(np.diagonal(pixel_to_world(scene), axis1=1, axis2=2))
+    s = lut([m.optical_path_m for m in lay])
+    return np.array([np.diag(sg * si) for sg, si in zip(signs, s, strict=True)])
+
+
 def displacements_m(
     tracks: Tracks,
     scene: Scene,
     *,
     rest_frames: slice = slice(0, 1),
     fiducial: int | None = None,
+    scaling: str = "projection",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pixel and world displacements of every marker from its rest position.
 
     With ``fiducial`` (a marker id on an abutment) its image motion is subtracted from
     every marker's before conversion — camera ego-motion compensation, Eq. (4.1).
+    ``scaling`` is ``"projection"`` (exact inverse Jacobian per marker) or ``"lut"``
+    (the thesis's look-up table s(D), Eq. 3.12).
 
     Returns
     -------
@@ -63,7 +81,9 @@ def displacements_m(
     if fiducial is not None:
         j = int(np.flatnonzero(tracks.marker_ids == fiducial)[0])
         d_px = d_px - d_px[:, j : j + 1]
-    mats = pixel_to_world(scene)
+    if scaling not in ("projection", "lut"):
+        raise ValueError(f"unknown scaling {scaling!r} (use 'projection' or 'lut')")
+    mats = pixel_to_world(scene) if scaling == "projection" else lookup_conversion(scene)
     order = [
         next(i for i, m in enumerate(scene.markers) if m.id == mid) for mid in tracks.marker_ids
     ]

@@ -143,8 +143,9 @@ def track_run(
     threshold: float = 10.0,
     method: str = "binary",
     fiducial: int | None = None,
+    scaling: str = "projection",
     progress: Callable[[int], None] | None = None,
-):
+) -> tuple[Tracks, np.ndarray, np.ndarray, Scene]:
     """Track a rendered run folder; returns (tracks, d_px, d_m, scene)."""
     run = Path(run_dir)
     if not is_run(run):
@@ -160,7 +161,7 @@ def track_run(
             method=method,
             progress=progress,
         )
-    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
+    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial, scaling=scaling)
     return tracks, d_px, d_m, scene
 
 
@@ -179,10 +180,12 @@ def load_truth(run: Path) -> GroundTruth:
     )
 
 
-def score_run(run_dir: str | os.PathLike[str], *, threshold: float = 10.0) -> dict:
+def score_run(
+    run_dir: str | os.PathLike[str], *, threshold: float = 10.0, scaling: str = "projection"
+) -> dict:
     """Track a run and score it against its ground truth; writes score.json and score.png."""
     run = Path(run_dir)
-    tracks, _, d_m, scene = track_run(run, threshold=threshold)
+    tracks, _, d_m, scene = track_run(run, threshold=threshold, scaling=scaling)
     gt = load_truth(run)
     mats = pixel_to_world(scene)
     order = [
@@ -193,6 +196,7 @@ def score_run(run_dir: str | os.PathLike[str], *, threshold: float = 10.0) -> di
     result = {
         "run": str(run),
         "threshold": threshold,
+        "scaling": scaling,
         "frames": len(tracks.frame_index),
         "markers": rows,
     }
