@@ -2,7 +2,9 @@
 
 For each frame and ROI it accumulates M00, M10, M01 of B = [I > θ] (Eqs. 3.9–3.11), and
 notes saturation and bright pixels on the ROI border — what :mod:`twin.tracking.centroid`
-computes in NumPy, without temporaries. Compiled on first use (cached on disk).
+computes in NumPy. The pixel loop only adds into per-column accumulators (Σ_y B, Σ_y y·B,
+max_y I), which vectorises; the moments come from those columns. Compiled on first use
+(cached on disk).
 """
 
 from __future__ import annotations
@@ -25,29 +27,35 @@ def _kernel():
         for i in numba.prange(n * m):
             f, r = i // m, i % m
             x0, y0, w, h = rois[r, 0], rois[r, 1], rois[r, 2], rois[r, 3]
-            s00 = 0
-            s10 = 0
-            s01 = 0
-            edge = 0
-            vmax = frames.dtype.type(0)
+            # Column-wise accumulation (no reductions inside the pixel loop, so it
+            # vectorises): col[x] = Σ_y B, wcol[x] = Σ_y y·B, vmax[x] = max_y I.
+            col = np.zeros(w, np.int32)
+            wcol = np.zeros(w, np.int32)
+            vmax = np.zeros(w, frames.dtype)
             for yy in range(h):
                 row = frames[f, y0 + yy, x0 : x0 + w]
-                c = np.int32(0)
-                cx = np.int32(0)
                 for xx in range(w):
                     v = row[xx]
                     b = np.int32(v > threshold)
-                    c += b
-                    cx += b * np.int32(xx)
-                    vmax = max(vmax, v)
-                s00 += c
-                s10 += cx
-                s01 += c * yy
-                if c > 0 and (yy == 0 or yy == h - 1):
+                    col[xx] += b
+                    wcol[xx] += b * np.int32(yy)
+                    vmax[xx] = max(vmax[xx], v)
+            s00 = 0
+            s10 = 0
+            s01 = 0
+            sat = 0
+            for xx in range(w):
+                s00 += col[xx]
+                s10 += col[xx] * xx
+                s01 += wcol[xx]
+                if vmax[xx] >= saturation:
+                    sat = 1
+            edge = 1 if (col[0] > 0 or col[w - 1] > 0) else 0
+            first = frames[f, y0, x0 : x0 + w]
+            last = frames[f, y0 + h - 1, x0 : x0 + w]
+            for xx in range(w):
+                if first[xx] > threshold or last[xx] > threshold:
                     edge = 1
-                if row[0] > threshold or row[w - 1] > threshold:
-                    edge = 1
-            sat = 1 if vmax >= saturation else 0
             out[f, r, 0] = s00
             out[f, r, 1] = s10
             out[f, r, 2] = s01
