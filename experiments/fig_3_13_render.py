@@ -22,12 +22,13 @@ from twin.render.appearance import centered_crop, render_crop, virtual_position
 from twin.render.mitsuba_scene import CropSpec
 from twin.scene import load_scene
 from twin.scene.models import Scene
+from twin.tracking.centroid import weighted_centroid
 
 
 def centroid(img: np.ndarray, crop: CropSpec) -> np.ndarray:
-    ys, xs = np.mgrid[: img.shape[0], : img.shape[1]]
-    w = img / img.sum()
-    return np.array([(w * xs).sum() + crop.u0, (w * ys).sum() + crop.v0])
+    """Intensity-weighted centroid in full-sensor pixels."""
+    x, y = weighted_centroid(img)
+    return np.array([x + crop.u0, y + crop.v0])
 
 
 def jig_scaling_factors(mi: ModuleType, scene: Scene, spp: int = 64) -> list[float]:

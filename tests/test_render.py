@@ -25,6 +25,7 @@ from twin.render.mitsuba_scene import CropSpec
 from twin.render.sensor_model import SensorResponse
 from twin.scene import load_scene
 from twin.structure.simulate import simulate
+from twin.tracking.centroid import weighted_centroid
 
 PITCH = 5.5e-6
 
@@ -59,9 +60,9 @@ def crop_around(uv, size):
 
 
 def centroid(img, crop):
-    ys, xs = np.mgrid[: img.shape[0], : img.shape[1]]
-    w = img / img.sum()
-    return np.array([(w * xs).sum() + crop.u0, (w * ys).sum() + crop.v0])
+    """Intensity-weighted centroid in full-sensor pixels."""
+    x, y = weighted_centroid(img)
+    return np.array([x + crop.u0, y + crop.v0])
 
 
 @pytest.mark.parametrize("kind", ["led", "corner_cube"])

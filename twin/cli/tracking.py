@@ -12,6 +12,13 @@ from rich.table import Table
 from twin.cli.common import console, print_json, require
 from twin.errors import TwinError
 
+ThresholdOption = Annotated[
+    float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
+]
+ScalingOption = Annotated[
+    str, typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. 3.12).")
+]
+
 
 def track_command(
     source: Annotated[
@@ -24,17 +31,12 @@ def track_command(
         Path | None,
         typer.Option("--out", help="Tracks table, .csv or .parquet (default RUN/tracks.csv)."),
     ] = None,
-    threshold: Annotated[
-        float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
-    ] = 10.0,
+    threshold: ThresholdOption = 10.0,
     method: Annotated[
         str,
         typer.Option("--method", help="binary (Eqs. 3.7–3.11), weighted, or dic (ZNCC facets)."),
     ] = "binary",
-    scaling: Annotated[
-        str,
-        typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. 3.12)."),
-    ] = "projection",
+    scaling: ScalingOption = "projection",
     fiducial: Annotated[
         int | None,
         typer.Option("--fiducial", help="Marker id for ego-motion compensation (Eq. 4.1)."),
@@ -88,13 +90,8 @@ def track_command(
 
 def score_command(
     run: Annotated[Path, typer.Argument(help="A rendered run folder (twin render).")],
-    threshold: Annotated[
-        float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
-    ] = 10.0,
-    scaling: Annotated[
-        str,
-        typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. 3.12)."),
-    ] = "projection",
+    threshold: ThresholdOption = 10.0,
+    scaling: ScalingOption = "projection",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Track a rendered run and score it against its ground truth (per marker and axis)."""
