@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from twin import __version__
+from twin.cli import analysis as analysis_cli
 from twin.cli import optics as optics_cli
 from twin.cli import render as render_cli
 from twin.cli import scene as scene_cli
@@ -33,6 +34,7 @@ app.command("simulate")(structure_cli.simulate_command)
 app.command("render")(render_cli.render_command)
 app.command("track")(tracking_cli.track_command)
 app.command("score")(tracking_cli.score_command)
+app.command("analyze")(analysis_cli.analyze_command)
 
 
 @app.command("run")

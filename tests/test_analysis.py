@@ -1,0 +1,119 @@
+"""Modal identification against known modes: synthetic records and the twin's own truss."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from twin.analysis.identify import identify_modes
+from twin.analysis.mac import mac
+from twin.analysis.spectra import amplitude_spectrum, common_peaks, pick_peaks
+from twin.analysis.ssi import ssi_cov
+from twin.scene import load_scene
+from twin.structure.kinematics import marker_shapes
+from twin.structure.response import modal_response
+from twin.structure.simulate import simulate
+
+FS = 240.0
+FREQS = np.array([9.8, 15.6, 31.0])
+ZETAS = np.array([0.02, 0.04, 0.015])
+
+
+def records(seconds: float, *, ambient: bool, seed: int = 0):
+    t = np.arange(0, seconds, 1 / FS)
+    rng = np.random.default_rng(seed)
+    p = rng.standard_normal((len(t), 3)) if ambient else np.zeros((len(t), 3))
+    q0 = None if ambient else [1e-3, 0.7e-3, 0.4e-3]
+    q, _ = modal_response(2 * np.pi * FREQS, ZETAS, p, 1 / FS, q0=q0)
+    shapes = rng.standard_normal((18, 3))
+    y = q @ shapes.T
+    return y + 0.01 * y.std() * rng.standard_normal(y.shape), shapes
+
+
+def matched(modes, f):
+    return min(modes, key=lambda m: abs(m.frequency_hz - f))
+
+
+def test_half_power_damping_of_a_free_decay():
+    t = np.arange(0, 10, 1 / FS)
+    q, _ = modal_response(
+        np.array([2 * np.pi * 9.8]), np.array([0.02]), np.zeros((len(t), 1)), 1 / FS, q0=[1.0]
+    )
+    f, a = amplitude_spectrum(q[:, 0], FS, window="boxcar", zero_pad=8)
+    (peak,) = pick_peaks(f, a, count=1)
+    assert peak.frequency_hz == pytest.approx(9.8, abs=0.02)
+    assert peak.damping_ratio == pytest.approx(0.02, rel=0.10)  # Eq. (2.12)
+
+
+@pytest.mark.parametrize("ambient", [False, True], ids=["free decay", "ambient"])
+def test_ssi_finds_known_modes(ambient):
+    # free decay: 10 s; ambient: 60 s (on 10 s of white-noise response the damping of a
+    # 2 %, 10 Hz mode has a ~28 % standard deviation — no estimator can do 20 % reliably)
+    y, shapes = records(60.0 if ambient else 10.0, ambient=ambient)
+    modes, poles = ssi_cov(y, FS)
+    assert any(p.stable for ps in poles for p in ps)
+    for k, (f, z) in enumerate(zip(FREQS, ZETAS, strict=True)):
+        m = matched(modes, f)
+        assert m.frequency_hz == pytest.approx(f, rel=5e-3)
+        assert m.damping_ratio == pytest.approx(z, rel=0.2)
+        assert mac(m.shape, shapes[:, k]) > 0.99
+
+
+def test_common_peaks_across_channels():
+    y, _ = records(10.0, ambient=False)
+    f, a = amplitude_spectrum(y, FS, zero_pad=4)
+    peaks = [pick_peaks(f, a[:, j], count=3, min_hz=2) for j in range(4)]
+    common = common_peaks(peaks)
+    assert any(abs(c - 9.8) < 0.15 for c in common)
+
+
+def test_truss_modes_from_its_simulated_markers():
+    """The twin's own closed loop below the camera: a tap with a lateral component on the
+    dual-side truss; SSI on the 18 markers' true lateral and vertical motion gives the
+    first vertical and lateral FE frequencies within 1 % and MAC ≥ 0.95 with FE shapes."""
+    sc = load_scene("dual_side_truss")
+    load = sc.load.model_copy(
+        update={"tap_direction": (0.5, -1.0, 0.0), "tap_nodes": ("upper_right_3",)}
+    )
+    sc = sc.model_copy(update={"load": load})
+    gt, model, basis = simulate(sc)
+    rng = np.random.default_rng(1)
+    moving = [i for i, m in enumerate(sc.markers) if not m.fiducial]
+    d = gt.marker_displacement_m[:, moving, :2].reshape(len(gt.times_s), -1) * 1e3
+    d = d + 2e-4 * rng.standard_normal(d.shape)  # 0.2 µm measurement noise
+    chans = [(sc.markers[i].id, ax) for i in moving for ax in ("lateral", "vertical")]
+    found = identify_modes(d, chans, FS, start_s=0.55)
+    shapes_fe = marker_shapes(model, basis.shapes, sc.markers)[moving][:, :2, :]
+    for kind in ("vertical", "lateral"):
+        k = basis.first(kind)
+        f_fe = basis.frequencies_hz[k]
+        m = min(found, key=lambda e: abs(e["frequency_hz"] - f_fe))
+        assert m["frequency_hz"] == pytest.approx(f_fe, rel=0.01), kind
+        vec = np.array(
+            [
+                m["shape"][str(sc.markers[i].id)][ax]
+                for i in moving
+                for ax in ("lateral", "vertical")
+            ]
+        )
+        assert mac(vec, shapes_fe[:, :, k].ravel()) >= 0.95, kind
+
+
+def test_analyze_command(cli, tmp_path):
+    y, _ = records(10.0, ambient=False)
+    path = tmp_path / "tracks.csv"
+    lines = ["time_s,frame,marker,axis,position_px,px,mm,flags"]
+    for k in range(len(y)):
+        for j in range(9):
+            for a, axis in enumerate(("lateral", "vertical")):
+                lines.append(f"{k / FS},{k},{j},{axis},0,0,{y[k, 2 * j + a]},")
+    path.write_text("\n".join(lines))
+    res = cli("analyze", str(path), "--fs", "240", "--json")
+    assert res.code == 0, res.err
+    modes = json.loads(res.out)
+    assert {"frequency_hz", "damping_ratio", "direction", "shape"} <= set(modes[0])
+    assert any(abs(m["frequency_hz"] - 9.8) < 0.05 for m in modes)
+    bad = cli("analyze", str(tmp_path / "missing.csv"), "--fs", "240")
+    assert bad.code == 2 and "no such tracks file" in bad.err

@@ -1,0 +1,1 @@
+"""Modal identification and SHM analysis of measured displacements."""

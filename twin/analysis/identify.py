@@ -1,0 +1,94 @@
+"""Modes of a tidy tracks table: SSI-cov on every marker × axis channel."""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+
+from twin.analysis.ssi import Mode, ssi_cov
+from twin.errors import TwinError
+
+
+def read_tracks(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[tuple[int, str]], str]:
+    """Channels (T, C) of a tracks table (CSV or Parquet): millimetres when present, else
+    pixels; returns the data, the (marker, axis) of each channel and the unit."""
+    p = Path(path)
+    if not p.is_file():
+        raise TwinError(f"{p}: no such tracks file")
+    if p.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        rows = pq.read_table(p).to_pylist()
+    else:
+        with p.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    if not rows or not {"frame", "marker", "axis"} <= set(rows[0]):
+        raise TwinError(f"{p}: not a tracks table (needs frame, marker, axis, px/mm columns)")
+
+    def num(v: object) -> float:
+        return float(v) if v not in ("", None) else float("nan")
+
+    unit = "mm" if any(r.get("mm") not in ("", None) for r in rows[:50]) else "px"
+    frames = sorted({int(r["frame"]) for r in rows})
+    chans = sorted({(int(r["marker"]), str(r["axis"])) for r in rows})
+    fi = {f: i for i, f in enumerate(frames)}
+    ci = {c: i for i, c in enumerate(chans)}
+    data = np.full((len(frames), len(chans)), np.nan)
+    for r in rows:
+        data[fi[int(r["frame"])], ci[(int(r["marker"]), str(r["axis"]))]] = num(r[unit])
+    return data, chans, unit
+
+
+def identify_modes(
+    data: np.ndarray,
+    channels: list[tuple[int, str]],
+    fs_hz: float,
+    *,
+    start_s: float = 0.0,
+    block_rows: int = 40,
+    max_order: int = 60,
+) -> list[dict]:
+    """SSI-cov modes of the channels (NaN gaps filled by interpolation), each with its
+    direction (the axis carrying most of the shape's energy) and its shape per marker."""
+    y = np.asarray(data, float)[round(start_s * fs_hz) :]
+    keep = [
+        j
+        for j in range(y.shape[1])
+        if np.isfinite(y[:, j]).sum() > 0.9 * len(y) and np.nanstd(y[:, j]) > 0
+    ]
+    if len(keep) < 1:
+        raise TwinError("no channel has enough valid samples to analyse")
+    y = y[:, keep]
+    t = np.arange(len(y))
+    for j in range(y.shape[1]):  # fill the few gaps (lost markers) linearly
+        bad = ~np.isfinite(y[:, j])
+        if bad.any():
+            y[bad, j] = np.interp(t[bad], t[~bad], y[~bad, j])
+    scale = y.std(axis=0)
+    modes, _ = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
+    chans = [channels[j] for j in keep]
+    out = []
+    for m in modes:
+        shape = m.shape * scale
+        energy = {
+            axis: float(sum(shape[i] ** 2 for i, c in enumerate(chans) if c[1] == axis))
+            for axis in ("lateral", "vertical")
+        }
+        entry: dict = {
+            "frequency_hz": m.frequency_hz,
+            "damping_ratio": m.damping_ratio,
+            "direction": max(energy, key=energy.get),
+            "stable_poles": m.poles,
+            "shape": {},
+        }
+        norm = np.abs(shape).max()
+        for (marker, axis), v in zip(chans, shape / norm, strict=True):
+            entry["shape"].setdefault(str(marker), {})[axis] = float(v)
+        out.append(entry)
+    return out
+
+
+__all__ = ["Mode", "identify_modes", "read_tracks"]

@@ -1,0 +1,23 @@
+"""Modal assurance criterion."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def mac(a: np.ndarray, b: np.ndarray) -> float:
+    """MAC = |aᴴb|² / ((aᴴa)(bᴴb)) of two (possibly complex) shape vectors, in [0, 1]."""
+    a = np.asarray(a).ravel()
+    b = np.asarray(b).ravel()
+    den = np.vdot(a, a).real * np.vdot(b, b).real
+    return float(abs(np.vdot(a, b)) ** 2 / den) if den > 0 else 0.0
+
+
+def mac_matrix(shapes_a: np.ndarray, shapes_b: np.ndarray) -> np.ndarray:
+    """MAC between every column of ``shapes_a`` and of ``shapes_b``."""
+    return np.array(
+        [
+            [mac(shapes_a[:, i], shapes_b[:, j]) for j in range(shapes_b.shape[1])]
+            for i in range(shapes_a.shape[1])
+        ]
+    )

@@ -1,0 +1,142 @@
+"""Covariance-driven stochastic subspace identification (SSI-cov) with stabilisation.
+
+Output covariances R_i = E[y_{k+i} y_kᵀ] fill a block Toeplitz matrix whose SVD gives the
+observability matrix; the state matrix A and output matrix C at each model order yield
+poles (frequency, damping) and mode shapes. Stable poles — consistent across successive
+orders in frequency, damping and MAC — are clustered into modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import pairwise
+
+import numpy as np
+
+from twin.analysis.mac import mac
+
+
+@dataclass(frozen=True)
+class Pole:
+    order: int
+    frequency_hz: float
+    damping_ratio: float
+    shape: np.ndarray  # complex (channels,)
+    stable: bool = False
+
+
+@dataclass(frozen=True)
+class Mode:
+    """An identified mode: median of its stable poles."""
+
+    frequency_hz: float
+    damping_ratio: float
+    shape: np.ndarray  # real, normalised to unit maximum
+    poles: int  # how many stable poles support it
+
+
+def block_toeplitz(y: np.ndarray, block_rows: int) -> np.ndarray:
+    """The (b·l × b·l) block Toeplitz matrix of output covariances R_1 … R_{2b−1}."""
+    y = np.asarray(y, float)
+    y = y - y.mean(axis=0)
+    n, ch = y.shape
+    b = block_rows
+    if n <= 2 * b:
+        raise ValueError(f"{n} samples are too few for {b} block rows")
+    cov = [y[i:].T @ y[: n - i] / (n - i) for i in range(2 * b)]
+    t = np.empty((b * ch, b * ch))
+    for r in range(b):
+        for c in range(b):
+            t[r * ch : (r + 1) * ch, c * ch : (c + 1) * ch] = cov[b + r - c]
+    return t
+
+
+def ssi_poles(
+    y: np.ndarray, fs_hz: float, *, block_rows: int = 40, max_order: int = 60, order_step: int = 2
+) -> list[list[Pole]]:
+    """Poles at every model order 2, 4, … ``max_order`` (one SVD for all orders)."""
+    y = np.asarray(y, float)
+    ch = y.shape[1]
+    t = block_toeplitz(y, block_rows)
+    u, s, _ = np.linalg.svd(t)
+    out = []
+    for order in range(order_step, max_order + 1, order_step):
+        o = u[:, :order] * np.sqrt(s[:order])
+        c = o[:ch]
+        a = np.linalg.lstsq(o[:-ch], o[ch:], rcond=None)[0]
+        lam, vec = np.linalg.eig(a)
+        sc = np.log(lam.astype(complex)) * fs_hz
+        freq = np.abs(sc) / (2 * np.pi)
+        zeta = -sc.real / np.abs(sc)
+        shapes = c @ vec
+        poles = [
+            Pole(order, float(f), float(z), shapes[:, k])
+            for k, (f, z) in enumerate(zip(freq, zeta, strict=True))
+            if lam[k].imag > 0 and 0 < z < 0.5 and 0 < f < fs_hz / 2
+        ]
+        out.append(sorted(poles, key=lambda p: p.frequency_hz))
+    return out
+
+
+def stabilise(
+    poles_by_order: list[list[Pole]], *, df: float = 0.01, dz: float = 0.05, dmac: float = 0.02
+) -> list[list[Pole]]:
+    """Mark poles stable when the previous order has one within ``df`` (relative frequency),
+    ``dz`` (relative damping) and MAC ≥ 1 − ``dmac``."""
+    out = [poles_by_order[0]]
+    for prev, cur in pairwise(poles_by_order):
+        marked = []
+        for p in cur:
+            ok = any(
+                abs(p.frequency_hz - q.frequency_hz) <= df * p.frequency_hz
+                and abs(p.damping_ratio - q.damping_ratio) <= dz * p.damping_ratio
+                and mac(p.shape, q.shape) >= 1 - dmac
+                for q in prev
+            )
+            marked.append(Pole(p.order, p.frequency_hz, p.damping_ratio, p.shape, ok))
+        out.append(marked)
+    return out
+
+
+def cluster_modes(
+    poles_by_order: list[list[Pole]], *, tolerance: float = 0.01, min_poles: int = 5
+) -> list[Mode]:
+    """Group stable poles whose frequencies lie within ``tolerance`` of each other."""
+    stable = sorted(
+        (p for ps in poles_by_order for p in ps if p.stable), key=lambda p: p.frequency_hz
+    )
+    groups: list[list[Pole]] = []
+    for p in stable:
+        if groups and p.frequency_hz - groups[-1][-1].frequency_hz <= tolerance * p.frequency_hz:
+            groups[-1].append(p)
+        else:
+            groups.append([p])
+    modes = []
+    for g in groups:
+        if len(g) < min_poles:
+            continue
+        ref = g[len(g) // 2].shape
+        shapes = []
+        for p in g:  # align phases before averaging
+            ph = np.vdot(ref, p.shape)
+            shapes.append(p.shape * np.conj(ph) / abs(ph) if ph != 0 else p.shape)
+        shape = np.mean(shapes, axis=0)
+        real = np.real(shape * np.exp(-1j * np.angle(shape[np.argmax(np.abs(shape))])))
+        real = real / np.abs(real).max()
+        modes.append(
+            Mode(
+                float(np.median([p.frequency_hz for p in g])),
+                float(np.median([p.damping_ratio for p in g])),
+                real,
+                len(g),
+            )
+        )
+    return modes
+
+
+def ssi_cov(
+    y: np.ndarray, fs_hz: float, *, block_rows: int = 40, max_order: int = 60, min_poles: int = 5
+) -> tuple[list[Mode], list[list[Pole]]]:
+    """Identified modes and the stabilisation diagram's poles of the records ``y`` (N, l)."""
+    poles = stabilise(ssi_poles(y, fs_hz, block_rows=block_rows, max_order=max_order))
+    return cluster_modes(poles, min_poles=min_poles), poles
