@@ -117,3 +117,58 @@ def test_analyze_command(cli, tmp_path):
     assert any(abs(m["frequency_hz"] - 9.8) < 0.05 for m in modes)
     bad = cli("analyze", str(tmp_path / "missing.csv"), "--fs", "240")
     assert bad.code == 2 and "no such tracks file" in bad.err
+
+
+def test_field_analysis_tools():
+    from twin.analysis.field import (
+        bandpass,
+        deflection_events,
+        differential_displacement,
+        displacement_spectrogram,
+    )
+
+    fs = 60.0
+    t = np.arange(0, 60, 1 / fs)
+    slow = 2e-3 * np.exp(-(((t - 20) / 1.5) ** 2))  # a truck's quasi-static pass
+    ringing = 3e-4 * np.sin(2 * np.pi * 3.0 * t) * (t > 20) * np.exp(-(t - 20).clip(0) / 3)
+    mid, support = slow + ringing, 0.1 * slow
+    d = differential_displacement(mid, support)
+    np.testing.assert_allclose(d, 0.9 * slow + ringing)
+    f, tt, s = displacement_spectrogram(mid, fs)
+    assert f.max() <= fs / 4 + 1e-9 and np.diff(tt).mean() == pytest.approx(2 / fs, abs=1e-9)
+    k = np.argmin(np.abs(tt - 23))
+    assert f[np.argmax(s[f > 1.5, k]) + np.sum(f <= 1.5)] == pytest.approx(3.0, abs=0.5)
+    band = bandpass(mid, fs, 2.5, 3.5)
+    assert (
+        np.abs(band[(t > 25) & (t < 30)]).max() > 0.5 * np.abs(ringing[(t > 25) & (t < 30)]).max()
+    )
+    assert np.abs(band[t < 15]).max() < 1e-5  # the quasi-static pass is removed
+    events = deflection_events(d, fs, 25.0, threshold_m=1e-3)
+    assert len(events) == 1 and events[0].time_s == pytest.approx(20, abs=0.5)
+    assert events[0].limit_m == pytest.approx(25 / 800) and events[0].passes
+    with pytest.raises(ValueError, match="inside"):
+        bandpass(mid, fs, 1.0, 40.0)
+
+
+def test_sliding_ssi_follows_a_frequency_change():
+    from twin.analysis.ssi import ssi_tracking
+
+    rng = np.random.default_rng(0)
+    parts = []
+    for f in (9.8, 11.7):  # e.g. deck plates removed half-way through
+        t = np.arange(0, 10, 1 / FS)
+        q, _ = modal_response(
+            np.array([2 * np.pi * f]), np.array([0.02]), rng.standard_normal((len(t), 1)), 1 / FS
+        )
+        parts.append(q @ rng.standard_normal((1, 6)))
+    y = np.vstack(parts) + 1e-4 * rng.standard_normal((2 * len(t), 6))
+    track = ssi_tracking(y, FS, window=960, step=480)
+    first = [
+        min(m, key=lambda x: abs(x.frequency_hz - 9.8)).frequency_hz for _, m in track[:3] if m
+    ]
+    last = [
+        min(m, key=lambda x: abs(x.frequency_hz - 11.7)).frequency_hz for _, m in track[-3:] if m
+    ]
+    assert first and last
+    assert np.median(first) == pytest.approx(9.8, rel=0.02)
+    assert np.median(last) == pytest.approx(11.7, rel=0.02)

@@ -140,3 +140,30 @@ def ssi_cov(
     """Identified modes and the stabilisation diagram's poles of the records ``y`` (N, l)."""
     poles = stabilise(ssi_poles(y, fs_hz, block_rows=block_rows, max_order=max_order))
     return cluster_modes(poles, min_poles=min_poles), poles
+
+
+def ssi_tracking(
+    y: np.ndarray,
+    fs_hz: float,
+    *,
+    window: int = 480,
+    step: int = 90,
+    block_rows: int = 20,
+    max_order: int = 30,
+    min_poles: int = 3,
+) -> list[tuple[float, list[Mode]]]:
+    """Frequencies followed through a record: SSI-cov on sliding windows of ``window``
+    samples advanced by ``step`` (§3.4.2 used 90-sample bins in SSI-CPAST). Returns
+    (window centre time, modes) per window."""
+    y = np.asarray(y, float)
+    out = []
+    for start in range(0, len(y) - window + 1, step):
+        modes, _ = ssi_cov(
+            y[start : start + window],
+            fs_hz,
+            block_rows=block_rows,
+            max_order=max_order,
+            min_poles=min_poles,
+        )
+        out.append(((start + window / 2) / fs_hz, modes))
+    return out
