@@ -172,3 +172,18 @@ def test_sliding_ssi_follows_a_frequency_change():
     assert first and last
     assert np.median(first) == pytest.approx(9.8, rel=0.02)
     assert np.median(last) == pytest.approx(11.7, rel=0.02)
+
+
+def test_analyze_writes_plots(cli, tmp_path):
+    y, _ = records(10.0, ambient=False)
+    path = tmp_path / "tracks.csv"
+    lines = ["time_s,frame,marker,axis,position_px,px,mm,flags"]
+    for k in range(len(y)):
+        for j in range(3):
+            lines.append(f"{k / FS},{k},{j},vertical,0,0,{y[k, j]},")
+    path.write_text("\n".join(lines))
+    res = cli("analyze", str(path), "--fs", "240", "--plots", str(tmp_path / "p"))
+    assert res.code == 0, res.err
+    names = sorted(p.name for p in (tmp_path / "p").iterdir())
+    assert names == ["mode_shapes.png", "spectra.png", "stabilisation.png"]
+    assert all((tmp_path / "p" / n).stat().st_size > 10_000 for n in names)

@@ -50,9 +50,11 @@ def identify_modes(
     start_s: float = 0.0,
     block_rows: int = 40,
     max_order: int = 60,
+    diagram: list | None = None,
 ) -> list[dict]:
     """SSI-cov modes of the channels (NaN gaps filled by interpolation), each with its
-    direction (the axis carrying most of the shape's energy) and its shape per marker."""
+    direction (the axis carrying most of the shape's energy) and its shape per marker.
+    Pass a list as ``diagram`` to receive the stabilisation diagram's poles."""
     y = np.asarray(data, float)[round(start_s * fs_hz) :]
     keep = [
         j
@@ -68,7 +70,9 @@ def identify_modes(
         if bad.any():
             y[bad, j] = np.interp(t[bad], t[~bad], y[~bad, j])
     scale = y.std(axis=0)
-    modes, _ = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
+    modes, poles = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
+    if diagram is not None:  # the stabilisation diagram, for plots
+        diagram.extend(poles)
     chans = [channels[j] for j in keep]
     out = []
     for m in modes:

@@ -1,0 +1,85 @@
+"""Plots of an analysis: spectra with picked peaks, the stabilisation diagram, mode shapes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from twin.analysis.spectra import amplitude_spectrum, pick_peaks
+from twin.analysis.ssi import Pole
+
+
+def save_plots(
+    out_dir: Path,
+    data: np.ndarray,
+    channels: list[tuple[int, str]],
+    fs_hz: float,
+    modes: list[dict],
+    poles: list[list[Pole]],
+) -> list[Path]:
+    """Write spectra.png, stabilisation.png and mode_shapes.png into ``out_dir``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for ax, axis in zip(axes, ("lateral", "vertical"), strict=True):
+        cols = [j for j, c in enumerate(channels) if c[1] == axis]
+        if not cols:
+            continue
+        f, a = amplitude_spectrum(data[:, cols], fs_hz, zero_pad=2)
+        mean = a.mean(axis=1) if a.ndim == 2 else a
+        ax.semilogy(f, mean, lw=0.8)
+        for p in pick_peaks(f, mean, count=5, min_hz=0.5):
+            ax.annotate(
+                f"{p.frequency_hz:.2f} Hz\nζ={p.damping_ratio:.3f}",
+                (p.frequency_hz, p.amplitude),
+                fontsize=7,
+            )
+        ax.set_ylabel(f"{axis} amplitude")
+    axes[-1].set_xlabel("frequency (Hz)")
+    axes[0].set_title("mean amplitude spectrum of all markers, with half-power damping")
+    files.append(out_dir / "spectra.png")
+    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for ps in poles:
+        st = [p for p in ps if p.stable]
+        un = [p for p in ps if not p.stable]
+        ax.plot([p.frequency_hz for p in un], [p.order for p in un], "x", color="0.7", ms=3)
+        ax.plot([p.frequency_hz for p in st], [p.order for p in st], "o", color="C0", ms=3)
+    for m in modes:
+        ax.axvline(m["frequency_hz"], color="C3", lw=0.6)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("model order")
+    ax.set_title("SSI-cov stabilisation diagram (o stable, x unstable, | identified)")
+    files.append(out_dir / "stabilisation.png")
+    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+    fig, axes = plt.subplots(
+        len(modes) or 1, 1, figsize=(8, 1.8 * max(1, len(modes))), squeeze=False
+    )
+    for ax, m in zip(axes[:, 0], modes, strict=False):
+        markers = sorted(m["shape"], key=int)
+        for axis, style in (("lateral", "s-"), ("vertical", "o-")):
+            ax.plot(
+                [int(k) for k in markers],
+                [m["shape"][k].get(axis, np.nan) for k in markers],
+                style,
+                ms=3,
+                label=axis,
+            )
+        ax.set_ylabel(f"{m['frequency_hz']:.2f} Hz")
+        ax.axhline(0, color="0.5", lw=0.5)
+    axes[0, 0].legend(fontsize=7)
+    axes[-1, 0].set_xlabel("marker")
+    files.append(out_dir / "mode_shapes.png")
+    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return files
