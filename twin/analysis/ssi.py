@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
+import scipy.linalg as sla
 
 from twin.analysis.mac import mac
 
@@ -51,19 +52,47 @@ def block_toeplitz(y: np.ndarray, block_rows: int) -> np.ndarray:
     return t
 
 
+def leading_singular(
+    t: np.ndarray, k: int, *, oversample: int = 20, power: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` leading left singular vectors and values of ``t`` by a randomised range
+    finder with ``power`` subspace iterations (Halko, Martinsson & Tropp 2011), seeded so
+    results are reproducible; the exact SVD when ``t`` is small."""
+    n = min(t.shape)
+    if k + oversample >= n:
+        u, s, _ = np.linalg.svd(t, full_matrices=False)
+        return u[:, :k], s[:k]
+    rng = np.random.default_rng(12345)
+    q, _ = np.linalg.qr(t @ rng.standard_normal((t.shape[1], k + oversample)))
+    for _ in range(power):
+        q, _ = np.linalg.qr(t.T @ q)
+        q, _ = np.linalg.qr(t @ q)
+    ub, s, _ = np.linalg.svd(q.T @ t, full_matrices=False)
+    return (q @ ub)[:, :k], s[:k]
+
+
 def ssi_poles(
     y: np.ndarray, fs_hz: float, *, block_rows: int = 40, max_order: int = 60, order_step: int = 2
 ) -> list[list[Pole]]:
-    """Poles at every model order 2, 4, … ``max_order`` (one SVD for all orders)."""
+    """Poles at every model order 2, 4, … ``max_order``.
+
+    One (randomised) SVD serves all orders, and so does one QR of the shifted
+    observability matrix: with U_up = QR, the first n columns of O_up = U_up S^½ are
+    Q_n R_n S_n^½, so A_n = S_n^-½ R_n⁻¹ (QᵀO_down)_{n×n} costs one n×n triangular solve.
+    """
     y = np.asarray(y, float)
     ch = y.shape[1]
     t = block_toeplitz(y, block_rows)
-    u, s, _ = np.linalg.svd(t)
+    u, s = leading_singular(t, max_order)
+    root = np.sqrt(s)
+    q, r = np.linalg.qr(u[:-ch])
+    # R is upper triangular, so the leading n×n block of R⁻¹ is (R_n)⁻¹
+    r_inv = sla.solve_triangular(r, np.eye(r.shape[0]))
+    m = q.T @ (u[ch:] * root)  # Qᵀ O_down; its leading n×n block is Q_nᵀ O_down,n
     out = []
     for order in range(order_step, max_order + 1, order_step):
-        o = u[:, :order] * np.sqrt(s[:order])
-        c = o[:ch]
-        a = np.linalg.lstsq(o[:-ch], o[ch:], rcond=None)[0]
+        c = u[:ch, :order] * root[:order]
+        a = (r_inv[:order, :order] @ m[:order, :order]) / root[:order, None]
         lam, vec = np.linalg.eig(a)
         sc = np.log(lam.astype(complex)) * fs_hz
         freq = np.abs(sc) / (2 * np.pi)
