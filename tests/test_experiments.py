@@ -85,3 +85,29 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
 @pytest.mark.parametrize("path", sorted((ROOT / "notebooks").glob("*.py")), ids=lambda p: p.stem)
 def test_notebook_runs(path):
     runpy.run_path(str(path), run_name="__main__")
+
+
+@pytest.mark.slow
+def test_table_3_4_through_the_camera(tmp_path):
+    """Render → track → SSI for 8/6/4/2 plates (~3 min; `bin/test -m slow`). The default run
+    covers the same chain in parts: test_truss_modes_from_its_simulated_markers (SSI on the
+    true marker motion) and the rendering/tracking closed-loop tests."""
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "experiments" / "table_3_4_closed_loop.py"),
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader((tmp_path / "table_3_4_closed_loop.csv").open()))
+    assert len(rows) == 4
+    for r in rows:
+        for kind in ("vertical", "lateral"):
+            assert abs(float(r[f"{kind}_error_percent"])) < 1.0
+            assert float(r[f"{kind}_mac"]) >= 0.95
