@@ -187,3 +187,28 @@ def test_analyze_writes_plots(cli, tmp_path):
     names = sorted(p.name for p in (tmp_path / "p").iterdir())
     assert names == ["mode_shapes.png", "spectra.png", "stabilisation.png"]
     assert all((tmp_path / "p" / n).stat().st_size > 10_000 for n in names)
+
+
+def test_torsion_and_fe_comparison():
+    from twin.analysis.identify import compare_with_fe, torsion_channels
+
+    sc = load_scene("dual_side_truss")
+    load = sc.load.model_copy(update={"tap_nodes": ("upper_right_4",)})  # one side: twists
+    sc = sc.model_copy(update={"load": load})
+    gt, _, basis = simulate(sc)
+    moving = [i for i, m in enumerate(sc.markers) if not m.fiducial]
+    d = gt.marker_displacement_m[:, moving, :2].reshape(len(gt.times_s), -1) * 1e3
+    chans = [(sc.markers[i].id, ax) for i in moving for ax in ("lateral", "vertical")]
+    twist, names = torsion_channels(d, chans, sc)
+    assert len(names) == 7 and names[0] == (1, "torsion")
+    # marker 1 (right) and 10 (left) sit at the same station, 0.37 m apart
+    j1, j10 = chans.index((1, "vertical")), chans.index((10, "vertical"))
+    np.testing.assert_allclose(twist[:, 0], (d[:, j10] - d[:, j1]) / 0.37, rtol=1e-6)
+    found = identify_modes(
+        d + 2e-4 * np.random.default_rng(0).standard_normal(d.shape), chans, FS, start_s=0.55
+    )
+    compare_with_fe(found, sc)
+    first = min(
+        found, key=lambda m: abs(m["frequency_hz"] - basis.frequencies_hz[basis.first("vertical")])
+    )
+    assert first["fe_kind"] == "vertical" and first["mac"] > 0.95

@@ -10,6 +10,7 @@ import numpy as np
 
 from twin.analysis.ssi import Mode, ssi_cov
 from twin.errors import TwinError
+from twin.scene.models import Scene
 
 
 def read_tracks(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[tuple[int, str]], str]:
@@ -96,3 +97,58 @@ def identify_modes(
 
 
 __all__ = ["Mode", "identify_modes", "read_tracks"]
+
+
+def torsion_channels(
+    data: np.ndarray, channels: list[tuple[int, str]], scene: Scene
+) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """Twist channels of a dual-side layout: (y_left − y_right) / lateral distance for
+    every pair of a right and a left marker at the same station along the bridge (within
+    0.1 m), in the tracks' unit per metre; named (right marker id, "torsion")."""
+    pos = {m.id: np.asarray(m.position_m) for m in scene.markers}
+    side = {m.id: m.side for m in scene.markers if not m.fiducial}
+    vert = {c[0]: j for j, c in enumerate(channels) if c[1] == "vertical"}
+    cols, names = [], []
+    for r in [i for i, s in side.items() if s == "right" and i in vert]:
+        lefts = [
+            i
+            for i, s in side.items()
+            if s == "left" and i in vert and abs(pos[i][2] - pos[r][2]) < 0.1
+        ]
+        if lefts:
+            lft = lefts[0]
+            width = abs(pos[lft][0] - pos[r][0])
+            cols.append((data[:, vert[lft]] - data[:, vert[r]]) / width)
+            names.append((r, "torsion"))
+    return (np.stack(cols, axis=1) if cols else np.empty((len(data), 0))), names
+
+
+def compare_with_fe(modes: list[dict], scene: Scene) -> None:
+    """Add the nearest FE mode's frequency, kind and the MAC of the marker shapes to each
+    identified mode (in place)."""
+    from twin.analysis.mac import mac
+    from twin.structure.build import build_model, scene_modes
+    from twin.structure.kinematics import marker_shapes
+
+    model = build_model(scene)
+    basis = scene_modes(scene, model)
+    fe = marker_shapes(model, basis.shapes, scene.markers)  # (markers, 3, modes)
+    index = {m.id: i for i, m in enumerate(scene.markers)}
+    for entry in modes:
+        ids = [int(k) for k in entry["shape"]]
+        vec, ref_rows = [], []
+        for mid in ids:
+            for a, axis in enumerate(("lateral", "vertical")):
+                if axis in entry["shape"][str(mid)]:
+                    vec.append(entry["shape"][str(mid)][axis])
+                    ref_rows.append((index[mid], a))
+        best = max(
+            range(len(basis.kinds)),
+            key=lambda k: (
+                mac(np.array(vec), np.array([fe[i, a, k] for i, a in ref_rows]))
+                - abs(basis.frequencies_hz[k] / entry["frequency_hz"] - 1)
+            ),
+        )
+        entry["fe_frequency_hz"] = float(basis.frequencies_hz[best])
+        entry["fe_kind"] = basis.kinds[best]
+        entry["mac"] = mac(np.array(vec), np.array([fe[i, a, best] for i, a in ref_rows]))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.table import Table
 
@@ -17,6 +18,14 @@ def analyze_command(
     start: Annotated[float, typer.Option("--start", help="Skip this many seconds first.")] = 0.0,
     block_rows: Annotated[int, typer.Option("--block-rows", help="SSI block rows.")] = 40,
     max_order: Annotated[int, typer.Option("--max-order", help="Largest model order.")] = 60,
+    scene: Annotated[
+        Path | None,
+        typer.Option(
+            "--scene",
+            help="Scene of the tracks: adds FE frequencies and MAC, and "
+            "torsion channels for dual-side layouts.",
+        ),
+    ] = None,
     plots: Annotated[
         Path | None,
         typer.Option("--plots", help="Write spectra, stabilisation and shape PNGs here."),
@@ -30,6 +39,23 @@ def analyze_command(
     require(block_rows >= 2, "--block-rows", f"must be >= 2 (got {block_rows})")
     require(max_order >= 2, "--max-order", f"must be >= 2 (got {max_order})")
     data, chans, unit = read_tracks(tracks)
+    sc, names, twist = None, [], None
+    if scene is not None:
+        from twin.analysis.identify import torsion_channels
+        from twin.scene.io import load_scene
+
+        sc = load_scene(scene)
+        twist, names = torsion_channels(data, chans, sc)
+        vert = [j for j, c in enumerate(chans) if c[1] == "vertical"]
+        if names and vert:
+            # skip a twist that is only measurement noise (e.g. a symmetric tap)
+            half_width = 0.5 * sc.structure.width_m if sc.structure else 0.15
+            if np.nanstd(twist * half_width) < 0.05 * np.nanstd(data[:, vert]):
+                names = []
+        if names:
+            console.print(
+                f"{len(names)} torsion channels from the two sides"
+            ) if not as_json else None
     diagram: list = []
     modes = identify_modes(
         data,
@@ -40,6 +66,17 @@ def analyze_command(
         max_order=max_order,
         diagram=diagram,
     )
+    if sc is not None:
+        from twin.analysis.identify import compare_with_fe
+
+        compare_with_fe(modes, sc)
+        if names:
+            tor = identify_modes(
+                twist, names, fs, start_s=start, block_rows=block_rows, max_order=max_order
+            )
+            for m in tor:
+                m["direction"] = "torsion"
+            modes = sorted(modes + tor, key=lambda m: m["frequency_hz"])
     if plots is not None:
         from twin.analysis.plots import save_plots
 
@@ -50,7 +87,7 @@ def analyze_command(
         print_json(modes)
         return
     table = Table(title=f"{tracks}: {len(chans)} channels ({unit}), SSI-cov")
-    for col in ("mode", "frequency Hz", "damping", "direction", "stable poles"):
+    for col in ("mode", "frequency Hz", "damping", "direction", "stable poles", "FE Hz", "MAC"):
         table.add_column(col, justify="right")
     for i, m in enumerate(modes, 1):
         table.add_row(
@@ -59,5 +96,7 @@ def analyze_command(
             f"{m['damping_ratio']:.4f}",
             m["direction"],
             str(m["stable_poles"]),
+            f"{m['fe_frequency_hz']:.3f}" if "fe_frequency_hz" in m else "-",
+            f"{m['mac']:.3f}" if "mac" in m else "-",
         )
     console.print(table)
