@@ -14,24 +14,13 @@ same run.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+from _timing import best_of
 
 from twin.optics.layout import scene_layout
 from twin.optics.mirrors import unfold_points
 from twin.optics.view import camera_model, mirror_chain
 from twin.scene import load_scene
-
-
-def best_of(fn, repeat: int = 5) -> float:
-    """Fastest wall time of ``repeat`` calls, in seconds."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def report(name: str, value: float, unit: str, baseline: float) -> None:

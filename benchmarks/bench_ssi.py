@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import contextlib
 import io
-import time
 
 import numpy as np
+from _timing import best_of
 
 from twin.analysis.ssi import ssi_cov, ssi_poles
 from twin.structure.response import modal_response
@@ -33,19 +33,10 @@ def data() -> np.ndarray:
     return y + 0.01 * y.std() * rng.standard_normal(y.shape)
 
 
-def best(fn, repeat: int = 3) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def main() -> None:
     y = data()
-    t_poles = best(lambda: ssi_poles(y, FS, block_rows=40, max_order=60))
-    t_full = best(lambda: ssi_cov(y, FS, block_rows=40, max_order=60))
+    t_poles = best_of(lambda: ssi_poles(y, FS, block_rows=40, max_order=60))
+    t_full = best_of(lambda: ssi_cov(y, FS, block_rows=40, max_order=60))
     modes, _ = ssi_cov(y, FS, block_rows=40, max_order=60)
     ours = [round(m.frequency_hz, 3) for m in modes]
     try:
@@ -59,7 +50,7 @@ def main() -> None:
         with contextlib.redirect_stdout(io.StringIO()):
             return komaoma.covssi(y, FS, 40, list(range(2, 61, 2)), showinfo=False)
 
-    t_koma = best(run_koma)
+    t_koma = best_of(run_koma)
     lam, _, _ = run_koma()
     f_koma = np.abs(np.concatenate([np.atleast_1d(x) for x in lam])) / (2 * np.pi)
     near = [round(float(f_koma[np.argmin(np.abs(f_koma - f))]), 3) for f in ours]
