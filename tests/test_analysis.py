@@ -212,3 +212,36 @@ def test_torsion_and_fe_comparison():
         found, key=lambda m: abs(m["frequency_hz"] - basis.frequencies_hz[basis.first("vertical")])
     )
     assert first["fe_kind"] == "vertical" and first["mac"] > 0.95
+
+
+def test_field_plots_and_deflection_events(cli, tmp_path):
+    fs = 60.0
+    t = np.arange(0, 30, 1 / fs)
+    pulse = -3.0 * np.exp(-(((t - 12) / 1.2) ** 2))  # mm, a truck at mid-span
+    rng = np.random.default_rng(0)
+    lines = ["time_s,frame,marker,axis,position_px,px,mm,flags"]
+    for k in range(len(t)):
+        for mid in range(8):
+            scale = {4: 1.0, 7: 0.15}.get(mid, 0.6) if mid else 0.0
+            v = (
+                scale * pulse[k]
+                + 0.002 * rng.standard_normal()
+                + 0.05 * np.sin(2 * np.pi * 4.3 * t[k])
+            )
+            lines.append(f"{t[k]},{k},{mid},vertical,0,0,{v},")
+    path = tmp_path / "field.csv"
+    path.write_text("\n".join(lines))
+    res = cli(
+        "analyze",
+        str(path),
+        "--fs",
+        "60",
+        "--scene",
+        "field_girder",
+        "--plots",
+        str(tmp_path / "p"),
+    )
+    assert res.code == 0, res.err
+    assert {"spectrogram.png", "deflection.png"} <= {p.name for p in (tmp_path / "p").iterdir()}
+    text = " ".join(res.out.split())
+    assert "event at 12.0 s" in text and "31.2 mm (span/800): pass" in text

@@ -83,3 +83,73 @@ def save_plots(
     fig.savefig(files[-1], dpi=110, bbox_inches="tight")
     plt.close(fig)
     return files
+
+
+def save_field_plots(
+    out_dir: Path,
+    data: np.ndarray,
+    channels: list[tuple[int, str]],
+    fs_hz: float,
+    scene,
+) -> tuple[list[Path], list[dict]]:
+    """spectrogram.png of the most moving vertical channel and, with a scene, the
+    differential displacement (Eq. 4.2) between the markers nearest mid-span and a
+    support against the Table 4.1 limits (deflection.png). Returns files and events."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from twin.analysis.field import (
+        deflection_events,
+        differential_displacement,
+        displacement_spectrogram,
+    )
+
+    files, events = [], []
+    vert = [j for j, c in enumerate(channels) if c[1] == "vertical"]
+    if not vert:
+        return files, events
+    j = max(vert, key=lambda k: np.nanstd(data[:, k]))
+    f, t, s = displacement_spectrogram(data[:, j], fs_hz)
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.pcolormesh(t, f, s, shading="auto")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("frequency (Hz)")
+    ax.set_title(f"spectrogram of marker {channels[j][0]} (vertical; 128-sample bins, 33 ms step)")
+    files.append(out_dir / "spectrogram.png")
+    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    if scene is None or scene.structure is None:
+        return files, events
+    st = scene.structure
+    z0, z1 = st.origin_m[2], st.origin_m[2] + st.length_m
+    ids = {channels[k][0]: k for k in vert}
+    marks = [m for m in scene.markers if m.id in ids and not m.fiducial]
+    if len(marks) < 2:
+        return files, events
+    mid = min(marks, key=lambda m: abs(m.position_m[2] - (z0 + z1) / 2))
+    sup = min(marks, key=lambda m: min(abs(m.position_m[2] - z0), abs(m.position_m[2] - z1)))
+    unit = 1e-3  # tracks are in mm
+    d = differential_displacement(data[:, ids[mid.id]], data[:, ids[sup.id]]) * unit
+    for e in deflection_events(d, fs_hz, st.length_m, threshold_m=0.25 * np.nanmax(np.abs(d))):
+        events.append(
+            {
+                "time_s": e.time_s,
+                "peak_mm": e.peak_m * 1e3,
+                "limit_mm": e.limit_m * 1e3,
+                "passes": e.passes,
+            }
+        )
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    tt = np.arange(len(d)) / fs_hz
+    ax.plot(tt, d * 1e3, lw=0.8, label=f"D = S{mid.id} − S{sup.id} (Eq. 4.2)")
+    for n, style in ((800, "--"), (1000, ":")):
+        ax.axhline(-st.length_m / n * 1e3, color="C3", ls=style, label=f"−span/{n}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("differential displacement (mm)")
+    ax.legend(fontsize=7)
+    files.append(out_dir / "deflection.png")
+    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return files, events

@@ -78,11 +78,19 @@ def analyze_command(
                 m["direction"] = "torsion"
             modes = sorted(modes + tor, key=lambda m: m["frequency_hz"])
     if plots is not None:
-        from twin.analysis.plots import save_plots
+        from twin.analysis.plots import save_field_plots, save_plots
 
         written = save_plots(plots, data[round(start * fs) :], chans, fs, modes, diagram)
+        more, events = save_field_plots(plots, data, chans, fs, sc)
+        written += more
         if not as_json:
             console.print("wrote " + ", ".join(str(f) for f in written))
+            for e in events:
+                verdict = "pass" if e["passes"] else "FAIL"
+                console.print(
+                    f"event at {e['time_s']:.1f} s: {e['peak_mm']:.3f} mm against "
+                    f"{e['limit_mm']:.1f} mm (span/800): {verdict}"
+                )
     if as_json:
         print_json(modes)
         return
