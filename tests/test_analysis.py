@@ -185,7 +185,7 @@ def test_analyze_writes_plots(cli, tmp_path):
     res = cli("analyze", str(path), "--fs", "240", "--plots", str(tmp_path / "p"))
     assert res.code == 0, res.err
     names = sorted(p.name for p in (tmp_path / "p").iterdir())
-    assert names == ["mode_shapes.png", "spectra.png", "stabilisation.png"]
+    assert names == ["mode_shapes.png", "spectra.png", "spectrogram.png", "stabilisation.png"]
     assert all((tmp_path / "p" / n).stat().st_size > 10_000 for n in names)
 
 

@@ -56,17 +56,19 @@ def leading_singular(
     t: np.ndarray, k: int, *, oversample: int = 20, power: int = 2
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` leading left singular vectors and values of ``t`` by a randomised range
-    finder with ``power`` subspace iterations (Halko, Martinsson & Tropp 2011), seeded so
-    results are reproducible; the exact SVD when ``t`` is small."""
+    finder with ``power`` subspace iterations (Halko, Martinsson & Tropp 2011; LU
+    normalisation between iterations, QR at the end), seeded so results are
+    reproducible; the exact SVD when ``t`` is small."""
     n = min(t.shape)
     if k + oversample >= n:
         u, s, _ = np.linalg.svd(t, full_matrices=False)
         return u[:, :k], s[:k]
     rng = np.random.default_rng(12345)
-    q, _ = np.linalg.qr(t @ rng.standard_normal((t.shape[1], k + oversample)))
-    for _ in range(power):
-        q, _ = np.linalg.qr(t.T @ q)
-        q, _ = np.linalg.qr(t @ q)
+    q = t @ rng.standard_normal((t.shape[1], k + oversample))
+    for _ in range(power):  # LU keeps the subspace well scaled at a quarter of QR's cost
+        q = sla.lu(t.T @ sla.lu(q, permute_l=True)[0], permute_l=True)[0]
+        q = t @ q
+    q, _ = np.linalg.qr(q)
     ub, s, _ = np.linalg.svd(q.T @ t, full_matrices=False)
     return (q @ ub)[:, :k], s[:k]
 
