@@ -42,16 +42,51 @@ def run_command(
     scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")] = Path(
         DEFAULT_SCENE
     ),
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Run the whole twin and write everything here."),
+    ] = None,
+    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of the renders.")] = 64,
+    sample_every: Annotated[
+        int, typer.Option("--sample-every", help="Keep every N-th frame as PNG.")
+    ] = 100,
     as_json: Annotated[bool, typer.Option("--json", help="Print the layout as JSON.")] = False,
 ) -> None:
-    """The main job on a scene. For now: the optics layout of every marker.
+    """The main job on a scene (default: the dual-side truss).
 
-    Structure, rendering, tracking and analysis stages join this command as they land.
+    Without --out: the optics layout of every marker. With --out DIR: structure →
+    rendering → tracking → scoring → modal analysis, writing the ground truth, a sample of
+    the frames, tracks.csv, summary.json (per-marker rmse/max/bias, identified modes beside
+    the FE modes with MAC, optics checks) and report.html.
     """
     from twin.optics.layout import scene_layout
     from twin.scene.io import load_scene
 
     sc = load_scene(scene)
+    if out is not None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        from twin.cli.common import about_scene, require
+        from twin.pipeline import run_scene
+
+        require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+        require(sample_every >= 1, "--sample-every", f"must be >= 1 (got {sample_every})")
+        cols = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn())
+        with about_scene(scene), Progress(*cols, console=console) as bar:
+            tasks: dict[str, int] = {}
+
+            def progress(stage: str, done: int, total: int) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(stage, total=total)
+                bar.update(tasks[stage], completed=done)
+
+            summary = run_scene(sc, out, spp=spp, sample_every=sample_every, progress=progress)
+        worst = max((m["rmse_mm"] or 0.0) for m in summary["markers"])
+        console.print(
+            f"{summary['frames']} frames; worst marker RMSE {worst:.4f} mm; "
+            f"{len(summary['modes'])} modes identified; report: {out / 'report.html'}"
+        )
+        return
     layout = scene_layout(sc)
     if as_json:
         print_json(optics_cli.layout_rows(layout))

@@ -1,0 +1,30 @@
+"""The main job end to end on a short record: every output exists and tells the truth."""
+
+from __future__ import annotations
+
+import json
+
+from twin.scene import load_scene, save_scene
+
+
+def test_run_writes_summary_and_report(cli, tmp_path):
+    sc = load_scene("cc_truss")
+    sc = sc.model_copy(update={"load": sc.load.model_copy(update={"duration_s": 3.0})})
+    scene = save_scene(sc, tmp_path / "short.toml")
+    out = tmp_path / "run"
+    res = cli("run", str(scene), "--out", str(out), "--spp", "16", "--sample-every", "240")
+    assert res.code == 0, res.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 720 and len(summary["markers"]) == 18
+    assert {"rmse_mm", "max_error_mm", "bias_mm"} <= set(summary["markers"][0])
+    assert max(m["rmse_mm"] for m in summary["markers"]) < 0.02
+    vertical = [m for m in summary["modes"] if m["fe_kind"] == "vertical" and m["mac"] > 0.95]
+    assert vertical and abs(vertical[0]["frequency_hz"] / vertical[0]["fe_frequency_hz"] - 1) < 0.01
+    assert summary["optics"]["all_in_depth_of_field"]
+    html = (out / "report.html").read_text()
+    assert html.startswith("<!doctype html>") and html.count("data:image/png;base64,") >= 5
+    assert sorted(p.name for p in (out / "frames").iterdir()) == [
+        "frame_000000.png",
+        "frame_000240.png",
+        "frame_000480.png",
+    ]

@@ -1,0 +1,174 @@
+"""The main job: structure → render → track → score → analyse, with a summary and a report.
+
+``run_scene`` keeps frames in memory between rendering and tracking (writing only a sample
+of them as PNG), so a 10 s, 240 fps, 18-marker run takes about a minute here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from twin.analysis.identify import compare_with_fe, identify_modes
+from twin.backend import load_mitsuba
+from twin.optics.layout import scene_layout
+from twin.render.appearance import motion_margin_px, render_appearances
+from twin.render.frames import FrameRenderer
+from twin.render.run import write_png
+from twin.scene.io import save_scene
+from twin.scene.models import Scene
+from twin.structure.simulate import save_ground_truth, simulate
+from twin.tracking.convert import displacements_m, pixel_to_world
+from twin.tracking.rois import overlapping, rois_from_scene
+from twin.tracking.run import _plot as plot_tracked
+from twin.tracking.run import track_dic, write_tracks
+from twin.tracking.track import track
+from twin.validate.score import score_tracks
+
+Progress = Callable[[str, int, int], None]
+
+
+def run_scene(
+    scene: Scene,
+    out_dir: str | os.PathLike[str],
+    *,
+    spp: int = 64,
+    seed: int = 0,
+    sample_every: int = 100,
+    progress: Progress | None = None,
+) -> dict:
+    """Run the whole twin on ``scene`` and write everything into ``out_dir``.
+
+    Writes ground_truth.npz, markers.csv, modes.json, scene.toml, frames/ (every
+    ``sample_every``-th frame), tracks.csv, score.png, analysis plots, summary.json and
+    report.html. Returns the summary.
+    """
+    out = Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+
+    def step(stage: str, done: int, total: int) -> None:
+        if progress:
+            progress(stage, done, total)
+
+    layout = scene_layout(scene)
+    step("structure", 0, 1)
+    gt, _, basis = simulate(scene)
+    save_ground_truth(gt, out)
+    save_scene(scene, out / "scene.toml")
+    step("structure", 1, 1)
+    mi = load_mitsuba("llvm_ad_mono")
+    apps = render_appearances(
+        mi,
+        scene,
+        spp=spp,
+        seed=seed,
+        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
+        progress=lambda d, t: step("render markers", d, t),
+    )
+    renderer = FrameRenderer(scene, apps, seed=seed)
+    n = len(gt.times_s)
+
+    def frames() -> Iterator[tuple[int, np.ndarray]]:
+        for k in range(n):
+            frame = renderer.expose(renderer.radiance_fast(gt, k), k)
+            if k % sample_every == 0:
+                write_png(out / "frames" / f"frame_{k:06d}.png", frame)
+            step("frames → tracking", k + 1, n)
+            yield k, frame
+
+    rois = rois_from_scene(scene)
+    if all(m.kind == "printed" for m in scene.markers):
+        tracks = track_dic(frames(), rois)
+    else:
+        tracks = track(frames(), rois)
+    d_px, d_m = displacements_m(tracks, scene)
+    write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
+    mats = pixel_to_world(scene)
+    px_per_m = np.stack([np.linalg.norm(np.linalg.inv(m), axis=0) for m in mats])
+    scores = score_tracks(tracks, d_m, gt, scene, px_per_m)
+    plot_tracked(out / "score.png", tracks, d_m, gt, scene, scores)
+    step("analysis", 0, 1)
+    fs = scene.camera.frame_rate_hz
+    moving = [i for i, m in enumerate(scene.markers) if not m.fiducial]
+    chans = [(scene.markers[i].id, ax) for i in moving for ax in ("lateral", "vertical")]
+    data = np.stack([d_m[:, i, a] for i in moving for a in range(2)], axis=1) * 1e3
+    start = (scene.load.tap_time_s + 0.05) if scene.load and scene.load.kind == "tap" else 0.0
+    diagram: list = []
+    try:
+        modes = identify_modes(data, chans, fs, start_s=start, diagram=diagram)
+        compare_with_fe(modes, scene)
+    except Exception as exc:  # an analysis that finds nothing must not lose the run
+        modes = []
+        (out / "analysis_error.txt").write_text(str(exc))
+    from twin.analysis.plots import save_field_plots, save_plots
+
+    plots = save_plots(out, data[round(start * fs) :], chans, fs, modes, diagram)
+    field_plots, events = save_field_plots(out, data, chans, fs, scene)
+    step("analysis", 1, 1)
+    summary = {
+        "scene": scene.name,
+        "frames": n,
+        "frame_rate_hz": fs,
+        "markers": [
+            {
+                k: r[k]
+                for k in (
+                    "marker",
+                    "axis",
+                    "rmse_mm",
+                    "max_error_mm",
+                    "bias_mm",
+                    "noise_mm",
+                    "rmse_px",
+                    "flagged",
+                )
+            }
+            for r in scores
+        ],
+        "modes": [
+            {
+                "frequency_hz": m["frequency_hz"],
+                "damping_ratio": m["damping_ratio"],
+                "direction": m["direction"],
+                "fe_frequency_hz": m.get("fe_frequency_hz"),
+                "fe_kind": m.get("fe_kind"),
+                "mac": m.get("mac"),
+            }
+            for m in modes
+        ],
+        "fe_modes": [
+            {"frequency_hz": float(f), "kind": k}
+            for f, k in zip(basis.frequencies_hz[:10], basis.kinds[:10], strict=False)
+        ],
+        "optics": {
+            "depth_of_field_m": [layout.near_m, layout.far_m],
+            "all_in_depth_of_field": all(m.in_depth_of_field for m in layout.markers),
+            "overlapping_rois": overlapping(rois),
+            "markers": [
+                {
+                    "id": m.id,
+                    "optical_path_m": m.optical_path_m,
+                    "predicted_diameter_px": m.apparent_diameter_px,
+                    "measured_diameter_px": float(np.nanmedian(tracks.diameter_px[:, j])),
+                    "sf_vertical_mm_per_px": m.sf_vertical_mm_per_px,
+                }
+                for j, m in enumerate(layout.markers)
+            ],
+        },
+        "deflection_events": events,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    from twin.report import write_report
+
+    write_report(
+        out,
+        summary,
+        [out / "score.png", *plots, *field_plots],
+        sample_frame=out / "frames" / "frame_000000.png",
+        rois=rois,
+    )
+    return summary
