@@ -28,3 +28,24 @@ def test_run_writes_summary_and_report(cli, tmp_path):
         "frame_000240.png",
         "frame_000480.png",
     ]
+
+
+def test_unmeasurable_scene_is_refused_before_rendering(cli, tmp_path):
+    out = tmp_path / "led"
+    res = cli("run", "led_truss", "--out", str(out))
+    line = " ".join(res.err.split())
+    assert res.code == 2
+    expected = (
+        "cannot be measured: marker 1 at 7.31 m is blurred by 29.2 px, beyond the "
+        "permissible 22 px: raise lens.permissible_blur_px to 30"
+    )
+    assert expected in line
+    assert not out.exists()
+    sc = load_scene("dual_side_truss")
+    moved = list(sc.markers)
+    moved[2] = moved[2].model_copy(update={"attach_m": (0.025, 0.3, 7.85)})  # next to 1
+    save_scene(sc.model_copy(update={"markers": tuple(moved)}), tmp_path / "clash.toml")
+    from twin.checks import measurability_problems
+
+    problems = measurability_problems(load_scene(tmp_path / "clash.toml"))
+    assert any("overlap" in p and "offset one of them laterally" in p for p in problems)

@@ -15,6 +15,7 @@ import numpy as np
 
 from twin.analysis.identify import compare_with_fe, identify_modes
 from twin.backend import load_mitsuba
+from twin.checks import require_measurable
 from twin.optics.layout import scene_layout
 from twin.render.appearance import motion_margin_px, render_appearances
 from twin.render.frames import FrameRenderer
@@ -47,6 +48,7 @@ def run_scene(
     ``sample_every``-th frame), tracks.csv, score.png, analysis plots, summary.json and
     report.html. Returns the summary.
     """
+    require_measurable(scene)  # before anything is rendered or written
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
 

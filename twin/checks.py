@@ -1,0 +1,69 @@
+"""Can a scene be measured? The checks ``twin run`` makes before rendering anything."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twin.errors import TwinError
+from twin.optics.dof import blur_diameter
+from twin.optics.layout import scene_layout
+from twin.scene.models import Scene
+
+
+def measurability_problems(scene: Scene) -> list[str]:
+    """One sentence per problem, each naming the marker(s) and a fix."""
+    lay = scene_layout(scene)
+    lens, pitch = scene.lens, scene.sensor.pixel_pitch_m
+    problems = []
+    out = [m.id for m in lay.markers if not m.in_roi]
+    if out:
+        problems.append(
+            f"markers {out} are outside the region of interest: aim the camera "
+            "(camera.look_at_m) at them or enlarge sensor.roi"
+        )
+    for m in lay.markers:
+        if not m.in_depth_of_field:
+            need = (
+                float(
+                    blur_diameter(
+                        m.optical_path_m, lens.focal_length_m, lens.f_number, lens.focus_distance_m
+                    )
+                )
+                / pitch
+            )
+            problems.append(
+                f"marker {m.id} at {m.optical_path_m:.2f} m is blurred by {need:.1f} px, beyond "
+                f"the permissible {lens.permissible_blur_px:g} px: raise lens.permissible_blur_px "
+                f"to {np.ceil(need):.0f}, stop down (lens.f_number) or refocus"
+            )
+    seen = set()
+    for m in lay.markers:
+        for other in m.overlaps:
+            pair = tuple(sorted((m.id, other)))
+            if pair in seen:
+                continue
+            seen.add(pair)
+            o = next(x for x in lay.markers if x.id == other)
+            gap = (m.apparent_diameter_px + o.apparent_diameter_px) / 2 - np.hypot(
+                m.u_px - o.u_px, m.v_px - o.v_px
+            )
+            sf = min(m.sf_lateral_mm_per_px, o.sf_lateral_mm_per_px)
+            problems.append(
+                f"the images of markers {pair[0]} and {pair[1]} overlap by {gap:.0f} px (Eq. 3.6): "
+                f"offset one of them laterally by at least {gap * sf:.0f} mm"
+            )
+    if not all(m.mirrors_hit for m in lay.markers):
+        missed = [m.id for m in lay.markers if not m.mirrors_hit]
+        problems.append(
+            f"markers {missed} are not seen through their mirrors: the rays miss "
+            "a mirror's aperture; move or enlarge the mirror"
+        )
+    return problems
+
+
+def require_measurable(scene: Scene) -> None:
+    """Raise a one-line TwinError listing what prevents the measurement."""
+    problems = measurability_problems(scene)
+    if problems:
+        more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise TwinError(f"cannot be measured: {problems[0]}{more}")
