@@ -23,10 +23,9 @@ from twin.render.run import write_png
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
 from twin.structure.simulate import save_ground_truth, simulate
-from twin.tracking.convert import displacements_m, pixel_to_world
+from twin.tracking.convert import displacements_m
 from twin.tracking.rois import overlapping, rois_from_scene
-from twin.tracking.run import _plot as plot_tracked
-from twin.tracking.run import track_dic, write_tracks
+from twin.tracking.run import plot_tracked_vs_true, track_dic, write_tracks
 from twin.tracking.track import track
 from twin.validate.score import score_tracks
 
@@ -89,10 +88,8 @@ def run_scene(
         tracks = track(frames(), rois)
     d_px, d_m = displacements_m(tracks, scene)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
-    mats = pixel_to_world(scene)
-    px_per_m = np.stack([np.linalg.norm(np.linalg.inv(m), axis=0) for m in mats])
-    scores = score_tracks(tracks, d_m, gt, scene, px_per_m)
-    plot_tracked(out / "score.png", tracks, d_m, gt, scene, scores)
+    scores = score_tracks(tracks, d_m, gt, scene)
+    plot_tracked_vs_true(out / "score.png", tracks, d_m, gt, scene, scores)
     step("analysis", 0, 1)
     fs = scene.camera.frame_rate_hz
     moving = [i for i, m in enumerate(scene.markers) if not m.fiducial]

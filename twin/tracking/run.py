@@ -16,7 +16,7 @@ from twin.scene.io import load_scene
 from twin.scene.models import Scene
 from twin.structure.simulate import GroundTruth
 from twin.tracking.centroid import flag_names
-from twin.tracking.convert import displacements_m, pixel_to_world
+from twin.tracking.convert import displacements_m
 from twin.tracking.rois import Roi, rois_from_scene
 from twin.tracking.sources import iter_frames
 from twin.tracking.track import Tracks, track
@@ -187,12 +187,7 @@ def score_run(
     run = Path(run_dir)
     tracks, _, d_m, scene = track_run(run, threshold=threshold, scaling=scaling)
     gt = load_truth(run)
-    mats = pixel_to_world(scene)
-    order = [
-        next(i for i, m in enumerate(scene.markers) if m.id == mid) for mid in tracks.marker_ids
-    ]
-    px_per_m = np.stack([np.linalg.norm(np.linalg.inv(mats[i]), axis=0) for i in order])
-    rows = score_tracks(tracks, d_m, gt, scene, px_per_m)
+    rows = score_tracks(tracks, d_m, gt, scene)
     result = {
         "run": str(run),
         "threshold": threshold,
@@ -201,11 +196,11 @@ def score_run(
         "markers": rows,
     }
     (run / "score.json").write_text(json.dumps(result, indent=2))
-    _plot(run / "score.png", tracks, d_m, gt, scene, rows)
+    plot_tracked_vs_true(run / "score.png", tracks, d_m, gt, scene, rows)
     return result
 
 
-def _plot(
+def plot_tracked_vs_true(
     path: Path, tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene, rows: list
 ) -> None:
     import matplotlib

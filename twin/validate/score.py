@@ -23,14 +23,16 @@ def truth_at_frames(gt: GroundTruth, scene: Scene, frame_index: np.ndarray) -> n
     return out
 
 
-def score_tracks(
-    tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene, px_per_m: np.ndarray
-) -> list[dict]:
+def score_tracks(tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene) -> list[dict]:
     """Per marker and axis: RMSE, max |error|, bias (mean error) and noise (std), in mm and
-    px, over the frames with a valid centroid.
+    px (through each marker's image scale), over the frames with a valid centroid."""
+    from twin.tracking.convert import pixel_to_world
 
-    ``px_per_m`` (M, 2) converts each axis's error to pixels (1 / scaling factor).
-    """
+    mats = pixel_to_world(scene)
+    index = {m.id: i for i, m in enumerate(scene.markers)}
+    px_per_m = np.stack(
+        [np.linalg.norm(np.linalg.inv(mats[index[mid]]), axis=0) for mid in tracks.marker_ids]
+    )
     truth = truth_at_frames(gt, scene, tracks.frame_index)
     ids = list(gt.marker_ids)
     rows = []
