@@ -41,6 +41,7 @@ def test_unmeasurable_scene_is_refused_before_rendering(cli, tmp_path):
     )
     assert expected in line
     assert not out.exists()
+    assert "--force" in cli("run", "--help").out
     sc = load_scene("dual_side_truss")
     moved = list(sc.markers)
     moved[2] = moved[2].model_copy(update={"attach_m": (0.025, 0.3, 7.85)})  # next to 1

@@ -15,7 +15,7 @@ import numpy as np
 
 from twin.analysis.identify import compare_with_fe, identify_modes
 from twin.backend import load_mitsuba
-from twin.checks import require_measurable
+from twin.checks import measurability_problems, require_measurable
 from twin.optics.layout import scene_layout
 from twin.render.appearance import motion_margin_px, render_appearances
 from twin.render.frames import FrameRenderer
@@ -45,9 +45,11 @@ def run_scene(
 
     Writes ground_truth.npz, markers.csv, modes.json, scene.toml, frames/ (every
     ``sample_every``-th frame), tracks.csv, score.png, analysis plots, summary.json and
-    report.html. Returns the summary.
+    report.html. Returns the summary. An unmeasurable scene is refused first unless
+    ``force`` (then the problems are listed in the summary).
     """
-    require_measurable(scene)  # before anything is rendered or written
+    if not force:
+        require_measurable(scene)  # before anything is rendered or written
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
 
@@ -159,6 +161,7 @@ def run_scene(
             ],
         },
         "deflection_events": events,
+        "problems": measurability_problems(scene),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     from twin.report import write_report

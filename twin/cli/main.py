@@ -50,6 +50,9 @@ def run_command(
     sample_every: Annotated[
         int, typer.Option("--sample-every", help="Keep every N-th frame as PNG.")
     ] = 100,
+    force: Annotated[
+        bool, typer.Option("--force", help="Run even if the scene fails the measurability checks.")
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the layout as JSON.")] = False,
 ) -> None:
     """The main job on a scene (default: the dual-side truss).
@@ -80,7 +83,9 @@ def run_command(
                     tasks[stage] = bar.add_task(stage, total=total)
                 bar.update(tasks[stage], completed=done)
 
-            summary = run_scene(sc, out, spp=spp, sample_every=sample_every, progress=progress)
+            summary = run_scene(
+                sc, out, spp=spp, sample_every=sample_every, progress=progress, force=force
+            )
         worst = max((m["rmse_mm"] or 0.0) for m in summary["markers"])
         console.print(
             f"{summary['frames']} frames; worst marker RMSE {worst:.4f} mm; "
