@@ -40,6 +40,7 @@ def run_scene(
     seed: int = 0,
     sample_every: int = 100,
     progress: Progress | None = None,
+    force: bool = False,
 ) -> dict:
     """Run the whole twin on ``scene`` and write everything into ``out_dir``.
 
