@@ -12,6 +12,7 @@ import typer
 from twin import __version__
 from twin.cli import analysis as analysis_cli
 from twin.cli import optics as optics_cli
+from twin.cli import plan as plan_cli
 from twin.cli import render as render_cli
 from twin.cli import scene as scene_cli
 from twin.cli import structure as structure_cli
@@ -35,6 +36,7 @@ app.command("render")(render_cli.render_command)
 app.command("track")(tracking_cli.track_command)
 app.command("score")(tracking_cli.score_command)
 app.command("analyze")(analysis_cli.analyze_command)
+app.command("plan")(plan_cli.plan_command)
 
 
 @app.command("run")

@@ -1,0 +1,174 @@
+"""Layout planner: focus distance and F-number that keep every marker inside the depth of
+field at the permissible blur, with the predictions a field engineer needs per marker.
+
+Focus: the distance D that makes the blur equal at the nearest and furthest marker —
+from Eq. (3.4), D = 2·d_min·d_max/(d_min + d_max) (for D ≫ f). F-number: the smallest of
+the available ones whose blur at both ends stays within the permissible blur (the
+brightest image that is sharp enough). Displacement resolution: the scaling factor times
+the centroid scatter, 0.03 px for blurred binarised markers at θ = 10 DN (measured by
+``experiments/threshold_bias.py`` and the main job's static markers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from twin.checks import measurability_problems
+from twin.optics.dof import blur_diameter, depth_of_field
+from twin.optics.layout import scene_layout
+from twin.render.sensor_model import SensorResponse
+from twin.scene.models import Scene
+
+F_NUMBERS = (2.8, 4.0, 5.6, 8.0, 11.0, 16.0, 22.0, 32.0, 45.0, 64.0)
+CENTROID_SCATTER_PX = 0.03
+
+
+def balanced_focus_m(d_min_m: float, d_max_m: float) -> float:
+    """Focus distance with equal blur at both ends: the harmonic mean 2ab/(a + b)."""
+    return 2 * d_min_m * d_max_m / (d_min_m + d_max_m)
+
+
+def smallest_f_number(
+    focal_length_m: float,
+    focus_m: float,
+    d_min_m: float,
+    d_max_m: float,
+    blur_m: float,
+    f_numbers: tuple[float, ...] = F_NUMBERS,
+) -> float | None:
+    """The brightest available F-number keeping the blur at both ends within ``blur_m``."""
+    for n in sorted(f_numbers):
+        worst = max(float(blur_diameter(d, focal_length_m, n, focus_m)) for d in (d_min_m, d_max_m))
+        if worst <= blur_m:
+            return n
+    return None
+
+
+def marker_capacity(
+    focal_length_m: float,
+    f_number: float,
+    focus_m: float,
+    marker_m: float,
+    d_min_m: float,
+    d_max_m: float,
+    pitch_m: float,
+    sensor_px: int,
+) -> int:
+    """How many markers spread evenly over [d_min, d_max] fit side by side along a sensor
+    line of ``sensor_px`` pixels without overlapping (Eq. 3.6 with Eq. 3.5 diameters)."""
+    from twin.optics.dof import apparent_diameter
+
+    n = 1
+    while n < 1000:
+        ds = [d_min_m + (d_max_m - d_min_m) * i / max(n, 1) for i in range(n + 1)]
+        total = (
+            sum(
+                float(apparent_diameter(d, marker_m, focal_length_m, f_number, focus_m)) for d in ds
+            )
+            / pitch_m
+        )
+        if total > sensor_px:
+            return n
+        n += 1
+    return n
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A proposed lens setting and what it predicts."""
+
+    focus_distance_m: float
+    f_number: float
+    focal_length_m: float
+    near_m: float
+    far_m: float
+    markers: list[dict] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+
+
+def plan(scene: Scene, *, f_numbers: tuple[float, ...] = F_NUMBERS) -> Plan:
+    """Choose focus and F-number for ``scene``'s camera and markers; predict per marker.
+
+    Raises nothing: when no F-number works, ``problems`` says which constraint fails.
+    """
+    lay = scene_layout(scene)
+    paths = [m.optical_path_m for m in lay.markers]
+    d_min, d_max = min(paths), max(paths)
+    lens, pitch = scene.lens, scene.sensor.pixel_pitch_m
+    blur_m = lens.permissible_blur_px * pitch
+    focus = balanced_focus_m(d_min, d_max)
+    f_num = smallest_f_number(lens.focal_length_m, focus, d_min, d_max, blur_m, f_numbers)
+    problems = []
+    if f_num is None:
+        need = (
+            max(
+                float(blur_diameter(d, lens.focal_length_m, max(f_numbers), focus))
+                for d in (d_min, d_max)
+            )
+            / pitch
+        )
+        problems.append(
+            f"no F-number up to F/{max(f_numbers):g} keeps {d_min:.2f}–{d_max:.2f} m within "
+            f"{lens.permissible_blur_px:g} px of blur (F/{max(f_numbers):g} still gives "
+            f"{need:.0f} px): permit more blur, use a shorter lens or shorten the marker span"
+        )
+        f_num = max(f_numbers)
+    new_lens = lens.model_copy(update={"focus_distance_m": focus, "f_number": f_num})
+    proposed = scene.model_copy(update={"lens": new_lens})
+    near, far, _ = depth_of_field(lens.focal_length_m, f_num, focus, blur_m)
+    rows = predictions(proposed)
+    problems += [p for p in measurability_problems(proposed) if "blurred" not in p]
+    return Plan(focus, f_num, lens.focal_length_m, float(near), float(far), rows, problems)
+
+
+def predictions(scene: Scene) -> list[dict]:
+    """Per marker for the scene as it is: blur, apparent diameter, scaling factors, peak
+    brightness (DN) and the displacement resolution the twin expects (mm)."""
+    from twin.render.appearance import photometric_factor
+
+    sensor = SensorResponse.from_scene(scene)
+    rows = []
+    for m, mk in zip(scene_layout(scene).markers, scene.markers, strict=True):
+        sf = max(m.sf_lateral_mm_per_px, m.sf_vertical_mm_per_px)
+        plateau = scene.illumination.radiance * photometric_factor(scene, mk)
+        rows.append(
+            {
+                "id": m.id,
+                "optical_path_m": m.optical_path_m,
+                "blur_px": m.blur_px,
+                "apparent_diameter_px": m.apparent_diameter_px,
+                "sf_lateral_mm_per_px": m.sf_lateral_mm_per_px,
+                "sf_vertical_mm_per_px": m.sf_vertical_mm_per_px,
+                "peak_dn": float(sensor.mean_dn(plateau, scene.camera.exposure_s)),
+                "resolution_mm": sf * CENTROID_SCATTER_PX,
+            }
+        )
+    return rows
+
+
+def capacity_note(scene: Scene, plan_: Plan) -> int:
+    """Markers that would fit in a line along the sensor's long side (§3.2.3's "18 or more")."""
+    lay = scene_layout(scene)
+    paths = [m.optical_path_m for m in lay.markers]
+    mk = scene.markers[0]
+    return marker_capacity(
+        plan_.focal_length_m,
+        plan_.f_number,
+        plan_.focus_distance_m,
+        mk.diameter_m,
+        min(paths),
+        max(paths),
+        scene.sensor.pixel_pitch_m,
+        max(scene.sensor.resolution_px),
+    )
+
+
+__all__ = [
+    "Plan",
+    "balanced_focus_m",
+    "capacity_note",
+    "marker_capacity",
+    "plan",
+    "predictions",
+    "smallest_f_number",
+]
