@@ -6,7 +6,8 @@ from Eq. (3.4), D = 2·d_min·d_max/(d_min + d_max) (for D ≫ f). F-number: the
 the available ones whose blur at both ends stays within the permissible blur (the
 brightest image that is sharp enough). Displacement resolution: the scaling factor times
 the centroid scatter, 0.03 px for blurred binarised markers at θ = 10 DN (measured by
-``experiments/threshold_bias.py`` and the main job's static markers).
+``experiments/threshold_bias.py`` and the main job's static markers), 0.003 px for DIC of
+printed targets.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from twin.scene.models import Scene
 
 F_NUMBERS = (2.8, 4.0, 5.6, 8.0, 11.0, 16.0, 22.0, 32.0, 45.0, 64.0)
 CENTROID_SCATTER_PX = 0.03
+#: DIC of a printed speckle target tracks ~10× finer (0.001–0.004 px measured on the field
+#: run, docs/tracking.md).
+DIC_SCATTER_PX = 0.003
 
 
 def balanced_focus_m(d_min_m: float, d_max_m: float) -> float:
@@ -140,7 +144,8 @@ def predictions(scene: Scene) -> list[dict]:
                 "sf_lateral_mm_per_px": m.sf_lateral_mm_per_px,
                 "sf_vertical_mm_per_px": m.sf_vertical_mm_per_px,
                 "peak_dn": float(sensor.mean_dn(plateau, scene.camera.exposure_s)),
-                "resolution_mm": sf * CENTROID_SCATTER_PX,
+                "resolution_mm": sf
+                * (DIC_SCATTER_PX if mk.kind == "printed" else CENTROID_SCATTER_PX),
             }
         )
     return rows
