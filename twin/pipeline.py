@@ -16,7 +16,7 @@ import numpy as np
 from twin.analysis.identify import compare_with_fe, identify_modes
 from twin.backend import load_mitsuba
 from twin.checks import measurability_problems, require_measurable
-from twin.optics.layout import scene_layout
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.render.appearance import motion_margin_px, render_appearances
 from twin.render.frames import FrameRenderer
 from twin.render.run import write_png
@@ -165,13 +165,43 @@ def run_scene(
         "problems": measurability_problems(scene),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    error_plot = plot_error_vs_distance(out / "error_vs_distance.png", summary, layout)
     from twin.report import write_report
 
     write_report(
         out,
         summary,
-        [out / "score.png", *plots, *field_plots],
+        [out / "score.png", error_plot, *plots, *field_plots],
         sample_frame=out / "frames" / "frame_000000.png",
         rois=rois,
     )
     return summary
+
+
+def plot_error_vs_distance(path: Path, summary: dict, layout: SceneLayout) -> Path:
+    """RMSE of every marker axis against its optical path, coloured by blur (px)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by_id = {m.id: m for m in layout.markers}
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for axis, mark in (("lateral", "s"), ("vertical", "o")):
+        rows = [r for r in summary["markers"] if r["axis"] == axis and r["rmse_mm"] is not None]
+        sc = ax.scatter(
+            [by_id[r["marker"]].optical_path_m for r in rows],
+            [r["rmse_mm"] * 1e3 for r in rows],
+            c=[by_id[r["marker"]].blur_px for r in rows],
+            marker=mark,
+            cmap="viridis",
+            label=axis,
+        )
+    fig.colorbar(sc, ax=ax, label="blur (px, Eq. 3.4)")
+    ax.set_xlabel("optical path length (m)")
+    ax.set_ylabel("tracking RMSE (µm)")
+    ax.legend(fontsize=8)
+    ax.set_title("error against distance and blur")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
