@@ -16,9 +16,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 from twin.backend import load_mitsuba
 from twin.optics.view import camera_model
-from twin.render.appearance import motion_margin_px, render_appearances, render_crop
+from twin.render.appearance import render_crop
 from twin.render.frames import FrameRenderer
 from twin.render.mitsuba_scene import CropSpec
+from twin.render.run import frame_renderer
 from twin.scene import load_scene
 from twin.structure.simulate import GroundTruth, simulate
 
@@ -52,10 +53,7 @@ def main() -> None:
         print(f"crop_spp_{spp}: {t:.3f} s (baseline: {times[16]:.3f}, ratio: {times[16] / t:.2f}x)")
 
     gt, _, _ = simulate(sc)
-    apps = render_appearances(
-        mi, sc, spp=64, margin_px=motion_margin_px(sc, gt.marker_displacement_m)
-    )
-    fr = FrameRenderer(sc, apps)
+    fr = frame_renderer(mi, sc, gt, spp=64)
     frames = range(120, 600)
     t0 = time.perf_counter()
     for k in frames:

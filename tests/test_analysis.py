@@ -32,6 +32,16 @@ def records(seconds: float, *, ambient: bool, seed: int = 0):
     return y + 0.01 * y.std() * rng.standard_normal(y.shape), shapes
 
 
+def tracks_csv(path, y, channels, fs=FS):
+    """A tidy tracks table (mm column) with channel j of ``y`` as ``channels[j]``."""
+    lines = ["time_s,frame,marker,axis,position_px,px,mm,flags"]
+    for k in range(len(y)):
+        for j, (marker, axis) in enumerate(channels):
+            lines.append(f"{k / fs},{k},{marker},{axis},0,0,{y[k, j]},")
+    path.write_text("\n".join(lines))
+    return path
+
+
 def matched(modes, f):
     return min(modes, key=lambda m: abs(m.frequency_hz - f))
 
@@ -103,13 +113,9 @@ def test_truss_modes_from_its_simulated_markers():
 
 def test_analyze_command(cli, tmp_path):
     y, _ = records(10.0, ambient=False)
-    path = tmp_path / "tracks.csv"
-    lines = ["time_s,frame,marker,axis,position_px,px,mm,flags"]
-    for k in range(len(y)):
-        for j in range(9):
-            for a, axis in enumerate(("lateral", "vertical")):
-                lines.append(f"{k / FS},{k},{j},{axis},0,0,{y[k, 2 * j + a]},")
-    path.write_text("\n".join(lines))
+    path = tracks_csv(
+        tmp_path / "tracks.csv", y, [(j, a) for j in range(9) for a in ("lateral", "vertical")]
+    )
     res = cli("analyze", str(path), "--fs", "240", "--json")
     assert res.code == 0, res.err
     modes = json.loads(res.out)
@@ -176,12 +182,7 @@ def test_sliding_ssi_follows_a_frequency_change():
 
 def test_analyze_writes_plots(cli, tmp_path):
     y, _ = records(10.0, ambient=False)
-    path = tmp_path / "tracks.csv"
-    lines = ["time_s,frame,marker,axis,position_px,px,mm,flags"]
-    for k in range(len(y)):
-        for j in range(3):
-            lines.append(f"{k / FS},{k},{j},vertical,0,0,{y[k, j]},")
-    path.write_text("\n".join(lines))
+    path = tracks_csv(tmp_path / "tracks.csv", y[:, :3], [(j, "vertical") for j in range(3)])
     res = cli("analyze", str(path), "--fs", "240", "--plots", str(tmp_path / "p"))
     assert res.code == 0, res.err
     names = sorted(p.name for p in (tmp_path / "p").iterdir())

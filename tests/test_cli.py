@@ -6,6 +6,22 @@ import json
 
 import pytest
 
+#: Table 3.2's bridge model at 40 px blur.
+THESIS_DOF = (
+    "optics",
+    "dof",
+    "--focal-length",
+    "0.41",
+    "--f-number",
+    "32",
+    "--focus-distance",
+    "9.3",
+    "--blur-px",
+    "40",
+    "--pixel-pitch",
+    "5.5e-6",
+)
+
 LAYOUT_KEYS = {
     "id",
     "optical_path_m",
@@ -19,21 +35,7 @@ LAYOUT_KEYS = {
 
 
 def test_dof_json(cli):
-    res = cli(
-        "optics",
-        "dof",
-        "--focal-length",
-        "0.41",
-        "--f-number",
-        "32",
-        "--focus-distance",
-        "9.3",
-        "--blur-px",
-        "40",
-        "--pixel-pitch",
-        "5.5e-6",
-        "--json",
-    )
+    res = cli(*THESIS_DOF, "--json")
     assert res.code == 0
     data = json.loads(res.out)
     assert set(data) == {"near_m", "far_m", "depth_m"}
@@ -61,21 +63,7 @@ def test_dof_beyond_hyperfocal_is_null_far_limit(cli):
 
 
 def test_dof_exact_differs_slightly(cli):
-    args = [
-        "optics",
-        "dof",
-        "--focal-length",
-        "0.41",
-        "--f-number",
-        "32",
-        "--focus-distance",
-        "9.3",
-        "--blur-px",
-        "40",
-        "--pixel-pitch",
-        "5.5e-6",
-        "--json",
-    ]
+    args = [*THESIS_DOF, "--json"]
     approx = json.loads(cli(*args).out)
     exact = json.loads(cli(*args, "--exact").out)
     assert exact["near_m"] > approx["near_m"] and exact["far_m"] < approx["far_m"]

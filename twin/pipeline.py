@@ -17,16 +17,13 @@ from twin.analysis.identify import compare_with_fe, identify_modes
 from twin.backend import load_mitsuba
 from twin.checks import measurability_problems, require_measurable
 from twin.optics.layout import SceneLayout, scene_layout
-from twin.render.appearance import motion_margin_px, render_appearances
-from twin.render.frames import FrameRenderer
-from twin.render.run import write_png
+from twin.render.run import frame_renderer, write_png
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
 from twin.structure.simulate import save_ground_truth, simulate
 from twin.tracking.convert import displacements_m
 from twin.tracking.rois import overlapping, rois_from_scene
-from twin.tracking.run import plot_tracked_vs_true, track_dic, write_tracks
-from twin.tracking.track import track
+from twin.tracking.run import plot_tracked_vs_true, track_scene_frames, write_tracks
 from twin.validate.score import score_tracks
 
 Progress = Callable[[str, int, int], None]
@@ -65,15 +62,9 @@ def run_scene(
     save_scene(scene, out / "scene.toml")
     step("structure", 1, 1)
     mi = load_mitsuba("llvm_ad_mono")
-    apps = render_appearances(
-        mi,
-        scene,
-        spp=spp,
-        seed=seed,
-        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
-        progress=lambda d, t: step("render markers", d, t),
+    renderer = frame_renderer(
+        mi, scene, gt, spp=spp, seed=seed, progress=lambda d, t: step("render markers", d, t)
     )
-    renderer = FrameRenderer(scene, apps, seed=seed)
     n = len(gt.times_s)
 
     def frames() -> Iterator[tuple[int, np.ndarray]]:
@@ -85,10 +76,7 @@ def run_scene(
             yield k, frame
 
     rois = rois_from_scene(scene)
-    if all(m.kind == "printed" for m in scene.markers):
-        tracks = track_dic(frames(), rois)
-    else:
-        tracks = track(frames(), rois)
+    tracks = track_scene_frames(scene, frames(), rois)
     d_px, d_m = displacements_m(tracks, scene)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     scores = score_tracks(tracks, d_m, gt, scene)

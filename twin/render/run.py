@@ -8,6 +8,7 @@ import tempfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from types import ModuleType
 
 import cv2
 import numpy as np
@@ -62,6 +63,28 @@ def _fast_frame(k: int) -> int:
     return k
 
 
+def frame_renderer(
+    mi: ModuleType,
+    scene: Scene,
+    gt: GroundTruth,
+    *,
+    spp: int,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> FrameRenderer:
+    """Render every marker once (crops sized to the record's motion) and return the fast
+    path's frame renderer for ``gt``."""
+    apps = render_appearances(
+        mi,
+        scene,
+        spp=spp,
+        seed=seed,
+        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
+        progress=progress,
+    )
+    return FrameRenderer(scene, apps, seed=seed)
+
+
 def render_run(
     scene: Scene,
     out_dir: str | os.PathLike[str],
@@ -84,15 +107,15 @@ def render_run(
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
     mi = load_mitsuba("llvm_ad_mono")
-    apps = render_appearances(
+    renderer = frame_renderer(
         mi,
         scene,
+        gt,
         spp=spp,
         seed=seed,
-        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
         progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
     )
-    renderer = FrameRenderer(scene, apps, seed=seed)
+    apps = renderer.appearances
     done = 0
     if mode == "fast" and workers > 1:
         with ProcessPoolExecutor(

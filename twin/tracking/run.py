@@ -137,6 +137,22 @@ def _write_parquet(
     os.replace(tmp, path)
 
 
+def track_scene_frames(
+    scene: Scene,
+    frames: Iterable[tuple[int, np.ndarray]],
+    rois: list[Roi],
+    *,
+    threshold: float = 10.0,
+    method: str = "binary",
+    progress: Callable[[int], None] | None = None,
+) -> Tracks:
+    """Track a scene's frames the way its markers need: DIC for printed targets (ch. 4),
+    binarised moments (or ``method``) for corner cubes and LEDs."""
+    if all(m.kind == "printed" for m in scene.markers):
+        return track_dic(frames, rois)
+    return track(frames, rois, threshold=threshold, method=method, progress=progress)
+
+
 def track_run(
     run_dir: str | os.PathLike[str],
     *,
@@ -151,16 +167,14 @@ def track_run(
     if not is_run(run):
         raise TwinError(f"{run}: not a rendered run (needs scene.toml and frames/)")
     scene = load_scene(run / "scene.toml")
-    if all(m.kind == "printed" for m in scene.markers):  # ch. 4 targets: DIC
-        tracks = track_dic(iter_frames(run), run_rois(run))
-    else:
-        tracks = track(
-            iter_frames(run),
-            run_rois(run),
-            threshold=threshold,
-            method=method,
-            progress=progress,
-        )
+    tracks = track_scene_frames(
+        scene,
+        iter_frames(run),
+        run_rois(run),
+        threshold=threshold,
+        method=method,
+        progress=progress,
+    )
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial, scaling=scaling)
     return tracks, d_px, d_m, scene
 
