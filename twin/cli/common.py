@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -50,3 +50,34 @@ def require(condition: bool, option: str, reason: str) -> None:
     """Raise a one-line :class:`TwinError` about ``option`` unless ``condition`` holds."""
     if not condition:
         raise TwinError(f"{option}: {reason}")
+
+
+@contextmanager
+def stage_progress(prefix: str = "") -> Iterator[Callable[[str, int, int], None]]:
+    """A rich progress display with one bar per stage; yields ``progress(stage, done,
+    total)``, the callback the long-running library functions take."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    cols = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*cols, console=console) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(f"{prefix}{stage}", total=total)
+            bar.update(tasks[stage], completed=done)
+
+        yield progress

@@ -11,6 +11,7 @@ import typer
 
 from twin import __version__
 from twin.cli import analysis as analysis_cli
+from twin.cli import dataset as dataset_cli
 from twin.cli import optics as optics_cli
 from twin.cli import plan as plan_cli
 from twin.cli import render as render_cli
@@ -30,6 +31,7 @@ app = typer.Typer(
 )
 app.add_typer(optics_cli.app, name="optics")
 app.add_typer(scene_cli.app, name="scene")
+app.add_typer(dataset_cli.app, name="dataset")
 app.command("modes")(structure_cli.modes_command)
 app.command("simulate")(structure_cli.simulate_command)
 app.command("render")(render_cli.render_command)
@@ -69,22 +71,12 @@ def run_command(
 
     sc = load_scene(scene)
     if out is not None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
-        from twin.cli.common import about_scene, require
+        from twin.cli.common import about_scene, require, stage_progress
         from twin.pipeline import run_scene
 
         require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
         require(sample_every >= 1, "--sample-every", f"must be >= 1 (got {sample_every})")
-        cols = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn())
-        with about_scene(scene), Progress(*cols, console=console) as bar:
-            tasks: dict[str, int] = {}
-
-            def progress(stage: str, done: int, total: int) -> None:
-                if stage not in tasks:
-                    tasks[stage] = bar.add_task(stage, total=total)
-                bar.update(tasks[stage], completed=done)
-
+        with about_scene(scene), stage_progress() as progress:
             summary = run_scene(
                 sc, out, spp=spp, sample_every=sample_every, progress=progress, force=force
             )

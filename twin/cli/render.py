@@ -7,9 +7,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from twin.cli.common import about_scene, console, require
+from twin.cli.common import about_scene, console, require, stage_progress
 from twin.scene.io import load_scene
 
 
@@ -39,20 +38,7 @@ def render_command(
     require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
     require(workers >= 1, "--workers", f"must be >= 1 (got {workers})")
     sc = load_scene(scene)
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-    )
-    with about_scene(scene), Progress(*columns, console=console) as bar:
-        tasks: dict[str, int] = {}
-
-        def progress(stage: str, done: int, total: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(f"render: {stage}", total=total)
-            bar.update(tasks[stage], completed=done)
-
+    with about_scene(scene), stage_progress("render: ") as progress:
         meta = render_run(
             sc,
             out,

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -15,6 +14,7 @@ import numpy as np
 
 from twin.backend import load_mitsuba
 from twin.errors import TwinError
+from twin.fileio import atomic_bytes, atomic_text
 from twin.render.appearance import motion_margin_px, photometric_factor, render_appearances
 from twin.render.frames import FrameRenderer
 from twin.scene.io import save_scene
@@ -41,16 +41,10 @@ def parse_frames(spec: str | None, total: int) -> range:
 
 def write_png(path: Path, frame: np.ndarray) -> None:
     """Write an image atomically (temporary file, then rename)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
-        if not cv2.imwrite(tmp, frame):
-            raise TwinError(f"{path}: could not write the frame")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    ok, buf = cv2.imencode(".png", frame)
+    if not ok:
+        raise TwinError(f"{path}: could not encode the frame")
+    atomic_bytes(path, buf.tobytes())
 
 
 def _init_worker(renderer: FrameRenderer, gt: GroundTruth, folder: str) -> None:
@@ -115,7 +109,6 @@ def render_run(
         seed=seed,
         progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
     )
-    apps = renderer.appearances
     done = 0
     if mode == "fast" and workers > 1:
         with ProcessPoolExecutor(
@@ -131,7 +124,24 @@ def render_run(
             done += 1
             if progress:
                 progress("frames", done, len(indices))
-    meta = {
+    meta = render_metadata(scene, renderer, indices, mode=mode, spp=spp, seed=seed)
+    atomic_text(out / "render.json", json.dumps(meta, indent=2))
+    return meta
+
+
+def render_metadata(
+    scene: Scene,
+    renderer: FrameRenderer,
+    indices: range,
+    *,
+    mode: str,
+    spp: int,
+    seed: int,
+    frame_files: str = "frames/frame_{index:06d}.png",
+) -> dict:
+    """What ``render.json`` holds: settings, ROI, and per marker the crop, rest image
+    position, photometric factor and expected peak DN."""
+    return {
         "scene": scene.name,
         "mode": mode,
         "spp": spp,
@@ -139,7 +149,7 @@ def render_run(
         "frames": [indices.start, indices.stop],
         "frame_rate_hz": scene.camera.frame_rate_hz,
         "roi_px": list(scene.sensor.roi_box),
-        "frame_files": "frames/frame_{index:06d}.png",
+        "frame_files": frame_files,
         "markers": [
             {
                 "id": a.marker_id,
@@ -150,8 +160,6 @@ def render_run(
                     renderer.sensor.mean_dn(a.image, scene.camera.exposure_s).max()
                 ),
             }
-            for a, m in zip(apps, scene.markers, strict=True)
+            for a, m in zip(renderer.appearances, scene.markers, strict=True)
         ],
     }
-    (out / "render.json").write_text(json.dumps(meta, indent=2))
-    return meta

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 import tomllib
 from pathlib import Path
 
@@ -11,6 +10,7 @@ import tomli_w
 from pydantic import ValidationError
 
 from twin.errors import SceneError
+from twin.fileio import atomic_text
 from twin.scene.models import Scene
 
 #: Folder of the scene files shipped with twin (the thesis set-ups).
@@ -94,13 +94,5 @@ def scene_to_toml(scene: Scene) -> str:
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> Path:
     """Write a scene atomically (a temporary file renamed over the target)."""
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(scene_to_toml(scene))
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_text(p, scene_to_toml(scene))
     return p

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import TwinError
+from twin.fileio import atomic_write
 from twin.scene.models import Scene
 from twin.structure.build import build_model, scene_modes
 from twin.structure.kinematics import marker_shapes
@@ -237,16 +237,7 @@ def save_ground_truth(gt: GroundTruth, out_dir: str | os.PathLike[str]) -> list[
     written = []
 
     def atomic(name: str, write: Callable[[str], None]) -> None:
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".tmp")
-        os.close(fd)
-        try:
-            write(tmp)
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, out / name)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        written.append(out / name)
+        written.append(atomic_write(out / name, write))
 
     arrays = {k: v for k, v in vars(gt).items() if isinstance(v, np.ndarray)}
     arrays["kinds"] = np.array(gt.kinds)

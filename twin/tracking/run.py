@@ -5,13 +5,13 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
 
 from twin.errors import TwinError
+from twin.fileio import atomic_write
 from twin.scene.io import load_scene
 from twin.scene.models import Scene
 from twin.structure.simulate import GroundTruth
@@ -83,8 +83,13 @@ def write_tracks(
     if path.suffix.lower() == ".parquet":
         _write_parquet(path, tracks, fps, d_px, d_m)
         return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", newline="") as fh:
+    atomic_write(path, lambda tmp: _write_csv(tmp, tracks, fps, d_px, d_m))
+
+
+def _write_csv(
+    tmp: str, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
+) -> None:
+    with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["time_s", "frame", "marker", "axis", "position_px", "px", "mm", "flags"])
         for t, k in enumerate(tracks.frame_index):
@@ -103,8 +108,6 @@ def write_tracks(
                             flag_names(int(tracks.flags[t, j])),
                         ]
                     )
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
 
 
 def _write_parquet(
@@ -130,11 +133,7 @@ def _write_parquet(
             "flags": np.repeat([flag_names(int(f)) for f in tracks.flags.ravel()], 2),
         }
     )
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    pq.write_table(table, tmp)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def track_scene_frames(

@@ -1,0 +1,266 @@
+"""``twin dataset generate``: a labelled frame sequence that other tools can read.
+
+Layout of DIR (see ``docs/datasets.md``)::
+
+    frames/frame_NNNNNN.png|tiff   8-bit PNG or 16-bit TIFF ROI frames
+    frames.zarr/                    optional chunked (frame, v, u) array of the same frames
+    truth.nc                        labelled ground truth (xarray → NetCDF)
+    truth.zarr/                     the same as Zarr (with --zarr)
+    truth.parquet, truth.csv        flat table, a row per frame and marker
+    ground_truth.npz, markers.csv, modes.json, render.json, scene.toml
+    dataset.json                    settings, seeds, package versions, layout version
+    manifest.json                   SHA-256 and size of every file (written last)
+
+Frames are rendered in batches of ``chunk`` frames; each file is renamed into place
+whole, and a batch is journalled only when all its files (and its Zarr chunk) are
+written, so an interrupted generation resumes at the first unfinished batch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from twin import __version__
+from twin.dataset.manifest import (
+    FORMAT_VERSION,
+    INFO,
+    JOURNAL,
+    MANIFEST,
+    Journal,
+    frame_name,
+    write_manifest,
+)
+from twin.dataset.truth import truth_dataset, truth_table
+from twin.errors import TwinError
+from twin.fileio import atomic_bytes, atomic_text, atomic_write
+from twin.scene.io import save_scene, scene_to_toml
+from twin.scene.models import Scene
+
+FORMATS = ("png", "tiff16")
+PACKAGES = ("numpy", "scipy", "mitsuba", "drjit", "opencv-python-headless", "xarray", "zarr")
+
+Progress = Callable[[str, int, int], None]
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of twin and the packages that shape the frames and files."""
+    out = {"twin": __version__}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def dataset_scene(scene: Scene, fmt: str) -> Scene:
+    """The scene as rendered: 16-bit TIFF frames read an 8-bit sensor out at 16 bits."""
+    if fmt == "tiff16" and scene.sensor.bit_depth < 16:
+        return scene.model_copy(
+            update={"sensor": scene.sensor.model_copy(update={"bit_depth": 16})}
+        )
+    return scene
+
+
+def _encode(frame: np.ndarray, fmt: str, rel: str) -> bytes:
+    ok, buf = cv2.imencode(".png" if fmt == "png" else ".tiff", frame)
+    if not ok:
+        raise TwinError(f"{rel}: could not encode the frame")
+    return buf.tobytes()
+
+
+def _prepare(out: Path, config: dict, overwrite: bool) -> bool:
+    """Check DIR against the settings; returns True when the dataset is already complete."""
+    info = out / INFO
+    if info.exists():
+        try:
+            old = json.loads(info.read_text())["config"]
+        except (ValueError, KeyError):
+            old = None
+        if old == config and not overwrite:
+            return (out / MANIFEST).exists()
+        if not overwrite:
+            diff = sorted(k for k in config if old is None or old.get(k) != config[k])
+            raise TwinError(
+                f"{out}: holds a dataset made with other settings ({', '.join(diff)}): "
+                "use another folder, or --overwrite to replace it"
+            )
+    elif out.exists() and any(out.iterdir()) and not overwrite:
+        raise TwinError(f"{out}: exists and is not a twin dataset: use an empty folder")
+    if overwrite and out.exists():
+        shutil.rmtree(out)
+    return False
+
+
+def _zarr_frames(out: Path, shape: tuple[int, int, int], dtype: np.dtype, chunk: int):
+    import zarr
+
+    path = out / "frames.zarr"
+    try:
+        arr = zarr.open_array(path, mode="r+")
+        if arr.shape == shape and arr.dtype == dtype:
+            return arr, False
+    except Exception:  # missing or torn metadata: start the store again
+        pass
+    shutil.rmtree(path, ignore_errors=True)
+    arr = zarr.create_array(
+        path, shape=shape, chunks=(chunk, *shape[1:]), dtype=dtype, fill_value=0, zarr_format=2
+    )
+    arr.attrs.update({"dims": ["frame", "v", "u"], "units": "DN"})
+    return arr, True
+
+
+def generate_dataset(
+    scene: Scene,
+    out_dir: str | os.PathLike[str],
+    *,
+    frames: str | None = None,
+    fmt: str = "png",
+    zarr: bool = False,
+    mode: str = "fast",
+    spp: int = 64,
+    seed: int = 0,
+    chunk: int = 16,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+) -> dict:
+    """Write (or resume, or confirm) a dataset of ``scene`` in ``out_dir``.
+
+    Returns
+    -------
+    dict
+        ``status`` ("written", "resumed" or "complete"), ``frames`` written now,
+        ``frames_total``, ``files`` in the manifest and ``path``.
+    """
+    from twin.backend import load_mitsuba
+    from twin.render.run import frame_renderer, parse_frames, render_metadata
+    from twin.structure.simulate import save_ground_truth, simulate
+
+    if fmt not in FORMATS:
+        raise TwinError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
+    if mode not in ("fast", "full"):
+        raise TwinError(f"--mode: {mode!r} is not 'fast' or 'full'")
+    if chunk < 1:
+        raise TwinError(f"--chunk: must be >= 1 (got {chunk})")
+    out = Path(out_dir)
+    scene = dataset_scene(scene, fmt)
+    config = {
+        "scene_sha256": hashlib.sha256(scene_to_toml(scene).encode()).hexdigest(),
+        "frames": frames,
+        "format": fmt,
+        "zarr": zarr,
+        "mode": mode,
+        "spp": spp,
+        "seed": seed,
+        "chunk": chunk,
+    }
+    if _prepare(out, config, overwrite):
+        n = len(json.loads((out / MANIFEST).read_text())["files"])
+        return {"status": "complete", "frames": 0, "files": n, "path": str(out)}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MANIFEST).unlink(missing_ok=True)
+    journal = Journal.read(out)
+    resumed = bool(journal.entries)
+    info = {
+        "format_version": FORMAT_VERSION,
+        "kind": "twin dataset",
+        "config": config,
+        "seeds": {"monte_carlo_and_noise": seed, "load": getattr(scene.load, "seed", None)},
+        "versions": package_versions(),
+    }
+    atomic_text(out / INFO, json.dumps(info, indent=2))
+    save_scene(scene, out / "scene.toml")
+    gt, _, _ = simulate(scene)
+    indices = parse_frames(frames, len(gt.times_s))
+    idx = np.asarray(indices)
+    save_ground_truth(gt, out)
+    tds = truth_dataset(gt, scene, idx)
+    atomic_write(
+        out / "truth.nc", lambda t: tds.to_netcdf(t, engine="scipy", format="NETCDF3_64BIT")
+    )
+    table = truth_table(gt, scene, idx)
+
+    def write_parquet(tmp: str) -> None:
+        import pyarrow.parquet as pq
+
+        pq.write_table(table, tmp)
+
+    atomic_write(out / "truth.parquet", write_parquet)
+    atomic_write(out / "truth.csv", lambda t: table.to_pandas().to_csv(t, index=False))
+    if zarr:
+        shutil.rmtree(out / "truth.zarr", ignore_errors=True)
+        tds.to_zarr(out / "truth.zarr", mode="w", zarr_format=2, consolidated=True)
+
+    batches = [indices[i : i + chunk] for i in range(0, len(indices), chunk)]
+    arr = None
+    if zarr:
+        _, _, w, h = scene.sensor.roi_box
+        dtype = np.dtype(np.uint8 if scene.sensor.bit_depth == 8 else np.uint16)
+        arr, fresh = _zarr_frames(out, (len(indices), h, w), dtype, chunk)
+        if fresh:
+            journal.entries = {k: v for k, v in journal.entries.items() if not k.startswith("@")}
+
+    def finished(b: int) -> bool:
+        names = all(journal.done(out, frame_name(k, fmt)) for k in batches[b])
+        return names and (arr is None or f"@zarr/{b}" in journal.entries)
+
+    pending = [b for b in range(len(batches)) if not finished(b)]
+    mi = load_mitsuba("llvm_ad_mono")
+    renderer = frame_renderer(
+        mi,
+        scene,
+        gt,
+        spp=spp,
+        seed=seed,
+        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
+    )
+    done = len(indices) - sum(len(batches[b]) for b in pending)
+    written = 0
+    for b in pending:
+        records, stack = [], []
+        for _, frame in renderer.frames(gt, batches[b], mode=mode, mi=mi, spp=spp):
+            k = batches[b][len(stack)]
+            rel = frame_name(k, fmt)
+            data = _encode(frame, fmt, rel)
+            atomic_bytes(out / rel, data)
+            records.append((rel, hashlib.sha256(data).hexdigest(), len(data)))
+            stack.append(frame)
+            done += 1
+            written += 1
+            if progress:
+                progress("frames", done, len(indices))
+        if arr is not None:
+            start = b * chunk
+            arr[start : start + len(stack)] = np.stack(stack)
+            records.append((f"@zarr/{b}", "-", 0))
+        journal.add(records)
+    if progress and not pending:
+        progress("frames", done, len(indices))
+    meta = render_metadata(
+        scene,
+        renderer,
+        indices,
+        mode=mode,
+        spp=spp,
+        seed=seed,
+        frame_files=frame_name(0, fmt).replace("000000", "{index:06d}"),
+    )
+    atomic_text(out / "render.json", json.dumps(meta, indent=2))
+    manifest = write_manifest(out, journal.entries)
+    (out / JOURNAL).unlink(missing_ok=True)
+    return {
+        "status": "resumed" if resumed else "written",
+        "frames": written,
+        "frames_total": len(indices),
+        "files": len(manifest["files"]),
+        "path": str(out),
+    }
