@@ -17,6 +17,7 @@ from twin.cli import plan as plan_cli
 from twin.cli import render as render_cli
 from twin.cli import scene as scene_cli
 from twin.cli import structure as structure_cli
+from twin.cli import sweep as sweep_cli
 from twin.cli import tracking as tracking_cli
 from twin.cli.common import console, err_console, print_json
 from twin.errors import TwinError
@@ -39,6 +40,7 @@ app.command("track")(tracking_cli.track_command)
 app.command("score")(tracking_cli.score_command)
 app.command("analyze")(analysis_cli.analyze_command)
 app.command("plan")(plan_cli.plan_command)
+app.command("sweep")(sweep_cli.sweep_command)
 
 
 @app.command("run")

@@ -179,3 +179,32 @@ def images_overlap(
     xj = np.asarray(position_j_m, dtype=float)
     sep = np.linalg.norm(xi - xj, axis=-1)
     return sep < (np.asarray(diameter_i_m, float) + np.asarray(diameter_j_m, float)) / 2
+
+
+def focus_for_blur(
+    distance_m: ArrayLike,
+    blur_m: ArrayLike,
+    focal_length_m: ArrayLike,
+    f_number: ArrayLike,
+    *,
+    side: str = "near",
+) -> np.ndarray:
+    """Focus distance D that gives a point at distance d the blur ε: Eq. (3.4) inverted.
+
+    ``side="near"`` focuses in front of the point (D < d), always possible:
+    D = d f (f + εF) / (f² + εFd). ``side="far"`` focuses behind it (D > d),
+    D = d f (f − εF) / (f² − εFd), possible only while ε < f² / (F d), the blur of a
+    lens focused at infinity (else ``inf``).
+    """
+    f = np.asarray(focal_length_m, float)
+    n = np.asarray(f_number, float)
+    d = np.asarray(distance_m, float)
+    e = np.asarray(blur_m, float)
+    if np.any(e < 0) or np.any(d <= f):
+        raise ValueError("blur must be >= 0 and the distance beyond the focal length")
+    if side == "near":
+        return d * f * (f + e * n) / (f**2 + e * n * d)
+    if side == "far":
+        den = f**2 - e * n * d
+        return np.where(den > 0, d * f * (f - e * n) / np.where(den > 0, den, 1.0), np.inf)
+    raise ValueError(f"side must be 'near' or 'far' (got {side!r})")

@@ -1,0 +1,135 @@
+"""One case of a sweep: a single-marker scene built from the parameters, scored.
+
+``kind="optics"`` returns the predictions only (no rendering, microseconds);
+``kind="render"`` renders the marker moving vertically by ``amplitude·sin`` over
+``frames`` frames (Mitsuba, seeded), reads it out with noise, tracks it by binarised
+moments and scores the displacement against the motion it was given.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import ValidationError
+
+from twin.optics.dof import depth_of_field, focus_for_blur
+from twin.scene.io import format_validation_error
+from twin.scene.models import Scene
+from twin.sweep.spec import OPTICS_SCORES, SweepSpec
+
+_MI: list = []
+
+
+def _mitsuba():
+    """Mitsuba for this process, one render thread (sweep workers run side by side)."""
+    if not _MI:
+        from twin.backend import load_mitsuba
+
+        mi = load_mitsuba("llvm_ad_mono")  # sets libLLVM before Dr.Jit is imported
+        import drjit as dr
+
+        dr.set_thread_count(1)
+        _MI.append(mi)
+    return _MI[0]
+
+
+def case_scene(base: Scene, spec: SweepSpec, params: dict[str, float]) -> Scene:
+    """``base`` with the studied marker alone on the optical axis and ``params`` applied."""
+    from twin.planner import predictions
+    from twin.validate.virtual import single_marker_scene
+
+    marker = next((m for m in base.markers if m.id == spec.marker), None)
+    if marker is None:
+        raise ValueError(f"marker: the base scene has no marker {spec.marker}")
+    if "marker_diameter_m" in params:
+        marker = marker.model_copy(update={"diameter_m": params["marker_diameter_m"]})
+    lens = {k: params[k] for k in ("f_number", "focus_distance_m", "focal_length_m") if k in params}
+    if "distance_m" in params:
+        distance = params["distance_m"]
+    else:
+        cam = np.asarray(base.camera.position_m, float)
+        distance = float(np.linalg.norm(np.asarray(marker.position_m) - cam))
+    if "blur_px" in params:
+        f = lens.get("focal_length_m", base.lens.focal_length_m)
+        n = lens.get("f_number", base.lens.f_number)
+        eps = params["blur_px"] * base.sensor.pixel_pitch_m
+        lens["focus_distance_m"] = float(focus_for_blur(distance, eps, f, n))
+    sc = single_marker_scene(base, marker, distance, **lens)
+    updates = {}
+    if "read_noise_e" in params:
+        updates["sensor"] = sc.sensor.model_copy(update={"read_noise_e": params["read_noise_e"]})
+    if "exposure_s" in params:
+        updates["camera"] = sc.camera.model_copy(update={"exposure_s": params["exposure_s"]})
+    if "radiance" in params:
+        updates["illumination"] = sc.illumination.model_copy(
+            update={"radiance": params["radiance"]}
+        )
+    sc = sc.model_copy(update=updates) if updates else sc
+    if spec.peak_dn is not None:
+        peak = predictions(sc)[0]["peak_dn"]
+        dark = sc.sensor.dark_level_dn
+        scale = (spec.peak_dn - dark) / max(peak - dark, 1e-9)
+        ill = sc.illumination.model_copy(update={"radiance": sc.illumination.radiance * scale})
+        sc = sc.model_copy(update={"illumination": ill})
+    try:  # model_copy does not validate: check the case's scene as a whole
+        return Scene.model_validate(sc.model_dump())
+    except ValidationError as exc:
+        raise format_validation_error("case scene", exc) from None
+
+
+def optics_scores(scene: Scene) -> dict:
+    """Predictions for the (single) marker of ``scene``."""
+    from twin.planner import predictions
+
+    p = predictions(scene)[0]
+    lens = scene.lens
+    near, far, _ = depth_of_field(
+        lens.focal_length_m,
+        lens.f_number,
+        lens.focus_distance_m,
+        lens.permissible_blur_px * scene.sensor.pixel_pitch_m,
+    )
+    return {
+        "blur_px": p["blur_px"],
+        "apparent_diameter_px": p["apparent_diameter_px"],
+        "sf_mm_per_px": p["sf_vertical_mm_per_px"],
+        "in_dof": float(near <= p["optical_path_m"] <= far),
+        "predicted_peak_dn": p["peak_dn"],
+        "predicted_resolution_mm": p["resolution_mm"],
+        "focus_distance_m": lens.focus_distance_m,
+    }
+
+
+def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) -> dict:
+    """Scores of one case (a dict of floats; see :data:`twin.sweep.spec.SCORES`)."""
+    from twin.optics.view import camera_model
+    from twin.validate.virtual import measure_positions
+
+    scene = case_scene(base, spec, params)
+    out = optics_scores(scene)
+    if spec.kind == "optics":
+        return out
+    amp = params.get("amplitude_m", spec.amplitude_m)
+    t = np.arange(spec.frames)
+    motion = np.zeros((spec.frames, 3))
+    motion[:, 1] = amp * np.sin(2 * np.pi * t / 20)
+    mk = scene.markers[0]
+    vt = measure_positions(
+        _mitsuba(), scene, mk, motion, spp=spec.spp, threshold=spec.threshold, seed=seed
+    )
+    sf = float(camera_model(scene).scaling_factor(mk.position_m, [0, 1, 0]))
+    true = motion[:, 1] - motion[0, 1]
+    err = -(vt.tracked_px[:, 1] - vt.tracked_px[0, 1]) * sf - true  # image v points down
+    werr = -(vt.weighted_px[:, 1] - vt.weighted_px[0, 1]) * sf - true
+    out.update(
+        diameter_px=float(np.nanmean(vt.diameter_px)),
+        peak_dn=float(np.max(vt.peak_dn)),
+        rmse_mm=float(np.sqrt(np.nanmean(err**2)) * 1e3),
+        rmse_px=float(np.sqrt(np.nanmean(err**2)) / sf),
+        bias_mm=float(np.nanmean(err) * 1e3),
+        max_error_mm=float(np.nanmax(np.abs(err)) * 1e3),
+        weighted_rmse_mm=float(np.sqrt(np.nanmean(werr**2)) * 1e3),
+    )
+    return out
+
+
+__all__ = ["OPTICS_SCORES", "case_scene", "optics_scores", "run_case"]

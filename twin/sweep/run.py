@@ -1,0 +1,211 @@
+"""Run a sweep's cases as Dask tasks; results stream to one Parquet table.
+
+Each finished case is written at once to ``DIR/cases/<id>.json`` (atomically), and
+``DIR/results.parquet`` is rebuilt from those records as cases finish, so an interrupted
+sweep loses at most the cases in flight; a rerun skips every case that finished and
+retries the failed ones. A case that raises is recorded with its error and the others go
+on. Without ``scheduler`` the cases run on an in-process ``LocalCluster``; ``workers=0``
+runs them in a plain loop in this process (no Dask).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+from twin.errors import TwinError
+from twin.fileio import atomic_text, atomic_write
+from twin.scene.io import save_scene
+from twin.scene.models import Scene
+from twin.sweep.spec import SweepSpec, case_id
+
+Progress = Callable[[int, int, int], None]  # (finished, failed, total)
+RESULTS = "results.parquet"
+
+
+def case_seed(spec: SweepSpec, cid: str) -> int:
+    """Seed of a case: the sweep's seed mixed with the case id (order-independent)."""
+    return (spec.seed * 1_000_003 + int(cid, 16)) % (2**31)
+
+
+def run_one(base: Scene, spec: SweepSpec, params: dict, cid: str) -> dict:
+    """A case as a task: never raises; the record says ``ok`` or ``failed`` and why."""
+    from twin.sweep.case import run_case
+
+    t0 = time.perf_counter()
+    rec = {"case": cid, "params": params, "host": os.uname().nodename, "pid": os.getpid()}
+    try:
+        rec["scores"] = run_case(base, spec, params, case_seed(spec, cid))
+        rec["status"] = "ok"
+    except Exception as exc:  # recorded; the sweep goes on
+        rec["status"] = "failed"
+        first = (str(exc).strip().splitlines() or [""])[0]
+        rec["error"] = f"{type(exc).__name__}: {first}"
+        rec["traceback"] = traceback.format_exc(limit=6)
+    rec["seconds"] = time.perf_counter() - t0
+    return rec
+
+
+def read_records(out: Path) -> dict[str, dict]:
+    """The case records already written in ``out/cases``."""
+    recs = {}
+    for p in sorted((out / "cases").glob("*.json")):
+        try:
+            r = json.loads(p.read_text())
+            recs[r["case"]] = r
+        except (ValueError, KeyError):
+            continue  # never written whole: the case runs again
+    return recs
+
+
+def write_results(out: Path, spec: SweepSpec, records: dict[str, dict]) -> Path:
+    """Rebuild ``results.parquet``: a row per case, a column per parameter and score
+    (``score_<name>`` where a score has a parameter's name, e.g. the blur the optics give
+    beside the ``blur_px`` that was asked for)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    names = spec.varied
+    rows = sorted(records.values(), key=lambda r: r["case"])
+    cols: dict[str, list] = {"case": [r["case"] for r in rows]}
+    for n in names:
+        cols[n] = [r["params"].get(n) for r in rows]
+    cols["status"] = [r["status"] for r in rows]
+    cols["error"] = [r.get("error", "") for r in rows]
+    cols["seconds"] = [r["seconds"] for r in rows]
+    score_names = sorted({k for r in rows for k in r.get("scores", {})})
+    for s in score_names:  # a score named like a parameter (blur_px) gets a prefix
+        col = f"score_{s}" if s in names else s
+        cols[col] = [r.get("scores", {}).get(s) for r in rows]
+    table = pa.table({k: pa.array(v) for k, v in cols.items()})
+    return atomic_write(out / RESULTS, lambda tmp: pq.write_table(table, tmp))
+
+
+def _client(scheduler: str | None, workers: int):
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - dask is a dependency
+        raise TwinError(
+            f"sweeps need dask[distributed] ({exc}): pip install 'dask[distributed]'"
+        ) from None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise TwinError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    return Client(cluster), cluster
+
+
+def run_sweep(
+    spec: SweepSpec,
+    base: Scene,
+    out_dir: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client=None,
+    progress: Progress | None = None,
+) -> dict:
+    """Run every unfinished case of ``spec`` and write the results table.
+
+    ``client``: an existing ``dask.distributed.Client`` to use (it is left open);
+    otherwise ``scheduler`` (an address) or a ``LocalCluster`` of ``workers`` processes,
+    or a plain loop in this process when ``workers == 0``.
+
+    Returns
+    -------
+    dict
+        ``cases`` (in the sweep), ``ran`` (now), ``skipped`` (finished before),
+        ``failed`` (now), ``seconds`` (wall time of the cases run now) and ``results``
+        (path of the Parquet table).
+    """
+    out = Path(out_dir)
+    (out / "cases").mkdir(parents=True, exist_ok=True)
+    stamp = hashlib.sha256(spec.model_dump_json().encode()).hexdigest()
+    old = out / "sweep.json"
+    if old.exists() and json.loads(old.read_text()).get("stamp") != stamp:
+        raise TwinError(
+            f"{out}: holds the results of a different sweep: use another folder for this one"
+        )
+    atomic_text(old, json.dumps({"stamp": stamp, "spec": spec.model_dump(mode="json")}, indent=2))
+    save_scene(base, out / "base_scene.toml")
+    cases = {case_id(p): p for p in spec.cases()}
+    records = read_records(out)
+    done = {c for c, r in records.items() if r["status"] == "ok" and c in cases}
+    todo = [(c, p) for c, p in cases.items() if c not in done]
+    finished, failed = len(done), 0
+    if progress:
+        progress(finished, failed, len(cases))
+    last_write = 0.0
+    t0 = time.perf_counter()
+
+    def record(rec: dict) -> None:
+        nonlocal finished, failed, last_write
+        atomic_text(out / "cases" / f"{rec['case']}.json", json.dumps(rec, indent=1))
+        records[rec["case"]] = rec
+        finished += rec["status"] == "ok"
+        failed += rec["status"] != "ok"
+        if time.perf_counter() - last_write > 2.0:
+            write_results(out, spec, records)
+            last_write = time.perf_counter()
+        if progress:
+            progress(finished, failed, len(cases))
+
+    if todo and workers == 0 and not scheduler and client is None:
+        for c, p in todo:
+            record(run_one(base, spec, p, c))
+    elif todo:
+        from dask.distributed import as_completed
+
+        own = client is None
+        if own:
+            client, cluster = _client(scheduler, workers or min(os.cpu_count() or 1, len(todo)))
+        try:
+            base_f = client.scatter(base, broadcast=True)
+            futures = {
+                client.submit(run_one, base_f, spec, p, c, key=f"case-{c}", pure=False): (c, p)
+                for c, p in todo
+            }
+            for fut in as_completed(futures):
+                c, p = futures[fut]
+                if fut.status == "finished":
+                    record(fut.result())
+                else:  # the worker died (out of memory, segfault): record and go on
+                    err = fut.exception()
+                    record(
+                        {
+                            "case": c,
+                            "params": p,
+                            "status": "failed",
+                            "error": f"{type(err).__name__}: {err}",
+                            "seconds": 0.0,
+                        }
+                    )
+        finally:
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    seconds = time.perf_counter() - t0
+    results = write_results(out, spec, records)
+    return {
+        "cases": len(cases),
+        "ran": len(todo),
+        "skipped": len(done),
+        "failed": failed,
+        "seconds": seconds,
+        "results": str(results),
+    }
