@@ -20,8 +20,12 @@ _MI: list = []
 
 
 def _mitsuba():
-    """Mitsuba for this process, one render thread (sweep workers run side by side)."""
+    """Mitsuba for this process, one render thread and one OpenCV thread (sweep workers
+    run side by side, a process per core)."""
     if not _MI:
+        import cv2
+
+        cv2.setNumThreads(1)
         from twin.backend import load_mitsuba
 
         mi = load_mitsuba("llvm_ad_mono")  # sets libLLVM before Dr.Jit is imported
@@ -99,6 +103,18 @@ def optics_scores(scene: Scene) -> dict:
     }
 
 
+def case_cost(base: Scene, spec: SweepSpec, params: dict[str, float]) -> float:
+    """Relative cost of a case (pixels rendered per frame: the crop's area), for ordering
+    the longest cases first; 0 for the optics path or a case that cannot be built."""
+    if spec.kind == "optics":
+        return 0.0
+    try:
+        p = optics_scores(case_scene(base, spec, params))
+    except Exception:  # the case will fail and be recorded when it runs
+        return 0.0
+    return (p["apparent_diameter_px"] + 24.0) ** 2
+
+
 def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) -> dict:
     """Scores of one case (a dict of floats; see :data:`twin.sweep.spec.SCORES`)."""
     from twin.optics.view import camera_model
@@ -132,4 +148,4 @@ def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) 
     return out
 
 
-__all__ = ["OPTICS_SCORES", "case_scene", "optics_scores", "run_case"]
+__all__ = ["OPTICS_SCORES", "case_cost", "case_scene", "optics_scores", "run_case"]

@@ -87,9 +87,35 @@ def write_results(out: Path, spec: SweepSpec, records: dict[str, dict]) -> Path:
     return atomic_write(out / RESULTS, lambda tmp: pq.write_table(table, tmp))
 
 
+#: Worker settings for sweeps: no statistical profiler (it samples the task thread every
+#: 10 ms and costs ~3 % of a case; it only feeds the dashboard, which is off).
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.profile.interval": "1000ms",
+    "distributed.worker.profile.cycle": "10000ms",
+}
+
+
+def local_cluster(workers: int):
+    """An in-process Dask ``LocalCluster`` of ``workers`` single-threaded processes and a
+    client on it; returns (client, cluster)."""
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    with dask.config.set(WORKER_CONFIG):
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    return Client(cluster), cluster
+
+
 def _client(scheduler: str | None, workers: int):
     try:
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client
     except ImportError as exc:  # pragma: no cover - dask is a dependency
         raise TwinError(
             f"sweeps need dask[distributed] ({exc}): pip install 'dask[distributed]'"
@@ -99,14 +125,7 @@ def _client(scheduler: str | None, workers: int):
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError) as exc:
             raise TwinError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    return Client(cluster), cluster
+    return local_cluster(workers)
 
 
 def run_sweep(
@@ -170,14 +189,21 @@ def run_sweep(
     elif todo:
         from dask.distributed import as_completed
 
+        from twin.sweep.case import case_cost
+
+        # longest first: the last cases to finish are short, so no worker idles long
+        todo.sort(key=lambda cp: -case_cost(base, spec, cp[1]))
+
         own = client is None
         if own:
             client, cluster = _client(scheduler, workers or min(os.cpu_count() or 1, len(todo)))
         try:
             base_f = client.scatter(base, broadcast=True)
             futures = {
-                client.submit(run_one, base_f, spec, p, c, key=f"case-{c}", pure=False): (c, p)
-                for c, p in todo
+                client.submit(
+                    run_one, base_f, spec, p, c, key=f"case-{c}", pure=False, priority=-i
+                ): (c, p)
+                for i, (c, p) in enumerate(todo)
             }
             for fut in as_completed(futures):
                 c, p = futures[fut]
