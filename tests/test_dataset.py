@@ -118,7 +118,7 @@ def test_interrupted_generation_resumes_to_the_same_bytes(tmp_path, scene, datas
     out = tmp_path / "ds"
 
     def stop_after_five(stage, done, total):
-        if stage == "frames" and done == 5:
+        if stage == "frames" and done >= 4:  # the first batch of four is written
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):

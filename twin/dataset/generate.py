@@ -23,6 +23,7 @@ import json
 import os
 import shutil
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from importlib import metadata
 from pathlib import Path
 
@@ -112,8 +113,16 @@ def _zarr_frames(out: Path, shape: tuple[int, int, int], dtype: np.dtype, chunk:
     except Exception:  # missing or torn metadata: start the store again
         pass
     shutil.rmtree(path, ignore_errors=True)
+    from numcodecs import Blosc
+
     arr = zarr.create_array(
-        path, shape=shape, chunks=(chunk, *shape[1:]), dtype=dtype, fill_value=0, zarr_format=2
+        path,
+        compressors=Blosc(cname="zstd", clevel=1, shuffle=Blosc.BITSHUFFLE),
+        shape=shape,
+        chunks=(chunk, *shape[1:]),
+        dtype=dtype,
+        fill_value=0,
+        zarr_format=2,
     )
     arr.attrs.update({"dims": ["frame", "v", "u"], "units": "DN"})
     return arr, True
@@ -224,25 +233,43 @@ def generate_dataset(
         progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
     )
     done = len(indices) - sum(len(batches[b]) for b in pending)
-    written = 0
-    for b in pending:
-        records, stack = [], []
-        for _, frame in renderer.frames(gt, batches[b], mode=mode, mi=mi, spp=spp):
-            k = batches[b][len(stack)]
+
+    def write_files(b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
+        records = []
+        for k, frame in zip(batches[b], stack, strict=True):
             rel = frame_name(k, fmt)
             data = _encode(frame, fmt, rel)
             atomic_bytes(out / rel, data)
             records.append((rel, hashlib.sha256(data).hexdigest(), len(data)))
-            stack.append(frame)
-            done += 1
-            written += 1
-            if progress:
-                progress("frames", done, len(indices))
-        if arr is not None:
-            start = b * chunk
-            arr[start : start + len(stack)] = np.stack(stack)
-            records.append((f"@zarr/{b}", "-", 0))
-        journal.add(records)
+        return records
+
+    def write_chunk(b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
+        arr[b * chunk : b * chunk + len(stack)] = np.stack(stack)
+        return [(f"@zarr/{b}", "-", 0)]
+
+    def finish(jobs: list[Future], n: int) -> None:
+        """Journal a batch once its files and its Zarr chunk are all written."""
+        nonlocal done
+        journal.add([r for job in jobs for r in job.result()])
+        done += n
+        if progress:
+            progress("frames", done, len(indices))
+
+    # writer threads (PNG encoding and Zarr compression release the GIL): batch b is
+    # written while batch b + 1 renders; at most two batches are held in memory
+    with ThreadPoolExecutor(2) as writer:
+        inflight: tuple[list[Future], int] | None = None
+        for b in pending:
+            stack = [f for _, f in renderer.frames(gt, batches[b], mode=mode, mi=mi, spp=spp)]
+            if inflight is not None:
+                finish(*inflight)
+            jobs = [writer.submit(write_files, b, stack)]
+            if arr is not None:
+                jobs.append(writer.submit(write_chunk, b, stack))
+            inflight = (jobs, len(stack))
+        if inflight is not None:
+            finish(*inflight)
+    written = sum(len(batches[b]) for b in pending)
     if progress and not pending:
         progress("frames", done, len(indices))
     meta = render_metadata(

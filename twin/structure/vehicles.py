@@ -57,7 +57,12 @@ CARS = {
     "kei_car": VehicleClass("kei_car", 0.9, (0.0, 2.4), (0.55, 0.45), 3.4),
     "car": VehicleClass("car", 1.5, (0.0, 2.7), (0.55, 0.45), 4.5),
 }
-VEHICLE_CLASSES = {**TABLE_4_2, **CARS}
+#: A two-axle light truck with the AASHTO H-truck wheelbase of 14 ft (4.27 m): 7.93 m long,
+#: the shortest "large vehicle" of §4.4.2's 7.9 m threshold (see docs/errata.md, E12).
+LIGHT_TRUCKS = {
+    "light_truck": VehicleClass("light_truck", 8.0, (0.0, 4.27), (0.35, 0.65), 4.27 + 3.66),
+}
+VEHICLE_CLASSES = {**TABLE_4_2, **CARS, **LIGHT_TRUCKS}
 
 
 def axle_positions(

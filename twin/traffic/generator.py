@@ -1,0 +1,117 @@
+"""Traffic on a two-lane bridge: Poisson arrivals per direction, vehicle classes, speeds.
+
+The defaults are the thesis's field experiment (§4.4.2): 4.13 vehicles/min eastbound
+(left-going in the side view) and 3.25 westbound over 35 minutes, mostly kei cars
+(≈ 3.4 m) and cars with occasional trucks, speeds around the 50 km/h limit. Eastbound
+drives along +z (the front camera's viewing direction) in the lane far from the
+guardrail markers; westbound along −z in the lane next to them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.scene.models import Vehicle
+from twin.structure.vehicles import VEHICLE_CLASSES
+
+#: Share of each class in the stream (the thesis: "dominated by small and compact cars
+#: with occasional large trucks"; 6 passes longer than 7.9 m are listed in Table 4.3).
+DEFAULT_MIX = {
+    "kei_car": 0.47,
+    "car": 0.38,
+    "light_truck": 0.08,
+    "two_axle_truck": 0.04,
+    "three_axle_truck": 0.025,
+    "four_axle_trailer": 0.005,
+}
+
+
+@dataclass(frozen=True)
+class Direction:
+    """One direction of travel: its lane and arrival rate."""
+
+    name: str  # "eastbound" or "westbound"
+    direction: int  # +1 along +z, −1 along −z
+    lane_x_m: float
+    rate_per_min: float
+
+
+@dataclass(frozen=True)
+class TrafficSpec:
+    """Parameters of a traffic stream (SI units; speeds in m/s)."""
+
+    duration_s: float = 35 * 60.0
+    directions: tuple[Direction, ...] = (
+        Direction("eastbound", 1, 6.5, 4.13),
+        Direction("westbound", -1, 2.3, 3.25),
+    )
+    mix: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_MIX))
+    speed_mean_m_s: float = 45 / 3.6  # drivers "adhered to the 50 km/h limit" (Fig. 4.12b)
+    speed_sd_m_s: float = 4 / 3.6
+    speed_min_m_s: float = 25 / 3.6
+    min_gap_s: float = 1.5  # time between a vehicle's rear and the next one's front
+    pedestrians_per_min: float = 0.2
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Pedestrian:
+    """A walker on the sidewalk: seen by the counting camera, never counted."""
+
+    entry_time_s: float
+    speed_m_s: float
+    direction: int
+
+
+def generate_traffic(
+    spec: TrafficSpec, span_start_z_m: float, span_length_m: float
+) -> tuple[list[Vehicle], list[Pedestrian]]:
+    """Vehicles (scene models, ready to load the structure) and pedestrians of a stream.
+
+    Arrivals are Poisson per direction; a vehicle that would close within ``min_gap_s``
+    of the one ahead (same lane) is held back to that gap, so no two overlap. The entry
+    time is when the front axle reaches the span.
+    """
+    for name in spec.mix:
+        if name not in VEHICLE_CLASSES:
+            raise ValueError(f"mix: unknown vehicle class {name!r}")
+    rng = np.random.default_rng(spec.seed)
+    names = list(spec.mix)
+    p = np.array([spec.mix[n] for n in names], float)
+    p /= p.sum()
+    vehicles: list[Vehicle] = []
+    for d in spec.directions:
+        t = float(rng.exponential(60.0 / d.rate_per_min))
+        clear_at = -np.inf  # when the previous vehicle's rear passes the span start
+        while t < spec.duration_s:
+            cls = VEHICLE_CLASSES[str(rng.choice(names, p=p))]
+            v = max(spec.speed_min_m_s, float(rng.normal(spec.speed_mean_m_s, spec.speed_sd_m_s)))
+            entry = max(t, clear_at + spec.min_gap_s)
+            if entry >= spec.duration_s:
+                break
+            vehicles.append(
+                Vehicle(
+                    vehicle_class=cls.name,
+                    speed_m_s=v,
+                    lane_x_m=d.lane_x_m,
+                    entry_time_s=entry,
+                    direction=d.direction,
+                )
+            )
+            clear_at = entry + cls.length_m / v
+            t = entry + float(rng.exponential(60.0 / d.rate_per_min))
+    vehicles.sort(key=lambda v: v.entry_time_s)
+    walkers = []
+    if spec.pedestrians_per_min > 0:
+        t = float(rng.exponential(60.0 / spec.pedestrians_per_min))
+        while t < spec.duration_s:
+            walkers.append(Pedestrian(t, float(rng.uniform(1.1, 1.6)), int(rng.choice([-1, 1]))))
+            t += float(rng.exponential(60.0 / spec.pedestrians_per_min))
+    return vehicles, walkers
+
+
+def vehicle_length_m(v: Vehicle) -> float:
+    """Overall length of a vehicle's class (AASHTO: outside axle spread + 3.66 m)."""
+    return VEHICLE_CLASSES[v.vehicle_class].length_m
