@@ -19,6 +19,7 @@ from twin.cli import scene as scene_cli
 from twin.cli import structure as structure_cli
 from twin.cli import sweep as sweep_cli
 from twin.cli import tracking as tracking_cli
+from twin.cli import traffic as traffic_cli
 from twin.cli.common import console, err_console, print_json
 from twin.errors import TwinError
 
@@ -33,6 +34,7 @@ app = typer.Typer(
 app.add_typer(optics_cli.app, name="optics")
 app.add_typer(scene_cli.app, name="scene")
 app.add_typer(dataset_cli.app, name="dataset")
+app.add_typer(traffic_cli.app, name="traffic")
 app.command("modes")(structure_cli.modes_command)
 app.command("simulate")(structure_cli.simulate_command)
 app.command("render")(render_cli.render_command)

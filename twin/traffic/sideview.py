@@ -234,9 +234,14 @@ class SideViewRenderer:
         if b > a:
             img[round(g - 1.7 / s) : g, a:b] = 45
 
-    def radiance(self, t_s: float) -> np.ndarray:
-        """Noise-free frame at time t (DN before the daylight gain), float32."""
-        img = self._background.copy()  # drawing below clips to the frame
+    def radiance(self, t_s: float, rows: tuple[int, int] | None = None) -> np.ndarray:
+        """Noise-free frame at time t (DN before the daylight gain), float32; with
+        ``rows``, only that band is drawn (the rest stays black)."""
+        if rows is None:
+            img = self._background.copy()  # drawing below clips to the frame
+        else:
+            img = np.zeros_like(self._background)
+            img[rows[0] : rows[1]] = self._background[rows[0] : rows[1]]
         order = sorted(self.visible(t_s), key=lambda i: self.vehicles[i].direction)  # far first
         for i in order:
             self._draw_vehicle(img, i, t_s)
@@ -246,11 +251,14 @@ class SideViewRenderer:
             img[r0:r1, c0:c1] = 140
         return img
 
-    def frame(self, k: int) -> np.ndarray:
-        """Frame k (time k / fps) as the camera reads it out: 8-bit grey."""
+    def frame(self, k: int, rows: tuple[int, int] | None = None) -> np.ndarray:
+        """Frame k (time k / fps) as the camera reads it out: 8-bit grey. ``rows``
+        renders only that band of rows (the counting ROI); the rest is black."""
         t = k / self.view.frame_rate_hz
-        img = self.radiance(t)
-        img *= np.float32(self.gain(t))
-        img += self._noise[k % len(self._noise)]
-        np.clip(img, 0, 255, out=img)
+        img = self.radiance(t, rows)
+        r0, r1 = rows or (0, self.view.height_px)
+        band = img[r0:r1]
+        band *= np.float32(self.gain(t))
+        band += self._noise[k % len(self._noise), r0:r1]
+        np.clip(band, 0, 255, out=band)
         return img.astype(np.uint8)

@@ -1,0 +1,146 @@
+"""Traffic: the generator's statistics, the side-view camera and the counting pipeline
+scored against the truth, including the hard cases of §4.3.3."""
+
+from __future__ import annotations
+
+import itertools
+
+import cv2
+import numpy as np
+import pytest
+
+from twin.scene.models import Vehicle
+from twin.structure.vehicles import VEHICLE_CLASSES
+from twin.traffic.counting import CountingConfig, count_vehicles
+from twin.traffic.generator import Direction, Pedestrian, TrafficSpec, generate_traffic
+from twin.traffic.score import score_counts, true_passes
+from twin.traffic.sideview import SideView, SideViewRenderer, line_crossing_times
+
+VIEW = SideView()
+SPAN = (39.0, 64.0)
+
+
+def run_counter(vehicles, pedestrians=(), seconds=None, view=VIEW):
+    r = SideViewRenderer(view, list(vehicles), list(pedestrians))
+    n = int((seconds or r._duration()) * view.frame_rate_hz)
+    rows = view.roi_rows  # the counter reads only the deck band: render just that
+    frames = ((k, r.frame(k, rows)) for k in range(n))
+    counted = count_vehicles(frames, CountingConfig.from_view(view))
+    truth = true_passes(view, list(vehicles), SPAN, n / view.frame_rate_hz)
+    return counted, truth, score_counts(counted, truth)
+
+
+def entering_at(cls, direction, speed, line_u, t, lane_x):
+    """A vehicle whose front crosses image column ``line_u`` at time t."""
+    probe = Vehicle(
+        vehicle_class=cls, speed_m_s=speed, lane_x_m=lane_x, entry_time_s=0.0, direction=direction
+    )
+    lane = VIEW.lane(direction)
+    z = VIEW.z_of_u(line_u, lane)
+    start = SPAN[0] if direction == 1 else SPAN[1]
+    c = VEHICLE_CLASSES[cls]
+    overhang = (c.length_m - max(c.axle_offsets_m)) / 2
+    entry = t - (direction * (z - start) - overhang) / speed
+    return probe.model_copy(update={"entry_time_s": entry})
+
+
+def test_generator_matches_the_thesis_rates():
+    spec = TrafficSpec(seed=11)
+    veh, walkers = generate_traffic(spec, 39.0, 25.0)
+    east = [v for v in veh if v.direction == 1]
+    west = [v for v in veh if v.direction == -1]
+    # Poisson counts over 35 min: 144.6 and 113.8 expected (± 3 standard deviations)
+    assert abs(len(east) - 4.13 * 35) < 3 * np.sqrt(4.13 * 35)
+    assert abs(len(west) - 3.25 * 35) < 3 * np.sqrt(3.25 * 35)
+    speeds = np.array([v.speed_m_s for v in veh]) * 3.6
+    assert 43 < speeds.mean() < 47 and speeds.min() >= 25
+    for lane in (east, west):
+        for a, b in itertools.pairwise(lane):
+            clear = a.entry_time_s + VEHICLE_CLASSES[a.vehicle_class].length_m / a.speed_m_s
+            assert b.entry_time_s >= clear + spec.min_gap_s - 1e-9
+    kinds = [v.vehicle_class for v in veh]
+    assert kinds.count("kei_car") > kinds.count("car") > kinds.count("light_truck")
+    assert 0 < len(walkers) < 20
+    again, _ = generate_traffic(spec, 39.0, 25.0)
+    assert again == veh  # seeded
+
+
+def test_side_view_geometry_is_the_lane_scale():
+    """A vehicle's silhouette is its class length over the lane's mm/px (36.55 / 38.38)."""
+    v = entering_at("three_axle_truck", -1, 11.0, 960, 3.0, 2.3)
+    r = SideViewRenderer(VIEW, [v])
+    img = r.radiance(3.0)
+    row = VIEW.lane(-1).ground_row - 20
+    diff = np.abs(img[row] - r._background[row]) > 10
+    cols = np.flatnonzero(diff)
+    width = cols.max() - cols.min() + 1
+    assert width == pytest.approx(VEHICLE_CLASSES["three_axle_truck"].length_m / 38.38e-3, abs=1)
+    assert cols.max() == pytest.approx(960, abs=1)  # its front (right edge) on the line
+
+
+def test_counting_a_stream_against_the_truth():
+    busy = (Direction("eastbound", 1, 6.5, 10.0), Direction("westbound", -1, 2.3, 8.0))
+    spec = TrafficSpec(duration_s=50.0, directions=busy, seed=3, pedestrians_per_min=2.0)
+    veh, ped = generate_traffic(spec, *SPAN[:1], 25.0)
+    counted, _truth, score = run_counter(veh, ped, seconds=60.0)
+    for d in ("eastbound", "westbound"):
+        s = score[d]
+        assert s["true"] >= 4
+        assert s["precision"] == 1.0 and s["recall"] == 1.0
+        assert s["length_error_max_m"] < 0.1  # < 3 px at 36.55-38.38 mm/px
+        assert s["speed_error_max_km_h"] < 1.0
+    assert {c.going for c in counted if c.direction == "eastbound"} == {"left"}
+
+
+def test_two_vehicles_crossing_a_line_together():
+    """Opposite directions cross the same line in the same frame (momentary overlap)."""
+    a = entering_at("car", 1, 13.0, 960, 6.0, 6.5)
+    b = entering_at("light_truck", -1, 12.0, 960, 6.0, 2.3)
+    counted, truth, score = run_counter([a, b], seconds=12.0)
+    assert len(truth) == 2 and len(counted) == 2
+    assert score["eastbound"]["recall"] == score["westbound"]["recall"] == 1.0
+    assert sorted(round(c.length_m, 1) for c in counted) == [4.5, 7.9]
+
+
+def test_a_vehicle_hidden_behind_another():
+    """A far-lane kei car passes its detection line wholly behind a near-lane truck: its
+    track coasts through the occlusion and it is still counted, with its speed."""
+    truck = entering_at("four_axle_trailer", 1, 12.5, 700, 6.0, 6.5)
+    hidden = entering_at("kei_car", -1, 12.0, 760, 6.0, 2.3)
+    counted, _truth, score = run_counter([truck, hidden], seconds=12.0)
+    assert score["westbound"]["recall"] == 1.0 and score["westbound"]["precision"] == 1.0
+    assert score["eastbound"]["recall"] == 1.0
+    kei = next(c for c in counted if c.direction == "westbound")
+    assert kei.speed_m_s * 3.6 == pytest.approx(12.0 * 3.6, abs=1.5)
+    assert kei.length_m == pytest.approx(3.4, abs=0.15)
+
+
+def test_a_pedestrian_is_not_counted():
+    counted, truth, _ = run_counter([], [Pedestrian(0.0, 1.4, 1)], seconds=20.0)
+    assert truth == [] and counted == []
+
+
+def test_counting_a_video_file(tmp_path, cli):
+    """The same pipeline on an encoded video (compression artefacts), via the CLI."""
+    a = entering_at("car", 1, 13.0, 960, 5.0, 6.5)
+    b = entering_at("two_axle_truck", -1, 11.0, 960, 7.0, 2.3)
+    r = SideViewRenderer(VIEW, [a, b])
+    path = tmp_path / "side.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 60.0, (1920, 1080), False)
+    for k in range(11 * 60):
+        w.write(r.frame(k, VIEW.roi_rows))
+    w.release()
+    cfg = tmp_path / "counting.json"
+    import json
+
+    cfg.write_text(json.dumps(CountingConfig.from_view(VIEW).to_dict()))
+    out = tmp_path / "counts.csv"
+    res = cli("traffic", "count", str(path), "--config", str(cfg), "--out", str(out), "--json")
+    assert res.code == 0, res.err
+    rows = json.loads(res.out)
+    assert [r["direction"] for r in rows] == ["eastbound", "westbound"]
+    assert rows[0]["length_m"] == pytest.approx(4.5, abs=0.15)
+    assert rows[1]["speed_km_h"] == pytest.approx(39.6, abs=1.0)
+    assert out.read_text().splitlines()[0].startswith("id,direction")
+    _t1, t2 = line_crossing_times(VIEW, b, SPAN)
+    assert rows[1]["time_s"] == pytest.approx(t2, abs=0.05)
