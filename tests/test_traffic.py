@@ -4,6 +4,7 @@ scored against the truth, including the hard cases of §4.3.3."""
 from __future__ import annotations
 
 import itertools
+import json
 
 import cv2
 import numpy as np
@@ -133,7 +134,6 @@ def test_counting_a_video_file(tmp_path, cli):
         w.write(r.frame(k, VIEW.roi_rows))
     w.release()
     cfg = tmp_path / "counting.json"
-    import json
 
     cfg.write_text(json.dumps(CountingConfig.from_view(VIEW).to_dict()))
     out = tmp_path / "counts.csv"
@@ -146,3 +146,40 @@ def test_counting_a_video_file(tmp_path, cli):
     assert out.read_text().splitlines()[0].startswith("id,direction")
     _t1, t2 = line_crossing_times(VIEW, b, SPAN)
     assert rows[1]["time_s"] == pytest.approx(t2, abs=0.05)
+
+
+def test_field_traffic_stage_joins_counts_to_displacements(tmp_path, cli):
+    """The field scene's truck and car: counted from the rendered side view, joined by time
+    to the (true) guardrail displacements; the run folder counts again via the CLI."""
+    from twin.scene import load_scene
+    from twin.structure.simulate import simulate
+    from twin.traffic.field import traffic_stage
+
+    sc = load_scene("field_girder")
+    gt, _, _ = simulate(sc)
+    moving = [j for j, m in enumerate(sc.markers) if not m.fiducial]
+    ids = [sc.markers[j].id for j in moving]
+    vertical = gt.marker_displacement_m[:, moving, 1] * 1e3
+    res = traffic_stage(sc, tmp_path, gt.times_s, ids, vertical)
+    rows = res["counted"]
+    assert [(r["direction"], round(r["length_m"], 1)) for r in rows] == [
+        ("westbound", 14.3),
+        ("eastbound", 4.5),
+    ]
+    assert rows[0]["speed_km_h"] == pytest.approx(11.11 * 3.6, abs=0.5)
+    (large,) = res["large_vehicles"]
+    assert large["peak_marker"] == 4  # mid-span, as in the thesis
+    window = (gt.times_s > large["time_s"] - 2) & (gt.times_s < large["time_s"] + 3)
+    assert large["peak_mm"] == pytest.approx(vertical[window].min(), abs=1e-3)
+    m4, m7 = ids.index(4), ids.index(7)
+    diff = vertical[window, m4] - vertical[window, m7]
+    assert large["differential_mm"] == pytest.approx(diff[np.abs(diff).argmax()], abs=1e-3)
+    assert abs(large["peak_mm"]) < res["span_over_1000_mm"]  # 25 mm: Table 4.1 passes
+    for name in ("traffic.csv", "large_vehicles.csv", "traffic_histograms.png", "side_view.avi"):
+        assert (tmp_path / name).stat().st_size > 0
+    r = cli("traffic", "count", str(tmp_path), "--out", str(tmp_path / "again.csv"), "--json")
+    assert r.code == 0 and [x["length_m"] for x in json.loads(r.out)] == pytest.approx(
+        [x["length_m"] for x in rows], abs=0.08
+    )
+    r = cli("traffic", "count", str(tmp_path / "side_view.avi"), "--out", str(tmp_path / "x.csv"))
+    assert r.code == 2 and "--config FILE is needed" in r.err

@@ -99,6 +99,14 @@ def run_scene(
     plots = save_plots(out, data[round(start * fs) :], chans, fs, modes, diagram)
     field_plots, events = save_field_plots(out, data, chans, fs, scene)
     step("analysis", 1, 1)
+    traffic = None
+    if scene.load is not None and scene.load.kind == "traffic" and scene.structure is not None:
+        from twin.traffic.field import traffic_stage
+
+        ids = [scene.markers[i].id for i in moving]
+        vertical = np.stack([d_m[:, i, 1] for i in moving], axis=1) * 1e3
+        traffic = traffic_stage(scene, out, gt.times_s, ids, vertical, progress=step)
+        field_plots += [out / name for name in traffic["plots"]]
     summary = {
         "scene": scene.name,
         "frames": n,
@@ -152,6 +160,8 @@ def run_scene(
         "deflection_events": events,
         "problems": measurability_problems(scene),
     }
+    if traffic is not None:
+        summary["traffic"] = traffic
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     error_plot = plot_error_vs_distance(out / "error_vs_distance.png", summary, layout)
     from twin.report import write_report

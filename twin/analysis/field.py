@@ -50,6 +50,19 @@ def differential_displacement(mid: np.ndarray, support: np.ndarray) -> np.ndarra
     return np.asarray(mid, float) - np.asarray(support, float)
 
 
+def span_markers(scene, ids) -> tuple[int, int] | None:
+    """Ids of the marker nearest mid-span and of the marker nearest a support, among the
+    non-fiducial markers in ``ids`` (the thesis's M4 and M7); None with fewer than two."""
+    st = scene.structure
+    z0, z1 = st.origin_m[2], st.origin_m[2] + st.length_m
+    marks = [m for m in scene.markers if m.id in set(ids) and not m.fiducial]
+    if len(marks) < 2:
+        return None
+    mid = min(marks, key=lambda m: abs(m.position_m[2] - (z0 + z1) / 2))
+    sup = min(marks, key=lambda m: min(abs(m.position_m[2] - z0), abs(m.position_m[2] - z1)))
+    return mid.id, sup.id
+
+
 @dataclass(frozen=True)
 class Event:
     """A deflection event against the limit of Table 4.1."""

@@ -104,6 +104,7 @@ def save_field_plots(
         deflection_events,
         differential_displacement,
         displacement_spectrogram,
+        span_markers,
     )
 
     files, events = [], []
@@ -123,15 +124,13 @@ def save_field_plots(
     if scene is None or scene.structure is None:
         return files, events
     st = scene.structure
-    z0, z1 = st.origin_m[2], st.origin_m[2] + st.length_m
     ids = {channels[k][0]: k for k in vert}
-    marks = [m for m in scene.markers if m.id in ids and not m.fiducial]
-    if len(marks) < 2:
+    pair = span_markers(scene, ids)
+    if pair is None:
         return files, events
-    mid = min(marks, key=lambda m: abs(m.position_m[2] - (z0 + z1) / 2))
-    sup = min(marks, key=lambda m: min(abs(m.position_m[2] - z0), abs(m.position_m[2] - z1)))
+    mid_id, sup_id = pair
     unit = 1e-3  # tracks are in mm
-    d = differential_displacement(data[:, ids[mid.id]], data[:, ids[sup.id]]) * unit
+    d = differential_displacement(data[:, ids[mid_id]], data[:, ids[sup_id]]) * unit
     for e in deflection_events(d, fs_hz, st.length_m, threshold_m=0.25 * np.nanmax(np.abs(d))):
         events.append(
             {
@@ -143,7 +142,7 @@ def save_field_plots(
         )
     fig, ax = plt.subplots(figsize=(9, 3.5))
     tt = np.arange(len(d)) / fs_hz
-    ax.plot(tt, d * 1e3, lw=0.8, label=f"D = S{mid.id} − S{sup.id} (Eq. 4.2)")
+    ax.plot(tt, d * 1e3, lw=0.8, label=f"D = S{mid_id} − S{sup_id} (Eq. 4.2)")
     for n, style in ((800, "--"), (1000, ":")):
         ax.axhline(-st.length_m / n * 1e3, color="C3", ls=style, label=f"−span/{n}")
     ax.set_xlabel("time (s)")

@@ -13,9 +13,6 @@ from twin.errors import TwinError
 
 app = typer.Typer(help="Traffic counting (thesis §4.3.3).", no_args_is_help=True)
 
-RUN_VIDEO = "side_view.avi"
-RUN_CONFIG = "counting.json"
-
 
 def _config(path: Path):
     from twin.traffic.counting import CountingConfig
@@ -47,6 +44,7 @@ def count_command(
 
     from twin.tracking.sources import iter_frames
     from twin.traffic.counting import count_vehicles
+    from twin.traffic.field import RUN_CONFIG, RUN_VIDEO
     from twin.traffic.table import count_rows, write_counts
 
     video = source

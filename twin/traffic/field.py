@@ -1,0 +1,119 @@
+"""The traffic stage of the field job: the side-view camera counts the scene's vehicles,
+the counts are scored against the truth and joined to the measured displacements."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from twin.analysis.field import differential_displacement, span_markers
+from twin.fileio import atomic_text
+from twin.scene.models import Scene
+from twin.traffic.counting import CountingConfig, count_vehicles
+from twin.traffic.events import LARGE_VEHICLE_M, plot_traffic, vehicle_effects
+from twin.traffic.score import score_counts, true_passes
+from twin.traffic.sideview import SideView, SideViewRenderer
+from twin.traffic.table import count_rows, write_counts
+
+RUN_VIDEO = "side_view.avi"
+RUN_CONFIG = "counting.json"
+
+
+def side_view_for(scene: Scene) -> tuple[SideView, tuple[float, float]]:
+    """The counting camera centred on the scene's span, and the span's z range."""
+    st = scene.structure
+    z0, z1 = st.origin_m[2], st.origin_m[2] + st.length_m
+    return SideView(center_z_m=(z0 + z1) / 2, seed=scene.load.seed), (z0, z1)
+
+
+def traffic_stage(
+    scene: Scene,
+    out: Path,
+    times_s: np.ndarray,
+    marker_ids: list[int],
+    vertical_mm: np.ndarray,
+    *,
+    write_video: bool = True,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict:
+    """Render and count the side view of the scene's traffic; join counts to the
+    displacement record (vertical mm of ``marker_ids``, fiducial already removed).
+
+    Writes ``side_view.avi`` (the deck band; MJPG), ``counting.json``, ``traffic.csv``,
+    ``vehicle_effects.csv``, ``large_vehicles.csv`` and the Fig. 4.12/4.13 plots; returns the
+    summary's ``traffic`` section.
+    """
+    view, span = side_view_for(scene)
+    vehicles = list(scene.load.vehicles)
+    renderer = SideViewRenderer(view, vehicles, span=span)
+    cfg = CountingConfig.from_view(view)
+    atomic_text(out / RUN_CONFIG, json.dumps(cfg.to_dict(), indent=2))
+    n = int(np.rint(times_s[-1] * view.frame_rate_hz)) + 1
+    writer = None
+    if write_video:
+        tmp = out / f".{RUN_VIDEO}.tmp.avi"
+        size = (view.width_px, view.height_px)
+        writer = cv2.VideoWriter(
+            str(tmp), cv2.VideoWriter_fourcc(*"MJPG"), view.frame_rate_hz, size, False
+        )
+
+    def frames():
+        for k in range(n):
+            f = renderer.frame(k, view.roi_rows)
+            if writer is not None:
+                writer.write(f)
+            if progress:
+                progress("side view → counting", k + 1, n)
+            yield k, f
+
+    try:
+        counted = count_vehicles(frames(), cfg)
+    finally:
+        if writer is not None:
+            writer.release()
+    if writer is not None:
+        tmp.replace(out / RUN_VIDEO)
+    write_counts(out / "traffic.csv", counted)
+    truth = true_passes(view, vehicles, span, n / view.frame_rate_hz)
+    score = score_counts(counted, truth)
+    pair = span_markers(scene, marker_ids)
+    if pair is None:
+        diff = np.zeros(len(times_s))
+    else:
+        col = {m: j for j, m in enumerate(marker_ids)}
+        diff = differential_displacement(vertical_mm[:, col[pair[0]]], vertical_mm[:, col[pair[1]]])
+    effects = vehicle_effects(counted, times_s, vertical_mm, marker_ids, diff)
+    _write_rows(out / "vehicle_effects.csv", effects)
+    large = [e for e in effects if e["large"]]
+    _write_rows(out / "large_vehicles.csv", large)
+    plots = plot_traffic(out, effects, scene.structure.length_m) if effects else []
+    peak = float(np.nanmax(np.abs(vertical_mm))) if vertical_mm.size else float("nan")
+    return {
+        "counted": count_rows(counted),
+        "score": score,
+        "large_vehicles": large,
+        "large_vehicle_threshold_m": LARGE_VEHICLE_M,
+        "largest_displacement_mm": peak,
+        "span_over_1000_mm": scene.structure.length_m,
+        "plots": [p.name for p in plots],
+    }
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    import csv
+
+    from twin.fileio import atomic_write
+
+    cols = list(rows[0]) if rows else ["time_s", "id", "direction", "length_m", "speed_km_h"]
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=cols)
+            w.writeheader()
+            w.writerows(rows)
+
+    atomic_write(path, write)
