@@ -70,7 +70,7 @@ def test_side_view_geometry_is_the_lane_scale():
     """A vehicle's silhouette is its class length over the lane's mm/px (36.55 / 38.38)."""
     v = entering_at("three_axle_truck", -1, 11.0, 960, 3.0, 2.3)
     r = SideViewRenderer(VIEW, [v])
-    img = r.radiance(3.0)
+    img = r.radiance(3.0).copy()
     row = VIEW.lane(-1).ground_row - 20
     diff = np.abs(img[row] - r._background[row]) > 10
     cols = np.flatnonzero(diff)

@@ -235,30 +235,31 @@ class SideViewRenderer:
             img[round(g - 1.7 / s) : g, a:b] = 45
 
     def radiance(self, t_s: float, rows: tuple[int, int] | None = None) -> np.ndarray:
-        """Noise-free frame at time t (DN before the daylight gain), float32; with
-        ``rows``, only that band is drawn (the rest stays black)."""
-        if rows is None:
-            img = self._background.copy()  # drawing below clips to the frame
-        else:
-            img = np.zeros_like(self._background)
-            img[rows[0] : rows[1]] = self._background[rows[0] : rows[1]]
+        """Noise-free frame at time t (DN before the daylight gain), float32. With
+        ``rows`` only that band is valid (the buffer is reused between calls)."""
+        r0, r1 = rows or (0, self.view.height_px)
+        if not hasattr(self, "_canvas"):
+            self._canvas = np.empty_like(self._background)
+        img = self._canvas
+        img[r0:r1] = self._background[r0:r1]  # drawing below clips to the frame
         order = sorted(self.visible(t_s), key=lambda i: self.vehicles[i].direction)  # far first
         for i in order:
             self._draw_vehicle(img, i, t_s)
         for p in self.pedestrians:
             self._draw_pedestrian(img, p, t_s)
-        for r0, r1, c0, c1 in self._occluder:  # the galvanised guardrail, in front
-            img[r0:r1, c0:c1] = 140
+        for q0, q1, c0, c1 in self._occluder:  # the galvanised guardrail, in front
+            img[q0:q1, c0:c1] = 140
         return img
 
     def frame(self, k: int, rows: tuple[int, int] | None = None) -> np.ndarray:
         """Frame k (time k / fps) as the camera reads it out: 8-bit grey. ``rows``
         renders only that band of rows (the counting ROI); the rest is black."""
         t = k / self.view.frame_rate_hz
-        img = self.radiance(t, rows)
         r0, r1 = rows or (0, self.view.height_px)
-        band = img[r0:r1]
+        band = self.radiance(t, rows)[r0:r1]
         band *= np.float32(self.gain(t))
         band += self._noise[k % len(self._noise), r0:r1]
         np.clip(band, 0, 255, out=band)
-        return img.astype(np.uint8)
+        out = np.zeros((self.view.height_px, self.view.width_px), np.uint8)
+        out[r0:r1] = band
+        return out
