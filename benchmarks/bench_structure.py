@@ -15,34 +15,17 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from twin.scene import load_scene
-from twin.scene.models import Load, Vehicle
 from twin.structure.response import modal_response, modal_response_loop
 from twin.structure.simulate import modal_forces, simulate
+from twin.traffic.generator import TrafficSpec, with_traffic
 
 
 def traffic_scene(minutes: float = 35.0, seed: int = 1):
-    base = load_scene("field_girder")
-    rng = np.random.default_rng(seed)
-    vehicles = []
-    for direction, rate, lane in ((1, 4.13, 6.5), (-1, 3.25, 2.3)):
-        t = rng.exponential(60 / rate)
-        while t < minutes * 60 - 10:
-            cls = "three_axle_truck" if rng.random() < 0.05 else rng.choice(["kei_car", "car"])
-            vehicles.append(
-                Vehicle(
-                    vehicle_class=str(cls),
-                    speed_m_s=rng.uniform(10, 14),
-                    lane_x_m=lane,
-                    entry_time_s=t,
-                    direction=direction,
-                )
-            )
-            t += rng.exponential(60 / rate)
-    load = Load(kind="traffic", duration_s=minutes * 60, vehicles=tuple(vehicles), seed=seed)
-    return base.model_copy(update={"load": load}), len(vehicles)
+    scene, vehicles, _ = with_traffic(
+        load_scene("field_girder"), TrafficSpec(duration_s=minutes * 60, seed=seed), tail_s=0.0
+    )
+    return scene, len(vehicles)
 
 
 def main() -> None:

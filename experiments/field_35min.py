@@ -28,11 +28,10 @@ from rich.progress import Progress
 
 from twin.analysis.field import differential_displacement, span_markers
 from twin.scene import load_scene
-from twin.scene.models import Load
 from twin.structure.simulate import simulate
 from twin.traffic.counting import CountingConfig, count_vehicles
 from twin.traffic.events import LARGE_VEHICLE_M, clock, plot_traffic, vehicle_effects
-from twin.traffic.generator import TrafficSpec, generate_traffic
+from twin.traffic.generator import TrafficSpec, with_traffic
 from twin.traffic.score import score_counts, true_passes
 from twin.traffic.sideview import SideView, SideViewRenderer
 from twin.traffic.table import count_rows
@@ -102,9 +101,7 @@ def main() -> None:
     st = base.structure
     span = (st.origin_m[2], st.origin_m[2] + st.length_m)
     spec = TrafficSpec(duration_s=args.minutes * 60, seed=args.seed)
-    vehicles, walkers = generate_traffic(spec, span[0], st.length_m)
-    load = Load(kind="traffic", duration_s=args.minutes * 60 + 15, vehicles=tuple(vehicles))
-    scene = base.model_copy(update={"load": load})
+    scene, vehicles, walkers = with_traffic(base, spec)
     t0 = time.perf_counter()
     gt, _, _ = simulate(scene)
     console.print(

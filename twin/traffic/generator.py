@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.scene.models import Vehicle
+from twin.scene.models import Scene, Vehicle
 from twin.structure.vehicles import VEHICLE_CLASSES
 
 #: Share of each class in the stream (the thesis: "dominated by small and compact cars
@@ -115,3 +115,19 @@ def generate_traffic(
 def vehicle_length_m(v: Vehicle) -> float:
     """Overall length of a vehicle's class (AASHTO: outside axle spread + 3.66 m)."""
     return VEHICLE_CLASSES[v.vehicle_class].length_m
+
+
+def with_traffic(scene: Scene, spec: TrafficSpec, *, tail_s: float = 15.0):
+    """``scene`` loaded by a generated stream on its span (record ``tail_s`` longer than
+    the arrivals, so the last vehicles leave); returns (scene, vehicles, pedestrians)."""
+    from twin.scene.models import Load
+
+    st = scene.structure
+    vehicles, walkers = generate_traffic(spec, st.origin_m[2], st.length_m)
+    load = Load(
+        kind="traffic",
+        duration_s=spec.duration_s + tail_s,
+        vehicles=tuple(vehicles),
+        seed=spec.seed,
+    )
+    return scene.model_copy(update={"load": load}), vehicles, walkers
