@@ -52,27 +52,35 @@ def require(condition: bool, option: str, reason: str) -> None:
         raise TwinError(f"{option}: {reason}")
 
 
-@contextmanager
-def stage_progress(prefix: str = "") -> Iterator[Callable[[str, int, int], None]]:
-    """A rich progress display with one bar per stage; yields ``progress(stage, done,
-    total)``, the callback the long-running library functions take."""
+def progress_columns(extra: str | None = None) -> tuple:
+    """The columns of twin's progress bars: description, bar, done/total, an optional
+    text field ``extra`` of the task, elapsed and remaining time."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
 
-    cols = (
+    more = (TextColumn(f"{{task.fields[{extra}]}}"),) if extra else ()
+    return (
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
+        *more,
         TimeElapsedColumn(),
         TimeRemainingColumn(),
     )
-    with Progress(*cols, console=console) as bar:
+
+
+@contextmanager
+def stage_progress(prefix: str = "") -> Iterator[Callable[[str, int, int], None]]:
+    """A rich progress display with one bar per stage; yields ``progress(stage, done,
+    total)``, the callback the long-running library functions take."""
+    from rich.progress import Progress
+
+    with Progress(*progress_columns(), console=console) as bar:
         tasks: dict[str, Any] = {}
 
         def progress(stage: str, done: int, total: int) -> None:

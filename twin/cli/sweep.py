@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from twin.cli.common import console, print_json, require
+from twin.cli.common import console, print_json, progress_columns, require
 from twin.errors import TwinError
 
 
@@ -18,14 +18,7 @@ def _run(
     workers: int | None,
     as_json: bool,
 ) -> None:
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from rich.progress import Progress
 
     from twin.scene.io import load_scene
     from twin.sweep.run import run_sweep
@@ -33,15 +26,7 @@ def _run(
 
     spec, scene_path = load_sweep(sweep_file)
     base = load_scene(scene_path)
-    cols = (
-        TextColumn("sweep"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[state]}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-    )
-    with Progress(*cols, console=console, disable=as_json) as bar:
+    with Progress(*progress_columns("state"), console=console, disable=as_json) as bar:
         task = bar.add_task("sweep", total=len(spec.cases()), state="")
 
         def progress(finished: int, failed: int, total: int) -> None:

@@ -150,8 +150,7 @@ def generate_dataset(
         ``status`` ("written", "resumed" or "complete"), ``frames`` written now,
         ``frames_total``, ``files`` in the manifest and ``path``.
     """
-    from twin.backend import load_mitsuba
-    from twin.render.run import frame_renderer, parse_frames, render_metadata
+    from twin.render.run import parse_frames, render_metadata, staged_renderer
     from twin.structure.simulate import save_ground_truth, simulate
 
     if fmt not in FORMATS:
@@ -223,15 +222,7 @@ def generate_dataset(
         return names and (arr is None or f"@zarr/{b}" in journal.entries)
 
     pending = [b for b in range(len(batches)) if not finished(b)]
-    mi = load_mitsuba("llvm_ad_mono")
-    renderer = frame_renderer(
-        mi,
-        scene,
-        gt,
-        spp=spp,
-        seed=seed,
-        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
-    )
+    mi, renderer = staged_renderer(scene, gt, spp=spp, seed=seed, progress=progress)
     done = len(indices) - sum(len(batches[b]) for b in pending)
 
     def write_files(b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:

@@ -79,6 +79,28 @@ def frame_renderer(
     return FrameRenderer(scene, apps, seed=seed)
 
 
+def staged_renderer(
+    scene: Scene,
+    gt: GroundTruth,
+    *,
+    spp: int,
+    seed: int = 0,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> tuple[ModuleType, FrameRenderer]:
+    """Mitsuba (``llvm_ad_mono``) and the frame renderer of ``gt``, reporting the
+    appearance renders as the ``"appearances"`` stage of ``progress``."""
+    mi = load_mitsuba("llvm_ad_mono")
+    renderer = frame_renderer(
+        mi,
+        scene,
+        gt,
+        spp=spp,
+        seed=seed,
+        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
+    )
+    return mi, renderer
+
+
 def render_run(
     scene: Scene,
     out_dir: str | os.PathLike[str],
@@ -100,15 +122,7 @@ def render_run(
     indices = parse_frames(frames, len(gt.times_s))
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
-    mi = load_mitsuba("llvm_ad_mono")
-    renderer = frame_renderer(
-        mi,
-        scene,
-        gt,
-        spp=spp,
-        seed=seed,
-        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
-    )
+    mi, renderer = staged_renderer(scene, gt, spp=spp, seed=seed, progress=progress)
     done = 0
     if mode == "fast" and workers > 1:
         with ProcessPoolExecutor(
