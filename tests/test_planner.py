@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import statistics
 
+import numpy as np
 import pytest
 
 from twin.optics.dof import depth_of_field
@@ -75,3 +76,60 @@ def test_plan_command(cli):
         "peak_dn",
         "resolution_mm",
     } <= set(data["markers"][0])
+
+
+def test_search_picks_the_thesis_lens_for_the_dual_side_truss():
+    """Of 300/410/600 mm, 600 mm pushes 11 markers out of the 752-px ROI and 300 mm
+    measures coarser: the thesis's 410 mm is chosen."""
+    from twin.planner_search import search_layout
+
+    s = search_layout(load_scene("dual_side_truss"), focal_lengths_m=(0.3, 0.41, 0.6))
+    by = {c.focal_length_m: c for c in s.candidates}
+    assert s.best.focal_length_m == 0.41 and not s.best.problems
+    assert any("outside the region of interest" in q for q in by[0.6].problems)
+    ratio = by[0.3].mean_resolution_mm / by[0.41].mean_resolution_mm
+    assert ratio == pytest.approx(0.41 / 0.3, rel=0.03)  # resolution ∝ scaling factor ∝ 1/f
+
+
+def test_offsets_separate_overlapping_images():
+    from twin.checks import measurability_problems
+    from twin.planner_search import _overlap_pairs, propose_offsets, search_layout
+
+    cc = load_scene("cc_truss")
+    packed = tuple(
+        m.model_copy(update={"attach_m": (m.attach_m[0], m.attach_m[1], 9.0 + 0.12 * i)})
+        for i, m in enumerate(cc.markers)
+    )
+    sc = cc.model_copy(update={"markers": packed})
+    assert len(_overlap_pairs(sc)) >= 7  # 12 cm apart: every neighbour overlaps
+    fixed, rows = propose_offsets(sc)
+    assert _overlap_pairs(fixed) == [] and measurability_problems(fixed) == []
+    assert all(abs(r["moved_mm"]) < 15 for r in rows)  # a few mm on a jig
+    signs = {np.sign(r["moved_mm"]) for r in rows}
+    assert signs == {-1.0, 1.0}  # alternating sides
+    s = search_layout(sc)
+    assert not s.best.problems and s.best.offsets
+
+
+def test_plan_command_search_and_write(cli, tmp_path):
+    out = tmp_path / "chosen.toml"
+    r = cli(
+        "plan",
+        "cc_truss",
+        "--focal-lengths-m",
+        "0.3,0.41",
+        "--camera-m",
+        "0,0.75,0",
+        "--write",
+        str(out),
+        "--json",
+    )
+    assert r.code == 0
+    res = json.loads(r.out)
+    assert res["focal_length_m"] == 0.41 and len(res["candidates"]) == 2
+    chosen = load_scene(out)
+    assert chosen.lens.focal_length_m == 0.41 and chosen.lens.f_number == res["f_number"]
+    r = cli("plan", "cc_truss", "--camera-m", "1,2")
+    assert r.code == 2 and "--camera-m: '1,2' needs 3 numbers" in r.err
+    r = cli("plan", "cc_truss", "--focal-lengths-m", "0.3,-1")
+    assert r.code == 2 and "must be > 0" in r.err

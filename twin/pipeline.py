@@ -57,7 +57,7 @@ def run_scene(
 
     layout = scene_layout(scene)
     step("structure", 0, 1)
-    gt, _, basis = simulate(scene)
+    gt, model, basis = simulate(scene)
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
     step("structure", 1, 1)
@@ -99,6 +99,13 @@ def run_scene(
     plots = save_plots(out, data[round(start * fs) :], chans, fs, modes, diagram)
     field_plots, events = save_field_plots(out, data, chans, fs, scene)
     step("analysis", 1, 1)
+    views3d, views_note = [], None
+    try:  # off-screen OpenGL may be missing on a server: the run goes on without the views
+        from twin.view3d import report_views
+
+        views3d = report_views(scene, model, basis, out)
+    except Exception as exc:
+        views_note = f"3-D views unavailable: {type(exc).__name__}: {exc}"
     traffic = None
     if scene.load is not None and scene.load.kind == "traffic" and scene.structure is not None:
         from twin.traffic.field import traffic_stage
@@ -162,6 +169,8 @@ def run_scene(
     }
     if traffic is not None:
         summary["traffic"] = traffic
+    if views_note:
+        summary["problems"].append(views_note)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     error_plot = plot_error_vs_distance(out / "error_vs_distance.png", summary, layout)
     from twin.report import write_report
@@ -169,7 +178,7 @@ def run_scene(
     write_report(
         out,
         summary,
-        [out / "score.png", error_plot, *plots, *field_plots],
+        [*views3d, out / "score.png", error_plot, *plots, *field_plots],
         sample_frame=out / "frames" / "frame_000000.png",
         rois=rois,
     )

@@ -11,6 +11,14 @@ import numpy as np
 
 from twin.tracking.rois import Roi
 
+#: Headings of the report's plots (else the file's stem).
+TITLES = {
+    "setup_3d": "3-D view: structure, markers (red right, blue left), camera rays, mirrors",
+    "modes_3d": "FE mode shapes (3-D, first global modes)",
+    "traffic_histograms": "Counted vehicles: length and speed (cf. Fig. 4.12)",
+    "traffic_displacement": "Peak displacement against length and speed (cf. Fig. 4.13)",
+}
+
 
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
@@ -81,8 +89,18 @@ def write_report(
         parts.append(
             "<h2>Deflection events (Table 4.1)</h2>" + _table(summary["deflection_events"])
         )
+    traffic = summary.get("traffic")
+    if traffic:
+        score = [{"direction": d, **v} for d, v in traffic["score"].items()]
+        parts.append(
+            "<h2>Traffic (side-view counting camera) against the truth</h2>"
+            + _table(score)
+            + "<h3>Large vehicles (≥ 7.9 m, cf. Table 4.3)</h3>"
+            + _table(traffic["large_vehicles"])
+        )
     parts.append(
-        "<h2>Plots</h2>" + "".join(f"<h3>{p.stem}</h3>{_img(p)}" for p in images if p.exists())
+        "<h2>Plots</h2>"
+        + "".join(f"<h3>{TITLES.get(p.stem, p.stem)}</h3>{_img(p)}" for p in images if p.exists())
     )
     style = (
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"

@@ -9,26 +9,93 @@ import typer
 from rich.table import Table
 
 from twin.cli.common import console, print_json
+from twin.errors import TwinError
 from twin.scene.io import load_scene
+
+
+def _floats(text: str, option: str, n: int | None = None) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise TwinError(f"{option}: {text!r} is not a comma-separated list of numbers") from None
+    if n is not None and len(vals) != n:
+        raise TwinError(f"{option}: {text!r} needs {n} numbers")
+    if option == "--focal-lengths-m" and any(v <= 0 for v in vals):
+        raise TwinError(f"{option}: focal lengths must be > 0 (got {text})")
+    return vals
 
 
 def plan_command(
     scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
+    focal_lengths: Annotated[
+        str | None,
+        typer.Option("--focal-lengths-m", help="Candidate focal lengths, e.g. 0.3,0.41,0.6."),
+    ] = None,
+    cameras: Annotated[
+        list[str] | None,
+        typer.Option("--camera-m", help="Candidate camera position X,Y,Z (repeatable)."),
+    ] = None,
+    offsets: Annotated[
+        bool, typer.Option("--offsets/--no-offsets", help="Propose jig offsets for overlaps.")
+    ] = True,
+    write: Annotated[
+        Path | None, typer.Option("--write", help="Save the chosen set-up as a scene file.")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
 ) -> None:
     """Focus distance and F-number that keep every marker within the permissible blur, the
     capacity of the sensor line, and per-marker predictions (diameter, blur, scaling
-    factors, brightness, displacement resolution); problems stated plainly."""
+    factors, brightness, displacement resolution); problems stated plainly. With candidate
+    focal lengths and/or camera positions it picks the set-up with the finest resolution
+    that measures every marker, proposing lateral jig offsets where images overlap."""
     from dataclasses import asdict
 
-    from twin.planner import capacity_note, plan
+    from twin.planner import capacity_note
+    from twin.planner_search import search_layout
+    from twin.scene.io import save_scene
 
     sc = load_scene(scene)
-    p = plan(sc)
-    cap = capacity_note(sc, p)
+    fls = _floats(focal_lengths, "--focal-lengths-m") if focal_lengths else None
+    cams = tuple(_floats(c, "--camera-m", 3) for c in cameras) if cameras else None
+    found = search_layout(sc, focal_lengths_m=fls, cameras_m=cams, offsets=offsets)
+    p = found.best.plan
+    if write is not None:
+        save_scene(found.scene, write)
+    cap = capacity_note(found.scene, p)
+    rows = [
+        {
+            "focal_length_m": c.focal_length_m,
+            "camera_m": list(c.camera_m),
+            "f_number": c.plan.f_number,
+            "focus_distance_m": c.plan.focus_distance_m,
+            "mean_resolution_mm": c.mean_resolution_mm,
+            "offsets": c.offsets,
+            "problems": c.problems,
+        }
+        for c in found.candidates
+    ]
     if as_json:
-        print_json({**asdict(p), "marker_capacity": cap})
+        out = {**asdict(p), "marker_capacity": cap, "offsets": found.best.offsets}
+        out["problems"] = found.best.problems
+        out["camera_m"] = list(found.best.camera_m)
+        out["candidates"] = rows
+        print_json(out)
         return
+    if len(rows) > 1:
+        cand = Table(title="candidates")
+        for col in ("f mm", "camera m", "F", "focus m", "mean resolution mm", "problems"):
+            cand.add_column(col, justify="right")
+        for r in rows:
+            cand.add_row(
+                f"{r['focal_length_m'] * 1e3:g}",
+                ", ".join(f"{v:g}" for v in r["camera_m"]),
+                f"{r['f_number']:g}",
+                f"{r['focus_distance_m']:.2f}",
+                f"{r['mean_resolution_mm']:.5f}",
+                str(len(r["problems"])),
+            )
+        console.print(cand)
+        console.print(f"chosen: camera at {', '.join(f'{v:g}' for v in found.best.camera_m)} m")
     console.print(
         f"focus {p.focus_distance_m:.2f} m, F/{p.f_number:g}, f = {p.focal_length_m * 1e3:g} mm: "
         f"depth of field {p.near_m:.2f}–{p.far_m:.2f} m at {sc.lens.permissible_blur_px:g} px; "
@@ -49,7 +116,14 @@ def plan_command(
             f"{r['resolution_mm']:.4f}",
         )
     console.print(table)
-    for prob in p.problems:
+    for row in found.best.offsets:
+        console.print(
+            f"offset marker {row['id']} sideways by {row['moved_mm']:+.1f} mm "
+            f"(jig_offset_m = {[round(v, 4) for v in row['jig_offset_m']]}) to clear its neighbour"
+        )
+    for prob in found.best.problems:
         console.print(f"[bold red]problem:[/] {prob}", soft_wrap=True)
-    if not p.problems:
+    if not found.best.problems:
         console.print("every marker is measurable with these settings")
+    if write is not None:
+        console.print(f"wrote the chosen set-up to {write}")

@@ -1,0 +1,160 @@
+"""Layout search: the focal length and camera position that measure best, and the jig
+offsets that keep marker images apart (Eq. 3.6).
+
+For every candidate (focal length × camera position, the look-at point kept) the planner
+of :mod:`twin.planner` sets the focus and F-number; a candidate whose only problem is
+overlapping images gets jig offsets proposed by :func:`propose_offsets`. Among the
+candidates with no problem left, the one with the finest mean displacement resolution
+wins (a longer lens or a closer camera, as long as every marker stays in the ROI and in
+the depth of field); when none is free of problems, the one with the fewest is shown with
+its problems.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.checks import measurability_problems
+from twin.optics.layout import scene_layout
+from twin.planner import F_NUMBERS, Plan, plan
+from twin.scene.models import Scene
+
+#: Dimmest plateau that binarised tracking at θ = 10 DN still reads robustly.
+MIN_PEAK_DN = 30.0
+
+
+def with_plan(scene: Scene, p: Plan) -> Scene:
+    """``scene`` with the plan's focus, F-number and focal length."""
+    lens = scene.lens.model_copy(
+        update={
+            "focus_distance_m": p.focus_distance_m,
+            "f_number": p.f_number,
+            "focal_length_m": p.focal_length_m,
+        }
+    )
+    return scene.model_copy(update={"lens": lens})
+
+
+def _overlap_pairs(scene: Scene) -> list[tuple[int, int, float]]:
+    lay = scene_layout(scene)
+    by = {m.id: m for m in lay.markers}
+    out, seen = [], set()
+    for m in lay.markers:
+        for o in m.overlaps:
+            pair = tuple(sorted((m.id, o)))
+            if pair not in seen:
+                seen.add(pair)
+                a, b = by[pair[0]], by[pair[1]]
+                gap = (a.apparent_diameter_px + b.apparent_diameter_px) / 2 - np.hypot(
+                    a.u_px - b.u_px, a.v_px - b.v_px
+                )
+                out.append((pair[0], pair[1], float(gap)))
+    return out
+
+
+def propose_offsets(
+    scene: Scene, *, margin_px: float = 4.0, max_steps: int = 60
+) -> tuple[Scene, list[dict]]:
+    """Lateral jig offsets that separate overlapping marker images.
+
+    Greedy: for each overlapping pair the further marker is moved sideways (world x,
+    alternating sides along the line) by the overlap plus ``margin_px``, converted with its
+    lateral scaling factor; repeated until no images overlap. Returns the scene with the
+    offsets and one row per moved marker (``id``, ``jig_offset_m``, ``moved_mm``).
+    """
+    markers = {m.id: m for m in scene.markers}
+    moved: dict[int, float] = {}
+    sc = scene
+    for _ in range(max_steps):
+        pairs = _overlap_pairs(sc)
+        if not pairs:
+            break
+        lay = {m.id: m for m in scene_layout(sc).markers}
+        a, b, gap = max(pairs, key=lambda p: p[2])
+        far = max((a, b), key=lambda i: lay[i].optical_path_m)
+        order = sorted(markers, key=lambda i: lay[i].optical_path_m)
+        side = 1.0 if order.index(far) % 2 else -1.0
+        step_m = (gap + margin_px) * lay[far].sf_lateral_mm_per_px * 1e-3
+        mk = markers[far]
+        off = np.asarray(mk.jig_offset_m, float) + np.array([side * step_m, 0.0, 0.0])
+        markers[far] = mk.model_copy(update={"jig_offset_m": tuple(float(v) for v in off)})
+        moved[far] = moved.get(far, 0.0) + side * step_m
+        sc = sc.model_copy(update={"markers": tuple(markers[m.id] for m in scene.markers)})
+    rows = [
+        {
+            "id": i,
+            "jig_offset_m": list(markers[i].jig_offset_m),
+            "moved_mm": round(d * 1e3, 1),
+        }
+        for i, d in sorted(moved.items())
+    ]
+    return sc, rows
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated set-up."""
+
+    focal_length_m: float
+    camera_m: tuple[float, float, float]
+    plan: Plan
+    offsets: list[dict]
+    problems: list[str]
+    mean_resolution_mm: float
+
+
+@dataclass(frozen=True)
+class Search:
+    """The chosen set-up and every candidate tried."""
+
+    best: Candidate
+    scene: Scene  # the chosen set-up as a scene (lens, camera, offsets)
+    candidates: list[Candidate] = field(default_factory=list)
+
+
+def search_layout(
+    scene: Scene,
+    *,
+    focal_lengths_m: tuple[float, ...] | None = None,
+    cameras_m: tuple[tuple[float, float, float], ...] | None = None,
+    offsets: bool = True,
+    f_numbers: tuple[float, ...] = F_NUMBERS,
+) -> Search:
+    """Try every focal length × camera position; return the best measurable set-up."""
+    fls = focal_lengths_m or (scene.lens.focal_length_m,)
+    cams = cameras_m or (tuple(scene.camera.position_m),)
+    tried = []
+    for cam in cams:
+        for f in fls:
+            sc = scene.model_copy(
+                update={
+                    "lens": scene.lens.model_copy(update={"focal_length_m": f}),
+                    "camera": scene.camera.model_copy(update={"position_m": tuple(cam)}),
+                }
+            )
+            p = plan(sc, f_numbers=f_numbers)
+            planned = with_plan(sc, p)
+            rows: list[dict] = []
+            problems = list(p.problems)
+            if offsets and any("overlap" in q for q in problems):
+                planned, rows = propose_offsets(planned)
+                p = plan(planned, f_numbers=f_numbers)
+                planned = with_plan(planned, p)
+                problems = list(p.problems)
+            problems = [q for q in problems if "blurred" not in q] + [
+                q for q in measurability_problems(planned) if "blurred" in q and q not in problems
+            ]
+            dark = [m["id"] for m in p.markers if m["peak_dn"] < MIN_PEAK_DN]
+            if dark:
+                problems.append(
+                    f"markers {dark} would read below {MIN_PEAK_DN:g} DN at F/{p.f_number:g}: "
+                    "more light (illumination), a longer exposure or a shorter lens"
+                )
+            res = float(np.mean([m["resolution_mm"] for m in p.markers]))
+            tried.append((Candidate(f, tuple(cam), p, rows, problems, res), planned))
+    ok = [t for t in tried if not t[0].problems]
+    pool = ok or sorted(tried, key=lambda t: len(t[0].problems))[:1]
+    best, best_scene = min(pool, key=lambda t: t[0].mean_resolution_mm)
+    return Search(best, best_scene, [t[0] for t in tried])
