@@ -13,6 +13,7 @@ import time
 
 import cv2
 import numpy as np
+from _timing import best_of
 
 from twin.scene import load_scene
 from twin.tracking.kernels import batch_moments
@@ -44,13 +45,10 @@ def main() -> None:
     track(iter(data[:64]), rois)  # warm-up (compiles the kernel)
     stack = np.stack([f for _, f in data])
     table = np.array([[r.x0, r.y0, r.width, r.height] for r in rois])
-    t0 = time.perf_counter()
-    for _ in range(3):
-        batch_moments(stack, table, 10, 255)
-    k_fps = 3 * len(data) / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    track(iter(data), rois, chunk=64)
-    fps = len(data) / (time.perf_counter() - t0)
+    batch_moments(stack, table, 10, 255)
+    k_fps = len(data) / best_of(lambda: batch_moments(stack, table, 10, 255), 5)
+    fps = len(data) / best_of(lambda: track(iter(data), rois, chunk=128), 5)
+    read_fps = len(data) / best_of(lambda: _read_rois(stack, table), 5)
     print(
         f"centroid_kernel: {k_fps:.0f} frames/s (baseline: {base_fps:.0f}, ratio: "
         f"{k_fps / base_fps:.2f}x; target 10000)"
@@ -59,7 +57,38 @@ def main() -> None:
         f"track_18_markers: {fps:.0f} frames/s (baseline: {base_fps:.0f}, ratio: "
         f"{fps / base_fps:.2f}x)"
     )
+    print(
+        f"centroid_kernel_vs_reading_the_roi_bytes: {k_fps:.0f} frames/s (baseline: a compiled "
+        f"pass that only sums the same ROI bytes, {read_fps:.0f} frames/s, ratio: "
+        f"{k_fps / read_fps:.2f}x; target within 1/2.5)"
+    )
     dic_benchmark()
+
+
+def _read_rois(stack: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Memory baseline: read every ROI byte once (parallel, compiled) and sum it."""
+    return _read_kernel()(stack, table)
+
+
+def _read_kernel():
+    import numba
+
+    @numba.njit(parallel=True, cache=True, boundscheck=False)
+    def read(frames, rois):  # pragma: no cover - compiled
+        n, m = frames.shape[0], rois.shape[0]
+        out = np.zeros((n, m), np.int64)
+        for i in numba.prange(n * m):
+            f, r = i // m, i % m
+            x0, y0, w, h = rois[r, 0], rois[r, 1], rois[r, 2], rois[r, 3]
+            s = 0
+            for yy in range(h):
+                row = frames[f, y0 + yy, x0 : x0 + w]
+                for xx in range(w):
+                    s += row[xx]
+            out[f, r] = s
+        return out
+
+    return read
 
 
 def dic_benchmark() -> None:

@@ -43,7 +43,7 @@ def track(
     *,
     threshold: float = 10.0,
     method: str = "binary",
-    chunk: int = 64,
+    chunk: int = 128,
     progress: Callable[[int], None] | None = None,
 ) -> Tracks:
     """Binarised-moment (Eqs. 3.7–3.11) or intensity-weighted centroids in every ROI.
@@ -79,13 +79,9 @@ def track(
             checked_shapes.add(frame.shape)
         sat = 255 if buf[0][1].dtype == np.uint8 else 65535
         fast = None
-        if method == "binary" and buf[0][1].dtype in (np.uint8, np.uint16):
-            parts = [batch_moments(f[None], roi_table, threshold, sat) for _, f in buf]
-            if parts[0] is not None:
-                fast = (
-                    np.concatenate([p[0] for p in parts]),
-                    np.concatenate([p[1] for p in parts]),
-                )
+        dtypes = {f.dtype for _, f in buf}
+        if method == "binary" and len(dtypes) == 1 and buf[0][1].dtype in (np.uint8, np.uint16):
+            fast = batch_moments([f for _, f in buf], roi_table, threshold, sat)
         if fast is not None:
             mom, fl2 = fast
             m00 = mom[..., 0]
