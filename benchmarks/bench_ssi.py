@@ -3,7 +3,9 @@ orders 2 … 60, against KOMA's ``koma.oma.covssi`` on the same data in the same
 
 Run: ``.venv/bin/pip install --no-deps koma-python`` (only for this benchmark), then
 ``.venv/bin/python benchmarks/bench_ssi.py``. Without KOMA the baseline is skipped.
-Target: at least 5× faster than KOMA with the same frequencies.
+Target: at least 5× faster than KOMA with the same frequencies. twin runs SSI with BLAS on
+one thread (faster for these small matrices on 2 cores); KOMA is timed as it runs by
+default and again with BLAS on one thread.
 """
 
 from __future__ import annotations
@@ -51,6 +53,10 @@ def main() -> None:
             return komaoma.covssi(y, FS, 40, list(range(2, 61, 2)), showinfo=False)
 
     t_koma = best_of(run_koma)
+    from twin.analysis.ssi import single_threaded_blas
+
+    with single_threaded_blas():
+        t_koma1 = best_of(run_koma)
     lam, _, _ = run_koma()
     f_koma = np.abs(np.concatenate([np.atleast_1d(x) for x in lam])) / (2 * np.pi)
     near = [round(float(f_koma[np.argmin(np.abs(f_koma - f))]), 3) for f in ours]
@@ -61,6 +67,10 @@ def main() -> None:
     print(
         f"ssi_cov_with_stabilisation: {t_full:.3f} s (baseline: {t_koma:.3f}, ratio: "
         f"{t_koma / t_full:.1f}x; target 5x)"
+    )
+    print(
+        f"ssi_cov_vs_koma_single_threaded_blas: {t_full:.3f} s (baseline: {t_koma1:.3f}, "
+        f"ratio: {t_koma1 / t_full:.1f}x; KOMA with BLAS on one thread, as twin runs it)"
     )
     print(f"  twin modes {ours}; nearest KOMA poles {near}")
 

@@ -73,15 +73,32 @@ def leading_singular(
     return (q @ ub)[:, :k], s[:k]
 
 
+def single_threaded_blas():
+    """Context manager limiting BLAS/LAPACK to one thread. SSI's matrices are small
+    (720 × 80 products, 80-column QR): on this 2-core machine OpenBLAS's threads cost
+    more than they give — ssi_cov takes 37 ms single-threaded against 89 ms with 2
+    threads (benchmarks/bench_ssi.py)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(1, user_api="blas")
+
+
 def ssi_poles(
     y: np.ndarray, fs_hz: float, *, block_rows: int = 40, max_order: int = 60, order_step: int = 2
 ) -> list[list[Pole]]:
-    """Poles at every model order 2, 4, … ``max_order``.
+    """Poles at every model order 2, 4, … ``max_order`` (BLAS on one thread).
 
     One (randomised) SVD serves all orders, and so does one QR of the shifted
     observability matrix: with U_up = QR, the first n columns of O_up = U_up S^½ are
     Q_n R_n S_n^½, so A_n = S_n^-½ R_n⁻¹ (QᵀO_down)_{n×n} costs one n×n triangular solve.
     """
+    with single_threaded_blas():
+        return _ssi_poles(y, fs_hz, block_rows, max_order, order_step)
+
+
+def _ssi_poles(
+    y: np.ndarray, fs_hz: float, block_rows: int, max_order: int, order_step: int
+) -> list[list[Pole]]:
     y = np.asarray(y, float)
     ch = y.shape[1]
     t = block_toeplitz(y, block_rows)
