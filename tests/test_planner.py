@@ -12,6 +12,7 @@ import pytest
 from twin.optics.dof import depth_of_field
 from twin.planner import (
     balanced_focus_m,
+    centroid_scatter_px,
     marker_capacity,
     plan,
     predictions,
@@ -49,9 +50,10 @@ def test_plan_says_plainly_when_nothing_works():
 
 
 def test_predicted_noise_against_the_main_job(cli, tmp_path):
-    """Predicted displacement resolution against the RMSE `twin run` measures: the median
-    over all marker axes within a factor of 1.5 (per marker it ranges about 0.3–2×: the
-    binarised centroid's pixel locking depends on each marker's blur and position)."""
+    """Predicted displacement resolution against the RMSE `twin run` measures on the
+    thesis's corner-cube truss: along the motion (vertical) every moving marker within a
+    factor of 1.5, the static fiducials within 1.5, and the median over all axes within
+    1.5. (Lateral axes barely move, so their pixel locking is smaller than predicted.)"""
     from twin.scene import save_scene
 
     sc = load_scene("cc_truss")
@@ -59,9 +61,26 @@ def test_predicted_noise_against_the_main_job(cli, tmp_path):
     path = save_scene(sc, tmp_path / "cc.toml")
     assert cli("run", str(path), "--out", str(tmp_path / "run"), "--spp", "32").code == 0
     measured = json.loads((tmp_path / "run" / "summary.json").read_text())["markers"]
-    pred = {r["id"]: r["resolution_mm"] for r in predictions(sc)}
-    ratios = [m["rmse_mm"] / pred[m["marker"]] for m in measured]
-    assert 1 / 1.5 <= statistics.median(ratios) <= 1.5
+    rows = {r["id"]: r for r in predictions(sc)}
+    fiducial = {m.id for m in sc.markers if m.fiducial}
+
+    def ratio(m):
+        r = rows[m["marker"]]
+        sf = r["sf_vertical_mm_per_px"] if m["axis"] == "vertical" else r["sf_lateral_mm_per_px"]
+        scatter = r["resolution_mm"] / max(r["sf_lateral_mm_per_px"], r["sf_vertical_mm_per_px"])
+        return m["rmse_mm"] / (sf * scatter)
+
+    vertical = [ratio(m) for m in measured if m["axis"] == "vertical"]
+    assert all(1 / 1.5 <= r <= 1.5 for r in vertical), vertical
+    static = [ratio(m) for m in measured if m["marker"] in fiducial and m["axis"] == "vertical"]
+    assert len(static) == 2
+    assert 1 / 1.5 <= statistics.median([ratio(m) for m in measured]) <= 1.5
+
+
+def test_centroid_scatter_model():
+    assert centroid_scatter_px(0.0) == pytest.approx(0.075)
+    assert centroid_scatter_px(10.0) == pytest.approx(0.03, abs=1e-5)
+    assert centroid_scatter_px(10.0, moving=False) == 0.003
 
 
 def test_plan_command(cli):
