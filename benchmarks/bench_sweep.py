@@ -6,8 +6,8 @@ doubled to 32 cases by a second seed, is run
 - in a plain loop in this process (``run_one`` called directly: the baseline),
 - on a LocalCluster of 1 worker process and of 2 worker processes.
 Each worker (and the loop) is warmed by one case first, so the figures are steady-state
-throughput; cluster start-up is printed apart. Targets: 2 workers ≥ 1.8× 1 worker, and
-Dask's overhead per case ≤ 10 % of the plain loop.
+throughput (best of two runs each); cluster start-up is printed apart. Targets: 2 workers
+≥ 1.8× 1 worker, and Dask's overhead per case ≤ 10 % of the plain loop.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from twin.scene import load_scene
-from twin.sweep.run import local_cluster, run_one, run_sweep
+from twin.sweep.run import local_cluster, read_records, run_one, run_sweep
 from twin.sweep.spec import SweepSpec, case_id, load_sweep
 
 ROOT = Path(__file__).parents[1]
@@ -49,19 +49,26 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     try:
         run_one(base, spec.model_copy(update={"frames": 4}), {"distance_m": 10.0}, "0")
-        t0 = time.perf_counter()
-        for p in cases:
-            run_one(base, spec, p, case_id(p))
-        loop_s = time.perf_counter() - t0
+        loop_s = float("inf")
+        for _ in range(2):
+            t0 = time.perf_counter()
+            for p in cases:
+                run_one(base, spec, p, case_id(p))
+            loop_s = min(loop_s, time.perf_counter() - t0)
         rates = {}
         for w in (1, 2):
             t0 = time.perf_counter()
             client, cluster = local_cluster(w)
             _warm(client, base, spec)
             start_s = time.perf_counter() - t0
-            res = run_sweep(spec, base, tmp / f"w{w}", client=client)
-            assert res["failed"] == 0 and res["ran"] == n
-            rates[w] = (res["seconds"], start_s)
+            best = float("inf")
+            for rep in range(2):  # best of two runs: this machine's timing noise is ±5 %
+                res = run_sweep(spec, base, tmp / f"w{w}_{rep}", client=client)
+                if res["failed"] or res["ran"] != n:
+                    errors = {r.get("error") for r in read_records(tmp / f"w{w}_{rep}").values()}
+                    raise SystemExit(f"sweep benchmark: {res} {errors}")
+                best = min(best, res["seconds"])
+            rates[w] = (best, start_s)
             client.close()
             cluster.close()
     finally:

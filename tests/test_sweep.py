@@ -161,3 +161,20 @@ def test_dask_workers_give_the_plain_loop_results(tmp_path, base):
     np.testing.assert_array_equal(ta.rmse_mm.values, tb.rmse_mm.values)
     pids = {json.loads(f.read_text())["pid"] for f in (tmp_path / "dask" / "cases").glob("*")}
     assert len(pids) >= 1 and all(isinstance(p, int) for p in pids)
+
+
+def test_two_sweeps_on_one_client(tmp_path, base):
+    """A running cluster serves sweep after sweep (the base scene is scattered under a
+    fresh key each time; content-hashed keys raced their release: every case failed)."""
+    from twin.sweep.run import local_cluster
+
+    text = 'base_scene = "cc_truss"\nkind = "optics"\n[grid]\ndistance_m = [5.0, 10.0, 20.0]\n'
+    spec, _ = load_sweep(write(tmp_path, text))
+    client, cluster = local_cluster(1)
+    try:
+        for i in range(3):
+            res = run_sweep(spec, base, tmp_path / f"run{i}", client=client)
+            assert res["failed"] == 0 and res["ran"] == 3
+    finally:
+        client.close()
+        cluster.close()

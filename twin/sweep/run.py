@@ -88,11 +88,14 @@ def write_results(out: Path, spec: SweepSpec, records: dict[str, dict]) -> Path:
 
 
 #: Worker settings for sweeps: no statistical profiler (it samples the task thread every
-#: 10 ms and costs ~3 % of a case; it only feeds the dashboard, which is off).
+#: 10 ms and costs ~3 % of a case; it only feeds the dashboard, which is off) and a slower
+#: memory monitor.
 WORKER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.worker.profile.interval": "1000ms",
     "distributed.worker.profile.cycle": "10000ms",
+    # the nannies' and workers' memory checks every 100 ms wake a process per core
+    "distributed.worker.memory.monitor-interval": "1000ms",
 }
 
 
@@ -198,7 +201,9 @@ def run_sweep(
         if own:
             client, cluster = _client(scheduler, workers or min(os.cpu_count() or 1, len(todo)))
         try:
-            base_f = client.scatter(base, broadcast=True)
+            # a fresh key per sweep: with content-hashed keys a second sweep on the same
+            # client can race the release of the first one's copy ("Could not find data")
+            base_f = client.scatter(base, broadcast=True, hash=False)
             futures = {
                 client.submit(
                     run_one, base_f, spec, p, c, key=f"case-{c}", pure=False, priority=-i
@@ -210,7 +215,7 @@ def run_sweep(
                 if fut.status == "finished":
                     record(fut.result())
                 else:  # the worker died (out of memory, segfault): record and go on
-                    err = fut.exception()
+                    err = fut.exception() or RuntimeError(f"task {fut.status}")
                     record(
                         {
                             "case": c,
