@@ -28,14 +28,9 @@ def _frame_lines(pv, xyz: np.ndarray, model: FEModel):
 
 
 def _mirror_quad(pv, center, normal, size):
-    n = np.asarray(normal, float)
-    n /= np.linalg.norm(n)
-    up = np.array([0.0, 1.0, 0.0])
-    a = np.cross(up, n)
-    if np.linalg.norm(a) < 1e-6:
-        a = np.array([1.0, 0.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    from twin.render.geometry import orientation_to
+
+    a, b, _ = orientation_to(np.asarray(normal, float)).T  # in-plane axes, then the normal
     w, h = size
     c = np.asarray(center, float)
     pts = [c + s * w / 2 * a + t * h / 2 * b for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
