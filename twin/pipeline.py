@@ -77,7 +77,12 @@ def run_scene(
 
     rois = rois_from_scene(scene)
     tracks = track_scene_frames(scene, frames(), rois)
-    d_px, d_m = displacements_m(tracks, scene)
+    # ch. 4 (printed targets, one fiducial on the abutment): camera motion compensated by
+    # the fiducial's image motion, Eq. (4.1)
+    fiducials = [m.id for m in scene.markers if m.fiducial]
+    printed = bool(scene.markers) and all(m.kind == "printed" for m in scene.markers)
+    fiducial = fiducials[0] if printed and len(fiducials) == 1 else None
+    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     scores = score_tracks(tracks, d_m, gt, scene)
     plot_tracked_vs_true(out / "score.png", tracks, d_m, gt, scene, scores)
@@ -165,6 +170,7 @@ def run_scene(
             ],
         },
         "deflection_events": events,
+        "eq_4_1_fiducial": fiducial,
         "problems": measurability_problems(scene),
     }
     if traffic is not None:
