@@ -178,3 +178,29 @@ def test_two_sweeps_on_one_client(tmp_path, base):
     finally:
         client.close()
         cluster.close()
+
+
+def test_scheduler_address_and_unreachable(tmp_path, base, cli):
+    """--scheduler sends the cases to a running cluster; an address nobody answers is a
+    one-line error."""
+    from twin.sweep.run import local_cluster
+
+    text = 'base_scene = "cc_truss"\nkind = "optics"\n[grid]\nf_number = [11.0, 22.0]\n'
+    p = write(tmp_path, text)
+    client, cluster = local_cluster(1)
+    try:
+        r = cli(
+            "sweep",
+            str(p),
+            "--out",
+            str(tmp_path / "o"),
+            "--scheduler",
+            cluster.scheduler_address,
+            "--json",
+        )
+        assert r.code == 0 and json.loads(r.out)["ran"] == 2
+    finally:
+        client.close()
+        cluster.close()
+    r = cli("sweep", str(p), "--out", str(tmp_path / "o2"), "--scheduler", "tcp://127.0.0.1:9")
+    assert r.code == 2 and "--scheduler: cannot reach tcp://127.0.0.1:9" in r.err

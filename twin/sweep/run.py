@@ -125,7 +125,7 @@ def _client(scheduler: str | None, workers: int):
         ) from None
     if scheduler:
         try:
-            return Client(scheduler, timeout="10s"), None
+            return Client(scheduler, timeout="5s"), None
         except (OSError, TimeoutError) as exc:
             raise TwinError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
     return local_cluster(workers)
