@@ -44,7 +44,7 @@ def main() -> None:
                 sc = single_marker_scene(base, marker, d, f_number=fnum, focus_distance_m=focus)
                 ill = sc.illumination.model_copy(update={"radiance": (fnum / 32) ** 2})
                 sc = sc.model_copy(update={"illumination": ill})
-                vt = measure_positions(mi, sc, sc.markers[0], motion, spp=32, seed=int(d * 10))
+                vt = measure_positions(mi, sc, sc.markers[0], motion, spp=64, seed=int(d * 10))
                 sf = camera_model(sc).scaling_factor(sc.markers[0].position_m, [0, 1, 0])
                 tracked = -(vt.tracked_px[:, 1] - vt.tracked_px[0, 1]) * sf  # image v is down
                 true = motion[:, 1] - motion[0, 1]

@@ -46,7 +46,7 @@ THESIS = {
 }
 
 
-def dic_check(scene, gt, events, n_events, spp=32):
+def dic_check(scene, gt, events, n_events, spp=64):
     """Render and DIC-track the front camera around the largest events; measured against
     true peak displacement change in each window."""
     from twin.backend import load_mitsuba

@@ -36,7 +36,7 @@ def main() -> None:
         )
         sc = base.model_copy(update={"structure": st, "load": load})
         with tempfile.TemporaryDirectory() as tmp:
-            render_run(sc, tmp, spp=32, workers=2)
+            render_run(sc, tmp, spp=64, workers=2)
             tracks, _, d_m, _ = track_run(tmp)
         ids = list(tracks.marker_ids)
         moving = [i for i, m in enumerate(sc.markers) if not m.fiducial]

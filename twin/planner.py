@@ -5,11 +5,11 @@ Focus: the distance D that makes the blur equal at the nearest and furthest mark
 from Eq. (3.4), D = 2·d_min·d_max/(d_min + d_max) (for D ≫ f). F-number: the smallest of
 the available ones whose blur at both ends stays within the permissible blur (the
 brightest image that is sharp enough). Displacement resolution: the scaling factor times
-the centroid scatter (:func:`centroid_scatter_px`): for a moving binarised marker the
-pixel-locking of its edge, 0.03 px once the edge is blurred and up to 0.075 px for a sharp
-(in-focus) image; for a static (fiducial) marker only the read-out noise, 0.003 px —
-measured on the main job's markers (cc and dual-side trusses, tests/test_planner.py);
-0.003 px for DIC of printed targets.
+the centroid scatter (:func:`centroid_scatter_px`): 0.03 px for a blurred binarised marker
+(≈ √2 × the 0.022 px frame-to-frame flicker of its edge pixels at the threshold, the rest
+frame's own error included), up to 0.075 px for a sharp (in-focus) image that moves, whose
+edge locks to the pixel grid — fitted to the main job's markers at 64 spp (cc and dual-side
+trusses, tests/test_planner.py); 0.003 px for DIC of printed targets.
 """
 
 from __future__ import annotations
@@ -29,18 +29,14 @@ CENTROID_SCATTER_PX = 0.03
 #: Extra pixel-locking of a sharp edge, decaying with the blur over ``LOCKING_BLUR_PX``.
 SHARP_LOCKING_PX = 0.045
 LOCKING_BLUR_PX = 1.0
-#: Scatter of a static marker: sensor noise only.
-STATIC_SCATTER_PX = 0.003
 #: DIC of a printed speckle target tracks ~10× finer (0.001–0.004 px measured on the field
 #: run, docs/tracking.md).
 DIC_SCATTER_PX = 0.003
 
 
-def centroid_scatter_px(blur_px: float, *, moving: bool = True) -> float:
-    """Expected scatter (px) of a binarised centroid: pixel locking of a moving edge,
-    0.03 + 0.045·exp(−ε/1 px) px, or the noise floor (0.003 px) of a static marker."""
-    if not moving:
-        return STATIC_SCATTER_PX
+def centroid_scatter_px(blur_px: float) -> float:
+    """Expected RMSE (px) of a binarised centroid's displacement along its motion:
+    0.03 + 0.045·exp(−ε/1 px) px for a blur circle of ε px."""
     return CENTROID_SCATTER_PX + SHARP_LOCKING_PX * float(np.exp(-blur_px / LOCKING_BLUR_PX))
 
 
@@ -162,11 +158,7 @@ def predictions(scene: Scene) -> list[dict]:
                 "sf_vertical_mm_per_px": m.sf_vertical_mm_per_px,
                 "peak_dn": float(sensor.mean_dn(plateau, scene.camera.exposure_s)),
                 "resolution_mm": sf
-                * (
-                    DIC_SCATTER_PX
-                    if mk.kind == "printed"
-                    else centroid_scatter_px(m.blur_px, moving=not mk.fiducial)
-                ),
+                * (DIC_SCATTER_PX if mk.kind == "printed" else centroid_scatter_px(m.blur_px)),
             }
         )
     return rows

@@ -8,7 +8,14 @@ from typing import Annotated
 
 import typer
 
-from twin.cli.common import about_scene, console, print_json, require, stage_progress
+from twin.cli.common import (
+    about_scene,
+    console,
+    note_low_spp,
+    print_json,
+    require,
+    stage_progress,
+)
 from twin.errors import TwinError
 
 app = typer.Typer(help="Labelled datasets of rendered frames.", no_args_is_help=True)
@@ -44,6 +51,7 @@ def generate_command(
     from twin.scene.io import load_scene
 
     require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+    note_low_spp(spp)
     sc = load_scene(scene)
     with about_scene(scene), stage_progress("dataset: ") as progress:
         res = generate_dataset(

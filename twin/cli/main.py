@@ -75,10 +75,11 @@ def run_command(
 
     sc = load_scene(scene)
     if out is not None:
-        from twin.cli.common import about_scene, require, stage_progress
+        from twin.cli.common import about_scene, note_low_spp, require, stage_progress
         from twin.pipeline import run_scene
 
         require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+        note_low_spp(spp)
         require(sample_every >= 1, "--sample-every", f"must be >= 1 (got {sample_every})")
         with about_scene(scene), stage_progress() as progress:
             summary = run_scene(

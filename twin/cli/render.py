@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from twin.cli.common import about_scene, console, require, stage_progress
+from twin.cli.common import about_scene, console, note_low_spp, require, stage_progress
 from twin.scene.io import load_scene
 
 
@@ -36,6 +36,7 @@ def render_command(
     from twin.render.run import render_run
 
     require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+    note_low_spp(spp)
     require(workers >= 1, "--workers", f"must be >= 1 (got {workers})")
     sc = load_scene(scene)
     with about_scene(scene), stage_progress("render: ") as progress:

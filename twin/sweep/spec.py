@@ -110,7 +110,7 @@ class SweepSpec(_Model):
     scores: tuple[str, ...] = ("rmse_mm", "blur_px", "diameter_px")
     frames: Annotated[int, Field(ge=4)] = 40
     amplitude_m: Annotated[float, Field(gt=0)] = 0.5e-3
-    spp: Annotated[int, Field(ge=1)] = 32
+    spp: Annotated[int, Field(ge=1)] = 64
     threshold: Annotated[float, Field(gt=0)] = 10.0
     peak_dn: Annotated[float, Field(gt=0)] | None = Field(
         default=None, description="Scale the illumination so the predicted peak is this (DN)."
