@@ -65,12 +65,19 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
     if name == "accuracy_map":
         focused = [r for r in rows if r["focus"] == "on marker"]
         assert max(float(r["rmse_mm"]) for r in focused) < 0.1
-        broken = next(
-            r
-            for r in rows
-            if r["focus"] == "9.3 m" and r["f_number"] == "11.0" and r["distance_m"] == "60.0"
-        )
-        assert float(broken["rmse_mm"]) > 1.0 and broken["in_dof_40px"] == "False"
+
+        def case(d):
+            return next(
+                r
+                for r in rows
+                if r["focus"] == "9.3 m" and r["f_number"] == "11.0" and r["distance_m"] == d
+            )
+
+        # far outside the depth of field: at 20 m the blurred cube barely clears θ and the
+        # error is large; at 60 m its peak (8 DN) stays below θ = 10 and it is lost (NaN)
+        assert float(case("20.0")["rmse_mm"]) > 0.3 and case("20.0")["in_dof_40px"] == "False"
+        lost = case("60.0")
+        assert lost["rmse_mm"] == "nan" and int(lost["peak_dn"]) <= 10
     if name == "threshold_bias":
         assert max(abs(float(r["weighted_bias_v_px"])) for r in rows) < 0.02
         sharp = next(r for r in rows if r["distance_m"] == "9.3" and r["theta_dn"] == "5")
