@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,7 +13,7 @@ import matplotlib.pyplot as plt
 from rich.console import Console
 from rich.table import Table
 
-from twin.fileio import atomic_write
+from twin.fileio import atomic_write, write_csv_rows
 
 console = Console(width=120)
 
@@ -28,25 +27,14 @@ def output_dir(description: str, default: str) -> Path:
     return out
 
 
-def _atomic(path: Path, write) -> Path:
-    return atomic_write(path, write)
-
-
 def write_csv(path: Path, rows: Sequence[dict]) -> Path:
     """Write dict rows as CSV (atomically: no half-written file on interruption)."""
-
-    def write(tmp: str) -> None:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-
-    return _atomic(path, write)
+    return write_csv_rows(path, list(rows))
 
 
 def save_figure(fig: plt.Figure, path: Path) -> Path:
     """Save a matplotlib figure as PNG atomically and close it."""
-    _atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png"))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png"))
     plt.close(fig)
     return path
 

@@ -58,3 +58,21 @@ def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
         while block := fh.read(chunk):
             h.update(block)
     return h.hexdigest()
+
+
+def write_csv_rows(
+    path: str | os.PathLike[str], rows: list[dict], fieldnames: list[str] | None = None
+) -> Path:
+    """Write dict rows as CSV atomically; ``fieldnames`` default to the first row's keys
+    (give them for a table that may be empty)."""
+    import csv
+
+    cols = list(fieldnames) if fieldnames is not None else list(rows[0])
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=cols)
+            w.writeheader()
+            w.writerows(rows)
+
+    return atomic_write(path, write)

@@ -27,7 +27,6 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from importlib import metadata
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from twin import __version__
@@ -40,7 +39,7 @@ from twin.dataset.manifest import (
     frame_name,
     write_manifest,
 )
-from twin.dataset.truth import truth_dataset, truth_table
+from twin.dataset.truth import truth_arrays, truth_dataset, truth_table
 from twin.errors import TwinError
 from twin.fileio import atomic_bytes, atomic_text, atomic_write
 from twin.scene.io import save_scene, scene_to_toml
@@ -70,13 +69,6 @@ def dataset_scene(scene: Scene, fmt: str) -> Scene:
             update={"sensor": scene.sensor.model_copy(update={"bit_depth": 16})}
         )
     return scene
-
-
-def _encode(frame: np.ndarray, fmt: str, rel: str) -> bytes:
-    ok, buf = cv2.imencode(".png" if fmt == "png" else ".tiff", frame)
-    if not ok:
-        raise TwinError(f"{rel}: could not encode the frame")
-    return buf.tobytes()
 
 
 def _prepare(out: Path, config: dict, overwrite: bool) -> bool:
@@ -150,7 +142,7 @@ def generate_dataset(
         ``status`` ("written", "resumed" or "complete"), ``frames`` written now,
         ``frames_total``, ``files`` in the manifest and ``path``.
     """
-    from twin.render.run import parse_frames, render_metadata, staged_renderer
+    from twin.render.run import encode_frame, parse_frames, render_metadata, staged_renderer
     from twin.structure.simulate import save_ground_truth, simulate
 
     if fmt not in FORMATS:
@@ -191,11 +183,12 @@ def generate_dataset(
     indices = parse_frames(frames, len(gt.times_s))
     idx = np.asarray(indices)
     save_ground_truth(gt, out)
-    tds = truth_dataset(gt, scene, idx)
+    arrays = truth_arrays(gt, scene, idx)  # projected once, written in three layouts
+    tds = truth_dataset(gt, scene, arrays)
     atomic_write(
         out / "truth.nc", lambda t: tds.to_netcdf(t, engine="scipy", format="NETCDF3_64BIT")
     )
-    table = truth_table(gt, scene, idx)
+    table = truth_table(gt, arrays)
 
     def write_parquet(tmp: str) -> None:
         import pyarrow.parquet as pq
@@ -222,14 +215,27 @@ def generate_dataset(
         return names and (arr is None or f"@zarr/{b}" in journal.entries)
 
     pending = [b for b in range(len(batches)) if not finished(b)]
-    mi, renderer = staged_renderer(scene, gt, spp=spp, seed=seed, progress=progress)
+    if pending or not (out / "render.json").is_file():
+        # render.json is written before any batch is journalled, so a run whose batches
+        # are all done has it already and needs no Mitsuba render at all
+        mi, renderer = staged_renderer(scene, gt, spp=spp, seed=seed, progress=progress)
+        meta = render_metadata(
+            scene,
+            renderer,
+            indices,
+            mode=mode,
+            spp=spp,
+            seed=seed,
+            frame_files=frame_name(0, fmt).replace("000000", "{index:06d}"),
+        )
+        atomic_text(out / "render.json", json.dumps(meta, indent=2))
     done = len(indices) - sum(len(batches[b]) for b in pending)
 
     def write_files(b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
         records = []
         for k, frame in zip(batches[b], stack, strict=True):
             rel = frame_name(k, fmt)
-            data = _encode(frame, fmt, rel)
+            data = encode_frame(frame, ".png" if fmt == "png" else ".tiff", rel)
             atomic_bytes(out / rel, data)
             records.append((rel, hashlib.sha256(data).hexdigest(), len(data)))
         return records
@@ -263,16 +269,6 @@ def generate_dataset(
     written = sum(len(batches[b]) for b in pending)
     if progress and not pending:
         progress("frames", done, len(indices))
-    meta = render_metadata(
-        scene,
-        renderer,
-        indices,
-        mode=mode,
-        spp=spp,
-        seed=seed,
-        frame_files=frame_name(0, fmt).replace("000000", "{index:06d}"),
-    )
-    atomic_text(out / "render.json", json.dumps(meta, indent=2))
     manifest = write_manifest(out, journal.entries)
     (out / JOURNAL).unlink(missing_ok=True)
     return {

@@ -63,12 +63,11 @@ def truth_arrays(gt: GroundTruth, scene: Scene, frames: np.ndarray) -> dict[str,
     }
 
 
-def truth_dataset(gt: GroundTruth, scene: Scene, frames: np.ndarray) -> xr.Dataset:
-    """The ground truth of ``frames`` as an :class:`xarray.Dataset` (dims ``frame``,
-    ``marker``, ``xyz``, ``uv``, ``mode``), SI units in the ``units`` attributes."""
+def truth_dataset(gt: GroundTruth, scene: Scene, a: dict[str, np.ndarray]) -> xr.Dataset:
+    """The ground truth ``a`` (from :func:`truth_arrays`) as an :class:`xarray.Dataset`
+    (dims ``frame``, ``marker``, ``xyz``, ``uv``, ``mode``), SI units in ``units``."""
     import xarray as xr
 
-    a = truth_arrays(gt, scene, frames)
     fixed = {
         "frame_start_s": (("frame",), a["frame_start_s"], {"units": "s"}),
         "time_s": (("frame",), a["time_s"], {"units": "s", "meaning": "mid-exposure time"}),
@@ -111,11 +110,11 @@ def truth_dataset(gt: GroundTruth, scene: Scene, frames: np.ndarray) -> xr.Datas
     )
 
 
-def truth_table(gt: GroundTruth, scene: Scene, frames: np.ndarray) -> pa.Table:
-    """The same ground truth as one flat table, a row per frame and marker."""
+def truth_table(gt: GroundTruth, a: dict[str, np.ndarray]) -> pa.Table:
+    """The ground truth ``a`` (from :func:`truth_arrays`) as one flat table, a row per
+    frame and marker."""
     import pyarrow as pa
 
-    a = truth_arrays(gt, scene, frames)
     f, m = a["position_m"].shape[:2]
     cols = {
         "frame": np.repeat(a["frame"], m),

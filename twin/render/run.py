@@ -39,12 +39,17 @@ def parse_frames(spec: str | None, total: int) -> range:
     return range(start, stop)
 
 
+def encode_frame(frame: np.ndarray, suffix: str, name: object) -> bytes:
+    """A frame as image-file bytes (``suffix`` ".png" or ".tiff"); ``name`` for the error."""
+    ok, buf = cv2.imencode(suffix, frame)
+    if not ok:
+        raise TwinError(f"{name}: could not encode the frame")
+    return buf.tobytes()
+
+
 def write_png(path: Path, frame: np.ndarray) -> None:
     """Write an image atomically (temporary file, then rename)."""
-    ok, buf = cv2.imencode(".png", frame)
-    if not ok:
-        raise TwinError(f"{path}: could not encode the frame")
-    atomic_bytes(path, buf.tobytes())
+    atomic_bytes(path, encode_frame(frame, ".png", path))
 
 
 def _init_worker(renderer: FrameRenderer, gt: GroundTruth, folder: str) -> None:

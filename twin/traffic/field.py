@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from twin.analysis.field import differential_displacement, span_markers
-from twin.fileio import atomic_text
+from twin.fileio import atomic_text, write_csv_rows
 from twin.scene.models import Scene
 from twin.traffic.counting import CountingConfig, count_vehicles
 from twin.traffic.events import LARGE_VEHICLE_M, plot_traffic, vehicle_effects
@@ -87,9 +87,10 @@ def traffic_stage(
         col = {m: j for j, m in enumerate(marker_ids)}
         diff = differential_displacement(vertical_mm[:, col[pair[0]]], vertical_mm[:, col[pair[1]]])
     effects = vehicle_effects(counted, times_s, vertical_mm, marker_ids, diff)
-    _write_rows(out / "vehicle_effects.csv", effects)
+    cols = list(effects[0]) if effects else ["time_s", "id", "direction", "length_m", "speed_km_h"]
+    write_csv_rows(out / "vehicle_effects.csv", effects, cols)
     large = [e for e in effects if e["large"]]
-    _write_rows(out / "large_vehicles.csv", large)
+    write_csv_rows(out / "large_vehicles.csv", large, cols)
     plots = plot_traffic(out, effects, scene.structure.length_m) if effects else []
     peak = float(np.nanmax(np.abs(vertical_mm))) if vertical_mm.size else float("nan")
     return {
@@ -101,19 +102,3 @@ def traffic_stage(
         "span_over_1000_mm": scene.structure.length_m,
         "plots": [p.name for p in plots],
     }
-
-
-def _write_rows(path: Path, rows: list[dict]) -> None:
-    import csv
-
-    from twin.fileio import atomic_write
-
-    cols = list(rows[0]) if rows else ["time_s", "id", "direction", "length_m", "speed_km_h"]
-
-    def write(tmp: str) -> None:
-        with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=cols)
-            w.writeheader()
-            w.writerows(rows)
-
-    atomic_write(path, write)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import csv
 import os
 from pathlib import Path
 
-from twin.fileio import atomic_write
+from twin.fileio import atomic_write, write_csv_rows
 from twin.traffic.counting import CountedVehicle
 
 COLUMNS = (
@@ -48,11 +47,4 @@ def write_counts(path: str | os.PathLike[str], vehicles: list[CountedVehicle]) -
 
         table = pa.table({c: [r[c] for r in rows] for c in COLUMNS})
         return atomic_write(p, lambda tmp: pq.write_table(table, tmp))
-
-    def write(tmp: str) -> None:
-        with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=COLUMNS)
-            w.writeheader()
-            w.writerows(rows)
-
-    return atomic_write(p, write)
+    return write_csv_rows(p, rows, list(COLUMNS))
