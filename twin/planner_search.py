@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.checks import measurability_problems
 from twin.optics.layout import scene_layout
 from twin.planner import F_NUMBERS, Plan, plan
 from twin.scene.models import Scene
@@ -143,9 +142,6 @@ def search_layout(
                 p = plan(planned, f_numbers=f_numbers)
                 planned = with_plan(planned, p)
                 problems = list(p.problems)
-            problems = [q for q in problems if "blurred" not in q] + [
-                q for q in measurability_problems(planned) if "blurred" in q and q not in problems
-            ]
             dark = [m["id"] for m in p.markers if m["peak_dn"] < MIN_PEAK_DN]
             if dark:
                 problems.append(

@@ -17,7 +17,7 @@ width while the vehicle is seen whole, times the lane's scale (36.55 / 38.38 mm/
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import cv2
 import numpy as np
@@ -63,23 +63,8 @@ class CountingConfig:
         )
 
     def to_dict(self) -> dict:
-        return {
-            "lanes": [vars(ln) | {"rows": list(ln.rows)} for ln in self.lanes],
-            "lines_u_px": list(self.lines_u_px),
-            **{
-                k: getattr(self, k)
-                for k in (
-                    "frame_rate_hz",
-                    "threshold_dn",
-                    "merge_px",
-                    "min_width_px",
-                    "background_init_s",
-                    "background_refresh_s",
-                    "coast_s",
-                    "expected_speed_m_s",
-                )
-            },
-        }
+        """Every field, JSON-ready (the inverse of :meth:`from_dict`)."""
+        return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> CountingConfig:

@@ -124,6 +124,7 @@ class SideViewRenderer:
             )
             for _, c in ln
         ]
+        self._windows = self._visible_windows()
         n_clouds = rng.poisson(v.clouds_per_min * self._duration() / 60)
         self._clouds = rng.uniform(0, self._duration(), n_clouds)
 
@@ -181,16 +182,34 @@ class SideViewRenderer:
                 g *= 1 - 0.15 * np.sin(np.pi * (t_s - c) / 20)
         return float(g)
 
+    def _ends_u(self, i: int, t_s: float) -> np.ndarray:
+        veh = self.vehicles[i]
+        front = vehicle_front_z(veh, t_s, *self.span)
+        rear = front - veh.direction * VEHICLE_CLASSES[veh.vehicle_class].length_m
+        return self.view.u_of_z(np.array([front, rear]), self.view.lane(veh.direction))
+
+    def _visible_windows(self) -> np.ndarray:
+        """(N, 2) times between which each vehicle can be in the frame: its image moves
+        linearly, so the front edge must lie in [−max(0, c), W − min(0, c)) with c the
+        rear's offset from the front (px); widened by a frame either side."""
+        w = self.view.width_px
+        out = np.empty((len(self.vehicles), 2))
+        pad = 1.0 / self.view.frame_rate_hz
+        for i in range(len(self.vehicles)):
+            (f0, r0), (f1, _) = self._ends_u(i, 0.0), self._ends_u(i, 1.0)
+            rate, c = f1 - f0, r0 - f0  # px/s of the front, rear − front
+            ends = (np.array([-max(0.0, c), w - min(0.0, c)]) - f0) / rate
+            out[i] = ends.min() - pad, ends.max() + pad
+        return out
+
     def visible(self, t_s: float) -> list[int]:
         """Indices of the vehicles with some part in the frame at time t."""
+        near = np.flatnonzero((self._windows[:, 0] <= t_s) & (t_s <= self._windows[:, 1]))
         out = []
-        for i, veh in enumerate(self.vehicles):
-            lane = self.view.lane(veh.direction)
-            front = vehicle_front_z(veh, t_s, *self.span)
-            rear = front - veh.direction * VEHICLE_CLASSES[veh.vehicle_class].length_m
-            us = self.view.u_of_z(np.array([front, rear]), lane)
+        for i in near:  # the exact test, on the few whose window holds t
+            us = self._ends_u(int(i), t_s)
             if us.max() >= 0 and us.min() < self.view.width_px:
-                out.append(i)
+                out.append(int(i))
         return out
 
     def _draw_vehicle(self, img: np.ndarray, i: int, t_s: float) -> None:
