@@ -170,6 +170,10 @@ def test_bad_input_one_line(tmp_path, dataset, cli):
     (tmp_path / "busy" / "a.txt").write_text("x")
     r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(tmp_path / "busy"))
     assert r.code == 2 and "not a twin dataset" in r.err
+    bad = tmp_path / "bad_frames"
+    r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(bad), "--frames", "5:2")
+    assert r.code == 2 and "--frames: '5:2' is outside" in r.err
+    assert not bad.exists()  # nothing written, so the corrected call is not refused
     r = cli("dataset", "verify", str(tmp_path / "busy"))
     assert r.code == 2 and "manifest.json: missing" in r.err
     r = cli("dataset", "info", str(tmp_path / "busy"))

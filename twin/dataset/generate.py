@@ -166,6 +166,8 @@ def generate_dataset(
     if _prepare(out, config, overwrite):
         n = len(json.loads((out / MANIFEST).read_text())["files"])
         return {"status": "complete", "frames": 0, "files": n, "path": str(out)}
+    gt, _, _ = simulate(scene)
+    indices = parse_frames(frames, len(gt.times_s))  # before anything is written
     out.mkdir(parents=True, exist_ok=True)
     (out / MANIFEST).unlink(missing_ok=True)
     journal = Journal.read(out)
@@ -179,8 +181,6 @@ def generate_dataset(
     }
     atomic_text(out / INFO, json.dumps(info, indent=2))
     save_scene(scene, out / "scene.toml")
-    gt, _, _ = simulate(scene)
-    indices = parse_frames(frames, len(gt.times_s))
     idx = np.asarray(indices)
     save_ground_truth(gt, out)
     arrays = truth_arrays(gt, scene, idx)  # projected once, written in three layouts
