@@ -36,7 +36,7 @@ CHILD = textwrap.dedent(
         from twin.dataset.generate import generate_dataset
         generate_dataset(sc, out, frames=f"0:{n}", zarr=True, spp=32, progress=progress)
     else:
-        from twin.render.run import render_run
+        from twin.jobs.render import render_run
         render_run(sc, out, frames=f"0:{n}", spp=32, workers=1, progress=progress)
     total = time.perf_counter() - t0
     fps = (n - times["first"][0]) / (times["last"] - times["first"][1])

@@ -19,9 +19,10 @@ from twin.optics.view import camera_model
 from twin.render.appearance import render_crop
 from twin.render.frames import FrameRenderer
 from twin.render.mitsuba_scene import CropSpec
-from twin.render.run import frame_renderer
+from twin.render.staged import frame_renderer
 from twin.scene import load_scene
-from twin.structure.simulate import GroundTruth, simulate
+from twin.structure.simulate import simulate
+from twin.structure.truth import GroundTruth
 
 _STATE: dict = {}
 

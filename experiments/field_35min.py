@@ -50,10 +50,10 @@ def dic_check(scene, gt, events, n_events, spp=64):
     """Render and DIC-track the front camera around the largest events; measured against
     true peak displacement change in each window."""
     from twin.backend import load_mitsuba
-    from twin.render.run import frame_renderer
+    from twin.render.staged import frame_renderer
     from twin.tracking.convert import displacements_m
     from twin.tracking.rois import rois_from_scene
-    from twin.tracking.run import track_scene_frames
+    from twin.tracking.track import track_scene_frames
 
     fps = scene.camera.frame_rate_hz
     pick = sorted(events, key=lambda e: -abs(e["differential_mm"]))[:n_events]

@@ -10,10 +10,10 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 from _common import output_dir, print_table, save_figure, write_csv
 
+from twin.data.vehicles import TABLE_4_2
 from twin.scene import load_scene
 from twin.structure.build import build_model, scene_modes
 from twin.structure.deflection import crossing_deflection, deflection_limit_m
-from twin.structure.vehicles import TABLE_4_2
 
 
 def main() -> None:

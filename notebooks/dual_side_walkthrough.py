@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from twin.pipeline import run_scene
+from twin.jobs.main import run_scene
 from twin.scene import load_scene
 
 scene = load_scene("dual_side_truss")

@@ -6,7 +6,7 @@
 
 # %%
 from twin.optics.layout import scene_layout
-from twin.planner import capacity_note, plan
+from twin.plan.planner import capacity_note, plan
 from twin.scene import load_scene
 
 scene = load_scene("field_girder")

@@ -46,7 +46,7 @@ def test_unmeasurable_scene_is_refused_before_rendering(cli, tmp_path):
     moved = list(sc.markers)
     moved[2] = moved[2].model_copy(update={"attach_m": (0.025, 0.3, 7.85)})  # next to 1
     save_scene(sc.model_copy(update={"markers": tuple(moved)}), tmp_path / "clash.toml")
-    from twin.checks import measurability_problems
+    from twin.plan.checks import measurability_problems
 
     problems = measurability_problems(load_scene(tmp_path / "clash.toml"))
     assert any("overlap" in p and "offset one of them laterally" in p for p in problems)

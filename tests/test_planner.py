@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from twin.optics.dof import depth_of_field
-from twin.planner import (
+from twin.plan.planner import (
     balanced_focus_m,
     centroid_scatter_px,
     marker_capacity,
@@ -101,7 +101,7 @@ def test_plan_command(cli):
 def test_search_picks_the_thesis_lens_for_the_dual_side_truss():
     """Of 300/410/600 mm, 600 mm pushes 11 markers out of the 752-px ROI and 300 mm
     measures coarser: the thesis's 410 mm is chosen."""
-    from twin.planner_search import search_layout
+    from twin.plan.search import search_layout
 
     s = search_layout(load_scene("dual_side_truss"), focal_lengths_m=(0.3, 0.41, 0.6))
     by = {c.focal_length_m: c for c in s.candidates}
@@ -112,8 +112,8 @@ def test_search_picks_the_thesis_lens_for_the_dual_side_truss():
 
 
 def test_offsets_separate_overlapping_images():
-    from twin.checks import measurability_problems
-    from twin.planner_search import _overlap_pairs, propose_offsets, search_layout
+    from twin.plan.checks import measurability_problems
+    from twin.plan.search import _overlap_pairs, propose_offsets, search_layout
 
     cc = load_scene("cc_truss")
     packed = tuple(

@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
+from twin.data.vehicles import VEHICLE_CLASSES
 from twin.scene.models import Vehicle
-from twin.structure.vehicles import VEHICLE_CLASSES
 from twin.traffic.counting import CountingConfig, count_vehicles
 from twin.traffic.generator import Direction, Pedestrian, TrafficSpec, generate_traffic
 from twin.traffic.score import score_counts, true_passes

@@ -8,9 +8,9 @@ import pytest
 
 from twin.optics.layout import scene_layout
 from twin.optics.view import mirror_chain
+from twin.report.view3d import folded_ray, report_views
 from twin.scene import load_scene
 from twin.structure.build import build_model, scene_modes
-from twin.view3d import folded_ray, report_views
 
 
 def test_folded_rays_are_the_optical_paths():

@@ -10,6 +10,13 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from twin.errors import TwinError
+
+if TYPE_CHECKING:
+    import numpy as np
+    from matplotlib.figure import Figure
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> Path:
@@ -76,3 +83,30 @@ def write_csv_rows(
             w.writerows(rows)
 
     return atomic_write(path, write)
+
+
+def encode_frame(frame: np.ndarray, suffix: str, name: object) -> bytes:
+    """A frame as image-file bytes (``suffix`` ".png" or ".tiff"); ``name`` for the error."""
+    import cv2
+
+    ok, buf = cv2.imencode(suffix, frame)
+    if not ok:
+        raise TwinError(f"{name}: could not encode the frame")
+    return buf.tobytes()
+
+
+def write_png(path: str | os.PathLike[str], frame: np.ndarray) -> Path:
+    """Write an image atomically as PNG (temporary file, then rename)."""
+    return atomic_bytes(path, encode_frame(frame, ".png", path))
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 110) -> Path:
+    """Save a matplotlib figure atomically, in the format of ``path``'s suffix.
+
+    Works on a :class:`matplotlib.figure.Figure` made without pyplot, so no library
+    function changes the caller's backend.
+    """
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    return atomic_write(
+        path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
+    )

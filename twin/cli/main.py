@@ -76,7 +76,7 @@ def run_command(
     sc = load_scene(scene)
     if out is not None:
         from twin.cli.common import about_scene, note_low_spp, require, stage_progress
-        from twin.pipeline import run_scene
+        from twin.jobs.main import run_scene
 
         require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
         note_low_spp(spp)

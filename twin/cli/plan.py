@@ -50,8 +50,8 @@ def plan_command(
     that measures every marker, proposing lateral jig offsets where images overlap."""
     from dataclasses import asdict
 
-    from twin.planner import capacity_note
-    from twin.planner_search import search_layout
+    from twin.plan.planner import capacity_note
+    from twin.plan.search import search_layout
     from twin.scene.io import save_scene
 
     sc = load_scene(scene)

@@ -33,7 +33,7 @@ def render_command(
     DIR/markers.csv, DIR/modes.json, DIR/scene.toml and DIR/render.json (crops, rest
     positions, photometric factors, expected peak DN of every marker).
     """
-    from twin.render.run import render_run
+    from twin.jobs.render import render_run
 
     require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
     note_low_spp(spp)

@@ -55,7 +55,8 @@ def simulate_command(
     coordinates, node displacements when small), DIR/markers.csv (time, marker, dx/dy/dz
     in mm) and DIR/modes.json.
     """
-    from twin.structure.simulate import save_ground_truth, simulate
+    from twin.structure.simulate import simulate
+    from twin.structure.truth import save_ground_truth
 
     sc = load_scene(scene)
     progress = Progress(

@@ -43,8 +43,8 @@ def track_command(
     ] = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags)."""
+    from twin.jobs.track import is_run, track_run, write_tracks
     from twin.tracking.rois import load_rois, overlapping
-    from twin.tracking.run import is_run, track_run, write_tracks
     from twin.tracking.sources import iter_frames
     from twin.tracking.track import track
 
@@ -72,7 +72,7 @@ def track_command(
             yield from frames
 
         if method == "dic":
-            from twin.tracking.run import track_dic
+            from twin.tracking.dic import track_dic
 
             tracks = track_dic(chained(), roi_list, margin_px=16, facet_scale=1.0)
         else:
@@ -95,7 +95,7 @@ def score_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Track a rendered run and score it against its ground truth (per marker and axis)."""
-    from twin.tracking.run import score_run
+    from twin.jobs.track import score_run
 
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     result = score_run(run, threshold=threshold, scaling=scaling)

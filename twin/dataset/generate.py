@@ -142,8 +142,11 @@ def generate_dataset(
         ``status`` ("written", "resumed" or "complete"), ``frames`` written now,
         ``frames_total``, ``files`` in the manifest and ``path``.
     """
-    from twin.render.run import encode_frame, parse_frames, render_metadata, staged_renderer
-    from twin.structure.simulate import save_ground_truth, simulate
+    from twin.fileio import encode_frame
+    from twin.jobs.render import parse_frames, render_metadata
+    from twin.render.staged import staged_renderer
+    from twin.structure.simulate import simulate
+    from twin.structure.truth import save_ground_truth
 
     if fmt not in FORMATS:
         raise TwinError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")

@@ -14,7 +14,7 @@ import numpy as np
 from twin.optics.mirrors import unfold_points
 from twin.optics.view import camera_model, mirror_chain
 from twin.scene.models import Scene
-from twin.structure.simulate import GroundTruth
+from twin.structure.truth import GroundTruth
 
 if TYPE_CHECKING:
     import pyarrow as pa

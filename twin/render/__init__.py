@@ -2,6 +2,6 @@
 
 ``geometry`` (marker meshes), ``mitsuba_scene`` (one marker's local scene), ``appearance``
 (renders and photometry), ``frames`` (fast and full sequences, camera sway),
-``sensor_model`` (noise and 8-bit read-out), ``run`` (writing a run to disk). Mitsuba is
+``sensor_model`` (noise and 8-bit read-out), ``staged`` (a scene's frame renderer). Mitsuba is
 imported only when something is rendered (:func:`twin.backend.load_mitsuba`).
 """

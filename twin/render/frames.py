@@ -25,7 +25,7 @@ from twin.optics.view import camera_model, mirror_chain
 from twin.render.appearance import MarkerAppearance, render_crop, virtual_position
 from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Scene
-from twin.structure.simulate import GroundTruth
+from twin.structure.truth import GroundTruth
 
 #: Below this image motion during one exposure (px) a marker is drawn once, unblurred.
 STILL_PX = 0.05

@@ -13,6 +13,8 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from twin.data.vehicles import VEHICLE_CLASSES
+
 Vec3 = tuple[float, float, float]
 PositiveFloat = Annotated[float, Field(gt=0)]
 
@@ -322,8 +324,6 @@ class Vehicle(_Model):
 
     @model_validator(mode="after")
     def _known_class(self) -> Vehicle:
-        from twin.structure.vehicles import VEHICLE_CLASSES
-
         if self.vehicle_class not in VEHICLE_CLASSES:
             raise ValueError(
                 f"vehicle_class: unknown {self.vehicle_class!r} "
@@ -418,14 +418,20 @@ class Scene(_Model):
         return self
 
     def _check_in_front(self) -> None:
-        # Local import keeps twin.scene free of a module-level dependency on twin.optics.
-        from twin.optics.mirrors import unfold_points
-        from twin.optics.view import camera_model, mirror_chain
-
-        cam = camera_model(self)
+        # Plain geometry here (no twin.optics: the scene sits below every stage): the
+        # marker's virtual image through its mirrors, p' = p − 2((p − c)·n̂)n̂ from the last
+        # mirror back to the first, must lie beyond the focal length along the view axis.
+        cam = np.asarray(self.camera.position_m, dtype=float)
+        axis = np.asarray(self.camera.look_at_m, dtype=float) - cam
+        axis /= np.linalg.norm(axis)
         for i, mk in enumerate(self.markers):
-            virtual = unfold_points(mk.position_m, mirror_chain(self, mk))
-            depth = float(cam.to_camera(virtual)[2])
+            p = np.asarray(mk.position_m, dtype=float)
+            for name in reversed(mk.view):
+                mirror = self.mirror(name)
+                n = np.asarray(mirror.normal, dtype=float)
+                n /= np.linalg.norm(n)
+                p = p - 2.0 * float((p - np.asarray(mirror.center_m)) @ n) * n
+            depth = float((p - cam) @ axis)
             if depth <= self.lens.focal_length_m:
                 raise ValueError(
                     f"markers[{i}].attach_m: marker {mk.id} lies behind the camera "

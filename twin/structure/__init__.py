@@ -8,7 +8,8 @@ and the scene-aware drivers (``build``, ``simulate``).
 from twin.structure.build import build_model, scene_modes
 from twin.structure.model import FEModel
 from twin.structure.modes import ModalBasis, modal_analysis
-from twin.structure.simulate import GroundTruth, save_ground_truth, simulate
+from twin.structure.simulate import simulate
+from twin.structure.truth import GroundTruth, save_ground_truth
 
 __all__ = [
     "FEModel",

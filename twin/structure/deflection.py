@@ -6,11 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.data.vehicles import VehicleClass
 from twin.structure.loads import longitudinal_lines, moving_load_modal_force
 from twin.structure.model import FEModel
 from twin.structure.modes import ModalBasis
 from twin.structure.response import modal_response
-from twin.structure.vehicles import VehicleClass, axle_positions
+from twin.structure.vehicles import axle_positions
 
 #: Thesis Table 4.1 (AASHTO): span divided by these numbers.
 DEFLECTION_LIMITS = {

@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from twin.data.vehicles import VEHICLE_CLASSES
 from twin.errors import TwinError
-from twin.fileio import atomic_write
 from twin.scene.models import Scene
 from twin.structure.build import build_model, scene_modes
 from twin.structure.kinematics import marker_shapes
@@ -26,30 +22,11 @@ from twin.structure.loads import (
 from twin.structure.model import FEModel
 from twin.structure.modes import ModalBasis
 from twin.structure.response import modal_response
-from twin.structure.vehicles import VEHICLE_CLASSES, axle_positions
+from twin.structure.truth import GroundTruth
+from twin.structure.vehicles import axle_positions
 
 #: Keep full node displacements in the ground truth only below this many values.
 NODE_HISTORY_LIMIT = 20_000_000
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """What the structure did: sampled at the camera's frame times t_k = k / fps."""
-
-    times_s: np.ndarray  # (T,)
-    marker_ids: np.ndarray  # (M,)
-    marker_rest_m: np.ndarray  # (M, 3) world positions at rest
-    marker_displacement_m: np.ndarray  # (T, M, 3)
-    modal_coordinates: np.ndarray  # (T, n)
-    frequencies_hz: np.ndarray
-    kinds: tuple[str, ...]
-    damping_ratios: np.ndarray
-    node_displacement_m: np.ndarray | None  # (T, N, 3) or None when too large
-    sensors: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
-
-    @property
-    def marker_positions_m(self) -> np.ndarray:
-        return self.marker_rest_m[None] + self.marker_displacement_m
 
 
 def internal_oversampling(scene: Scene) -> int:
@@ -224,58 +201,3 @@ def simulate(
         sensors=sensors,
     )
     return gt, model, basis
-
-
-def save_ground_truth(gt: GroundTruth, out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Write ``ground_truth.npz``, ``markers.csv`` and ``modes.json`` into ``out_dir``.
-
-    Each file is written to a temporary name and renamed, so an interrupted run never
-    leaves a half-written file.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-
-    def atomic(name: str, write: Callable[[str], None]) -> None:
-        written.append(atomic_write(out / name, write))
-
-    arrays = {k: v for k, v in vars(gt).items() if isinstance(v, np.ndarray)}
-    arrays["kinds"] = np.array(gt.kinds)
-    for name, (ts, vals) in gt.sensors.items():
-        arrays[f"sensor_{name}_times_s"] = ts
-        arrays[f"sensor_{name}_values"] = vals
-
-    def write_npz(tmp: str) -> None:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-
-    atomic("ground_truth.npz", write_npz)
-
-    def write_csv(tmp: str) -> None:
-        t, m = gt.marker_displacement_m.shape[:2]
-        ids = np.repeat(gt.marker_ids[None, :], t, axis=0).ravel()
-        times = np.repeat(gt.times_s, m)
-        d = gt.marker_displacement_m.reshape(-1, 3) * 1e3
-        table = np.column_stack([times, ids, d])
-        np.savetxt(
-            tmp,
-            table,
-            delimiter=",",
-            fmt=["%.6f", "%d", "%.6e", "%.6e", "%.6e"],
-            header="time_s,marker,dx_mm,dy_mm,dz_mm",
-            comments="",
-        )
-
-    atomic("markers.csv", write_csv)
-
-    def write_json(tmp: str) -> None:
-        rows = [
-            {"mode": i + 1, "frequency_hz": float(f), "kind": k, "damping_ratio": float(z)}
-            for i, (f, k, z) in enumerate(
-                zip(gt.frequencies_hz, gt.kinds, gt.damping_ratios, strict=True)
-            )
-        ]
-        Path(tmp).write_text(json.dumps(rows, indent=2))
-
-    atomic("modes.json", write_json)
-    return written

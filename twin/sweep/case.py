@@ -38,7 +38,7 @@ def _mitsuba():
 
 def case_scene(base: Scene, spec: SweepSpec, params: dict[str, float]) -> Scene:
     """``base`` with the studied marker alone on the optical axis and ``params`` applied."""
-    from twin.planner import predictions
+    from twin.plan.planner import predictions
     from twin.validate.virtual import single_marker_scene
 
     marker = next((m for m in base.markers if m.id == spec.marker), None)
@@ -82,7 +82,7 @@ def case_scene(base: Scene, spec: SweepSpec, params: dict[str, float]) -> Scene:
 
 def optics_scores(scene: Scene) -> dict:
     """Predictions for the (single) marker of ``scene``."""
-    from twin.planner import predictions
+    from twin.plan.planner import predictions
 
     p = predictions(scene)[0]
     lens = scene.lens

@@ -9,7 +9,7 @@ from twin.optics.mirrors import unfold_points, unfold_vectors
 from twin.optics.scaling import ScaleLookup
 from twin.optics.view import camera_model, mirror_chain
 from twin.scene.models import Scene
-from twin.tracking.track import Tracks
+from twin.tracking.tracks import Tracks
 
 
 def pixel_to_world(scene: Scene) -> np.ndarray:

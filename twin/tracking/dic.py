@@ -10,13 +10,16 @@ the sub-pixel shift. Forward against the reference frame.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from twin.errors import TwinError
+from twin.tracking.centroid import LOST
+from twin.tracking.rois import Roi
+from twin.tracking.tracks import Tracks
 
 
 @dataclass(frozen=True)
@@ -133,3 +136,43 @@ def refine_translation(
         if np.abs(dp).max() < 1e-4:
             break
     return p
+
+
+def track_dic(
+    frames: Iterable[tuple[int, np.ndarray]],
+    rois: list[Roi],
+    *,
+    margin_px: int = 12,
+    facet_scale: float = 0.8,
+) -> Tracks:
+    """DIC: a facet of ``facet_scale`` × (ROI − 2·margin) centred in each ROI, searched
+    ±margin/2 px, forward against the first frame; positions are the facet centres in frame
+    pixels (NaN when the correlation is lost)."""
+    frames = iter(frames)
+    k0, ref = next(frames)
+    facets = []
+    for r in rois:
+        size = max(8, round(facet_scale * (min(r.width, r.height) - 2 * margin_px)))
+        facets.append(
+            Facet(r.marker_id, r.x0 + (r.width - size) // 2, r.y0 + (r.height - size) // 2, size)
+        )
+    idx = [k0]
+
+    def rest() -> Iterator[np.ndarray]:
+        yield ref
+        for k, f in frames:
+            idx.append(k)
+            yield f
+
+    d, _ = dic_displacements(ref, rest(), facets, search_px=margin_px // 2)
+    cx = np.array([f.x0 + (f.size - 1) / 2 for f in facets])
+    cy = np.array([f.y0 + (f.size - 1) / 2 for f in facets])
+    lost = np.isnan(d[..., 0])
+    return Tracks(
+        np.array(idx),
+        np.array([f.marker_id for f in facets]),
+        cx + d[..., 0],
+        cy + d[..., 1],
+        np.full(lost.shape, np.nan),
+        np.where(lost, LOST, 0),
+    )

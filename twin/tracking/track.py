@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,22 +20,103 @@ from twin.tracking.centroid import (
 )
 from twin.tracking.kernels import batch_moments
 from twin.tracking.rois import Roi
+from twin.tracking.tracks import Tracks
+
+if TYPE_CHECKING:
+    from twin.scene.models import Scene
 
 
-@dataclass(frozen=True)
-class Tracks:
-    """Centroids in frame pixels per frame and marker, with reason flags."""
-
-    frame_index: np.ndarray  # (T,)
-    marker_ids: np.ndarray  # (M,)
-    x_px: np.ndarray  # (T, M), NaN where flagged
-    y_px: np.ndarray
-    diameter_px: np.ndarray  # Eq. (3.8)
-    flags: np.ndarray  # (T, M) bit mask, see twin.tracking.centroid
+#: A sample whose binarised area differs from the first good frame's by more than this
+#: fraction is flagged ``SIZE_JUMP`` (a reflection or an occluder entering the ROI).
+SIZE_JUMP_FRACTION = 0.3
 
 
 def _stack(frame: np.ndarray, rois: list[Roi]) -> np.ndarray:
     return np.stack([frame[r.y0 : r.y0 + r.height, r.x0 : r.x0 + r.width] for r in rois])
+
+
+def _check_fit(buf: list[tuple[int, np.ndarray]], rois: list[Roi], seen: set) -> None:
+    """Raise when an ROI lies outside a frame (each frame shape checked once)."""
+    for k, frame in buf:
+        if frame.shape in seen:
+            continue
+        for r in rois:
+            if r.y0 + r.height > frame.shape[0] or r.x0 + r.width > frame.shape[1]:
+                raise TwinError(
+                    f"frame {k}: ROI of marker {r.marker_id} lies outside the "
+                    f"{frame.shape[1]}×{frame.shape[0]} frame"
+                )
+        seen.add(frame.shape)
+
+
+def _fast_moments(
+    frames: list[np.ndarray], roi_table: np.ndarray, threshold: float, saturation: int
+) -> tuple[np.ndarray, ...] | None:
+    """Binarised centroids of a chunk by the compiled kernel, or None where it cannot run."""
+    if len({f.dtype for f in frames}) != 1 or frames[0].dtype not in (np.uint8, np.uint16):
+        return None
+    fast = batch_moments(frames, roi_table, threshold, saturation)
+    if fast is None:
+        return None
+    mom, fl2 = fast
+    m00 = mom[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x, y = mom[..., 1] / m00, mom[..., 2] / m00
+    flags = (
+        np.where(m00 == 0, LOST, 0)
+        | np.where(fl2[..., 0] > 0, SATURATED, 0)
+        | np.where(fl2[..., 1] > 0, AT_EDGE, 0)
+    )
+    return x, y, m00, flags
+
+
+def _numpy_moments(
+    frames: list[np.ndarray],
+    rois: list[Roi],
+    groups: list[np.ndarray],
+    threshold: float,
+    method: str,
+    saturation: int,
+) -> tuple[np.ndarray, ...]:
+    """Centroids of a chunk with numpy, the ROIs stacked per size group."""
+    parts = []
+    for grp in groups:
+        st = np.stack([_stack(f, [rois[i] for i in grp]) for f in frames])  # (n, m, H, W)
+        mom = binary_moments(st, threshold)
+        x, y = mom.centroid if method == "binary" else weighted_centroid(st, threshold)
+        parts.append((x, y, mom.m00, quality_flags(st, threshold, mom, saturation=saturation)))
+    order = np.argsort(np.concatenate(groups))  # back to the ROI order
+    return tuple(np.concatenate([p[i] for p in parts], axis=1)[:, order] for i in range(4))
+
+
+@dataclass
+class _Collected:
+    """Centroids gathered chunk by chunk, with the reference area of the first frame."""
+
+    offsets: tuple[np.ndarray, np.ndarray]
+    reference: np.ndarray | None = None
+    parts: list[tuple[np.ndarray, ...]] = field(default_factory=list)
+    frames: list[int] = field(default_factory=list)
+
+    def add(
+        self, index: list[int], x: np.ndarray, y: np.ndarray, m00: np.ndarray, flags: np.ndarray
+    ) -> None:
+        if self.reference is None:
+            self.reference = np.where(m00[0] > 0, m00[0], np.nan)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            jump = np.abs(m00 / self.reference - 1.0) > SIZE_JUMP_FRACTION
+        flags = flags | np.where(jump, SIZE_JUMP, 0)
+        bad = flags != 0
+        ox, oy = self.offsets
+        self.parts.append(
+            (
+                np.where(bad, np.nan, x + ox),
+                np.where(bad, np.nan, y + oy),
+                2.0 * np.sqrt(m00 / np.pi),
+                flags,
+            )
+        )
+        self.frames.extend(index)
 
 
 def track(
@@ -48,8 +130,26 @@ def track(
 ) -> Tracks:
     """Binarised-moment (Eqs. 3.7–3.11) or intensity-weighted centroids in every ROI.
 
-    Flagged samples (lost, saturated, touching the ROI border, or with an area more than
-    30 % off the first good frame's) are NaN in x/y; the flag says why.
+    Parameters
+    ----------
+    frames : iterable of (int, ndarray)
+        Frame index and frame (8- or 16-bit grey).
+    rois : list of Roi
+        One region of interest per marker.
+    threshold : float
+        Binarisation level θ in DN (Eq. 3.7).
+    method : {"binary", "weighted"}
+        Binarised moments (Eqs. 3.8–3.11) or grey-value-weighted centroid above θ.
+    chunk : int
+        Frames processed together.
+    progress : callable, optional
+        Called with the number of frames finished in each chunk.
+
+    Returns
+    -------
+    Tracks
+        Flagged samples (lost, saturated, touching the ROI border, or with an area more
+        than 30 % off the first good frame's) are NaN in x/y; the flag says why.
     """
     if method not in ("binary", "weighted"):
         raise TwinError(f"--method: {method!r} is not 'binary' or 'weighted'")
@@ -57,101 +157,51 @@ def track(
     for i, r in enumerate(rois):
         by_size.setdefault((r.height, r.width), []).append(i)
     groups = [np.array(v) for v in by_size.values()]
-    checked_shapes: set[tuple[int, ...]] = set()
     roi_table = np.array([[r.x0, r.y0, r.width, r.height] for r in rois], dtype=np.int64)
-    idx, xs, ys, ds, fl = [], [], [], [], []
-    reference = None
-    buf: list[tuple[int, np.ndarray]] = []
-
-    def flush() -> None:
-        nonlocal reference
-        if not buf:
-            return
-        for k, frame in buf:
-            if frame.shape in checked_shapes:
-                continue
-            for r in rois:
-                if r.y0 + r.height > frame.shape[0] or r.x0 + r.width > frame.shape[1]:
-                    raise TwinError(
-                        f"frame {k}: ROI of marker {r.marker_id} lies outside the "
-                        f"{frame.shape[1]}×{frame.shape[0]} frame"
-                    )
-            checked_shapes.add(frame.shape)
-        sat = 255 if buf[0][1].dtype == np.uint8 else 65535
-        fast = None
-        dtypes = {f.dtype for _, f in buf}
-        if method == "binary" and len(dtypes) == 1 and buf[0][1].dtype in (np.uint8, np.uint16):
-            fast = batch_moments([f for _, f in buf], roi_table, threshold, sat)
-        if fast is not None:
-            mom, fl2 = fast
-            m00 = mom[..., 0]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                x, y = mom[..., 1] / m00, mom[..., 2] / m00
-            flags = (
-                np.where(m00 == 0, LOST, 0)
-                | np.where(fl2[..., 0] > 0, SATURATED, 0)
-                | np.where(fl2[..., 1] > 0, AT_EDGE, 0)
-            )
-            finish(x, y, m00, flags)
-            return
-        stacks = [
-            np.stack([_stack(f, [rois[i] for i in grp]) for _, f in buf]) for grp in groups
-        ]  # per size group: (n, markers, H, W)
-        parts = []
-        for st in stacks:
-            mom = binary_moments(st, threshold)
-            if method == "binary":
-                x, y = mom.centroid
-            else:
-                x, y = weighted_centroid(st, threshold)
-            parts.append((x, y, mom))
-        order = np.argsort(np.concatenate(groups))  # back to the ROI order
-
-        def cat(arrays: list[np.ndarray]) -> np.ndarray:
-            return np.concatenate(arrays, axis=1)[:, order]
-
-        x = cat([p[0] for p in parts])
-        y = cat([p[1] for p in parts])
-        m00 = cat([p[2].m00 for p in parts])
-        flags = cat(
-            [
-                quality_flags(st, threshold, p[2], saturation=sat)
-                for st, p in zip(stacks, parts, strict=True)
-            ]
-        )
-        finish(x, y, m00, flags)
-
-    def finish(x: np.ndarray, y: np.ndarray, m00: np.ndarray, flags: np.ndarray) -> None:
-        nonlocal reference
-        if reference is None:
-            reference = np.where(m00[0] > 0, m00[0], np.nan)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            jump = np.abs(m00 / reference - 1.0) > 0.3
-        flags = flags | np.where(jump, SIZE_JUMP, 0)
-        ox = np.array([r.x0 for r in rois], float)
-        oy = np.array([r.y0 for r in rois], float)
-        bad = flags != 0
-        xs.append(np.where(bad, np.nan, x + ox))
-        ys.append(np.where(bad, np.nan, y + oy))
-        ds.append(2.0 * np.sqrt(m00 / np.pi))
-        fl.append(flags)
-        idx.extend(k for k, _ in buf)
+    seen: set[tuple[int, ...]] = set()
+    out = _Collected((roi_table[:, 0].astype(float), roi_table[:, 1].astype(float)))
+    for buf in _chunks(frames, chunk):
+        _check_fit(buf, rois, seen)
+        imgs = [f for _, f in buf]
+        sat = 255 if imgs[0].dtype == np.uint8 else 65535
+        res = _fast_moments(imgs, roi_table, threshold, sat) if method == "binary" else None
+        if res is None:
+            res = _numpy_moments(imgs, rois, groups, threshold, method, sat)
+        out.add([k for k, _ in buf], *res)
         if progress:
             progress(len(buf))
-        buf.clear()
+    if not out.frames:
+        raise TwinError("no frames to track")
+    x, y, d, fl = (np.concatenate([p[i] for p in out.parts]) for i in range(4))
+    return Tracks(np.array(out.frames), np.array([r.marker_id for r in rois]), x, y, d, fl)
 
+
+def _chunks(
+    frames: Iterable[tuple[int, np.ndarray]], size: int
+) -> Iterable[list[tuple[int, np.ndarray]]]:
+    buf: list[tuple[int, np.ndarray]] = []
     for item in frames:
         buf.append(item)
-        if len(buf) >= chunk:
-            flush()
-    flush()
-    if not idx:
-        raise TwinError("no frames to track")
-    return Tracks(
-        np.array(idx),
-        np.array([r.marker_id for r in rois]),
-        np.concatenate(xs),
-        np.concatenate(ys),
-        np.concatenate(ds),
-        np.concatenate(fl),
-    )
+        if len(buf) >= size:
+            yield buf
+            buf = []
+    if buf:
+        yield buf
+
+
+def track_scene_frames(
+    scene: Scene,
+    frames: Iterable[tuple[int, np.ndarray]],
+    rois: list[Roi],
+    *,
+    threshold: float = 10.0,
+    method: str = "binary",
+    progress: Callable[[int], None] | None = None,
+) -> Tracks:
+    """Track a scene's frames the way its markers need: DIC for printed targets (ch. 4),
+    binarised moments (or ``method``) for corner cubes and LEDs."""
+    if all(m.kind == "printed" for m in scene.markers):
+        from twin.tracking.dic import track_dic
+
+        return track_dic(frames, rois)
+    return track(frames, rois, threshold=threshold, method=method, progress=progress)

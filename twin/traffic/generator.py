@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from twin.data.vehicles import VEHICLE_CLASSES
 from twin.scene.models import Scene, Vehicle
-from twin.structure.vehicles import VEHICLE_CLASSES
 
 #: Share of each class in the stream (the thesis: "dominated by small and compact cars
 #: with occasional large trucks"; 6 passes longer than 7.9 m are listed in Table 4.3).

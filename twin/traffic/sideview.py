@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from twin.data.vehicles import VEHICLE_CLASSES
 from twin.scene.models import Vehicle
-from twin.structure.vehicles import VEHICLE_CLASSES
 from twin.traffic.generator import Pedestrian
 
 #: Body heights (m) by class; trucks' cabs and boxes are taller than cars.

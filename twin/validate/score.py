@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from twin.scene.models import Scene
-from twin.structure.simulate import GroundTruth
-from twin.tracking.track import Tracks
-
-AXES = ("lateral", "vertical")
+from twin.structure.truth import GroundTruth
+from twin.tracking.tracks import AXES, Tracks
 
 
 def truth_at_frames(gt: GroundTruth, scene: Scene, frame_index: np.ndarray) -> np.ndarray:

@@ -2,7 +2,7 @@
 offsets that keep marker images apart (Eq. 3.6).
 
 For every candidate (focal length × camera position, the look-at point kept) the planner
-of :mod:`twin.planner` sets the focus and F-number; a candidate whose only problem is
+of :mod:`twin.plan.planner` sets the focus and F-number; a candidate whose only problem is
 overlapping images gets jig offsets proposed by :func:`propose_offsets`. Among the
 candidates with no problem left, the one with the finest mean displacement resolution
 wins (a longer lens or a closer camera, as long as every marker stays in the ROI and in
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.optics.layout import scene_layout
-from twin.planner import F_NUMBERS, Plan, plan
+from twin.plan.planner import F_NUMBERS, Plan, plan
 from twin.scene.models import Scene
 
 #: Dimmest plateau that binarised tracking at θ = 10 DN still reads robustly.

@@ -1,4 +1,4 @@
-"""Render a scene's frame sequence to disk: PNG frames, ground truth and metadata."""
+"""The run folder of ``twin render``: PNG frames, ground truth, scene and ``render.json``."""
 
 from __future__ import annotations
 
@@ -7,19 +7,16 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from types import ModuleType
 
-import cv2
-import numpy as np
-
-from twin.backend import load_mitsuba
 from twin.errors import TwinError
-from twin.fileio import atomic_bytes, atomic_text
-from twin.render.appearance import motion_margin_px, photometric_factor, render_appearances
+from twin.fileio import atomic_text, write_png
+from twin.render.appearance import photometric_factor
 from twin.render.frames import FrameRenderer
+from twin.render.staged import staged_renderer
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
-from twin.structure.simulate import GroundTruth, save_ground_truth, simulate
+from twin.structure.simulate import simulate
+from twin.structure.truth import GroundTruth, save_ground_truth
 
 _WORKER: dict = {}
 
@@ -39,19 +36,6 @@ def parse_frames(spec: str | None, total: int) -> range:
     return range(start, stop)
 
 
-def encode_frame(frame: np.ndarray, suffix: str, name: object) -> bytes:
-    """A frame as image-file bytes (``suffix`` ".png" or ".tiff"); ``name`` for the error."""
-    ok, buf = cv2.imencode(suffix, frame)
-    if not ok:
-        raise TwinError(f"{name}: could not encode the frame")
-    return buf.tobytes()
-
-
-def write_png(path: Path, frame: np.ndarray) -> None:
-    """Write an image atomically (temporary file, then rename)."""
-    atomic_bytes(path, encode_frame(frame, ".png", path))
-
-
 def _init_worker(renderer: FrameRenderer, gt: GroundTruth, folder: str) -> None:
     _WORKER.update(renderer=renderer, gt=gt, folder=Path(folder))
 
@@ -60,50 +44,6 @@ def _fast_frame(k: int) -> int:
     r, gt, folder = _WORKER["renderer"], _WORKER["gt"], _WORKER["folder"]
     write_png(folder / f"frame_{k:06d}.png", r.expose(r.radiance_fast(gt, k), k))
     return k
-
-
-def frame_renderer(
-    mi: ModuleType,
-    scene: Scene,
-    gt: GroundTruth,
-    *,
-    spp: int,
-    seed: int = 0,
-    progress: Callable[[int, int], None] | None = None,
-) -> FrameRenderer:
-    """Render every marker once (crops sized to the record's motion) and return the fast
-    path's frame renderer for ``gt``."""
-    apps = render_appearances(
-        mi,
-        scene,
-        spp=spp,
-        seed=seed,
-        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
-        progress=progress,
-    )
-    return FrameRenderer(scene, apps, seed=seed)
-
-
-def staged_renderer(
-    scene: Scene,
-    gt: GroundTruth,
-    *,
-    spp: int,
-    seed: int = 0,
-    progress: Callable[[str, int, int], None] | None = None,
-) -> tuple[ModuleType, FrameRenderer]:
-    """Mitsuba (``llvm_ad_mono``) and the frame renderer of ``gt``, reporting the
-    appearance renders as the ``"appearances"`` stage of ``progress``."""
-    mi = load_mitsuba("llvm_ad_mono")
-    renderer = frame_renderer(
-        mi,
-        scene,
-        gt,
-        spp=spp,
-        seed=seed,
-        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
-    )
-    return mi, renderer
 
 
 def render_run(

@@ -15,15 +15,19 @@ import numpy as np
 
 from twin.analysis.identify import compare_with_fe, identify_modes
 from twin.backend import load_mitsuba
-from twin.checks import measurability_problems, require_measurable
+from twin.fileio import write_png
+from twin.jobs.track import write_tracks
 from twin.optics.layout import SceneLayout, scene_layout
-from twin.render.run import frame_renderer, write_png
+from twin.plan.checks import measurability_problems, require_measurable
+from twin.render.staged import frame_renderer
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
-from twin.structure.simulate import save_ground_truth, simulate
+from twin.structure.simulate import simulate
+from twin.structure.truth import save_ground_truth
 from twin.tracking.convert import displacements_m
 from twin.tracking.rois import overlapping, rois_from_scene
-from twin.tracking.run import plot_tracked_vs_true, track_scene_frames, write_tracks
+from twin.tracking.track import track_scene_frames
+from twin.validate.plots import plot_tracked_vs_true
 from twin.validate.score import score_tracks
 
 Progress = Callable[[str, int, int], None]
@@ -106,7 +110,7 @@ def run_scene(
     step("analysis", 1, 1)
     views3d, views_note = [], None
     try:  # off-screen OpenGL may be missing on a server: the run goes on without the views
-        from twin.view3d import report_views
+        from twin.report.view3d import report_views
 
         views3d = report_views(scene, model, basis, out)
     except Exception as exc:
@@ -179,7 +183,7 @@ def run_scene(
         summary["problems"].append(views_note)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     error_plot = plot_error_vs_distance(out / "error_vs_distance.png", summary, layout)
-    from twin.report import write_report
+    from twin.report.html import write_report
 
     write_report(
         out,

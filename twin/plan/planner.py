@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.checks import measurability_problems
 from twin.optics.dof import blur_diameter, depth_of_field
 from twin.optics.layout import scene_layout
+from twin.plan.checks import measurability_problems
 from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Scene
 

@@ -1,0 +1,56 @@
+"""A scene's frame renderer, set up in stages: Mitsuba, then every marker rendered once."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from types import ModuleType
+
+from twin.backend import load_mitsuba
+from twin.render.appearance import motion_margin_px, render_appearances
+from twin.render.frames import FrameRenderer
+from twin.scene.models import Scene
+from twin.structure.truth import GroundTruth
+
+
+def frame_renderer(
+    mi: ModuleType,
+    scene: Scene,
+    gt: GroundTruth,
+    *,
+    spp: int,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> FrameRenderer:
+    """Render every marker once (crops sized to the record's motion) and return the fast
+    path's frame renderer for ``gt``."""
+    apps = render_appearances(
+        mi,
+        scene,
+        spp=spp,
+        seed=seed,
+        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
+        progress=progress,
+    )
+    return FrameRenderer(scene, apps, seed=seed)
+
+
+def staged_renderer(
+    scene: Scene,
+    gt: GroundTruth,
+    *,
+    spp: int,
+    seed: int = 0,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> tuple[ModuleType, FrameRenderer]:
+    """Mitsuba (``llvm_ad_mono``) and the frame renderer of ``gt``, reporting the
+    appearance renders as the ``"appearances"`` stage of ``progress``."""
+    mi = load_mitsuba("llvm_ad_mono")
+    renderer = frame_renderer(
+        mi,
+        scene,
+        gt,
+        spp=spp,
+        seed=seed,
+        progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
+    )
+    return mi, renderer
