@@ -22,6 +22,7 @@ from pathlib import Path
 CHILD = textwrap.dedent(
     """
     import json, resource, sys, time
+    from twin.render.params import RenderParams
     from twin.scene import load_scene
     kind, n, out = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     sc = load_scene("dual_side_truss")
@@ -34,10 +35,11 @@ CHILD = textwrap.dedent(
     t0 = time.perf_counter()
     if kind == "dataset":
         from twin.dataset.generate import generate_dataset
-        generate_dataset(sc, out, frames=f"0:{n}", zarr=True, spp=32, progress=progress)
+        params = RenderParams(frames=f"0:{n}", spp=32)
+        generate_dataset(sc, out, params, zarr=True, progress=progress)
     else:
         from twin.jobs.render import render_run
-        render_run(sc, out, frames=f"0:{n}", spp=32, workers=1, progress=progress)
+        render_run(sc, out, RenderParams(spp=32, frames=f"0:{n}"), workers=1, progress=progress)
     total = time.perf_counter() - t0
     fps = (n - times["first"][0]) / (times["last"] - times["first"][1])
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

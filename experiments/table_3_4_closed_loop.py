@@ -18,6 +18,7 @@ from twin.analysis.identify import identify_modes
 from twin.analysis.mac import mac
 from twin.jobs.render import render_run
 from twin.jobs.track import track_run
+from twin.render.params import RenderParams
 from twin.scene import load_scene
 from twin.structure.build import build_model, scene_modes
 from twin.structure.kinematics import marker_shapes
@@ -36,7 +37,7 @@ def main() -> None:
         )
         sc = base.model_copy(update={"structure": st, "load": load})
         with tempfile.TemporaryDirectory() as tmp:
-            render_run(sc, tmp, spp=64, workers=2)
+            render_run(sc, tmp, RenderParams(spp=64), workers=2)
             tracks, _, d_m, _ = track_run(tmp)
         ids = list(tracks.marker_ids)
         moving = [i for i, m in enumerate(sc.markers) if not m.fiducial]
@@ -47,7 +48,7 @@ def main() -> None:
             )
             * 1e3
         )
-        found = identify_modes(data, chans, sc.camera.frame_rate_hz, start_s=0.55)
+        found = identify_modes(data, chans, sc.camera.frame_rate_hz, start_s=0.55).modes
         model = build_model(sc)
         basis = scene_modes(sc, model)
         fe_shapes = marker_shapes(model, basis.shapes, sc.markers)[moving][:, :2, :]
@@ -55,17 +56,17 @@ def main() -> None:
         for kind in ("vertical", "lateral"):
             k = basis.first(kind)
             f_fe = float(basis.frequencies_hz[k])
-            m = min(found, key=lambda e: abs(e["frequency_hz"] - f_fe))
+            m = min(found, key=lambda e: abs(e.frequency_hz - f_fe))
             vec = np.array(
                 [
-                    m["shape"][str(sc.markers[i].id)][ax]
+                    m.shape[str(sc.markers[i].id)][ax]
                     for i in moving
                     for ax in ("lateral", "vertical")
                 ]
             )
             row[f"fe_{kind}_hz"] = round(f_fe, 3)
-            row[f"camera_{kind}_hz"] = round(m["frequency_hz"], 3)
-            row[f"{kind}_error_percent"] = round(100 * (m["frequency_hz"] / f_fe - 1), 3)
+            row[f"camera_{kind}_hz"] = round(m.frequency_hz, 3)
+            row[f"{kind}_error_percent"] = round(100 * (m.frequency_hz / f_fe - 1), 3)
             row[f"{kind}_mac"] = round(mac(vec, fe_shapes[:, :, k].ravel()), 4)
         rows.append(row)
         print(row, flush=True)

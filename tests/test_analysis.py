@@ -94,19 +94,15 @@ def test_truss_modes_from_its_simulated_markers():
     d = gt.marker_displacement_m[:, moving, :2].reshape(len(gt.times_s), -1) * 1e3
     d = d + 2e-4 * rng.standard_normal(d.shape)  # 0.2 µm measurement noise
     chans = [(sc.markers[i].id, ax) for i in moving for ax in ("lateral", "vertical")]
-    found = identify_modes(d, chans, FS, start_s=0.55)
+    found = identify_modes(d, chans, FS, start_s=0.55).modes
     shapes_fe = marker_shapes(model, basis.shapes, sc.markers)[moving][:, :2, :]
     for kind in ("vertical", "lateral"):
         k = basis.first(kind)
         f_fe = basis.frequencies_hz[k]
-        m = min(found, key=lambda e: abs(e["frequency_hz"] - f_fe))
-        assert m["frequency_hz"] == pytest.approx(f_fe, rel=0.01), kind
+        m = min(found, key=lambda e: abs(e.frequency_hz - f_fe))
+        assert m.frequency_hz == pytest.approx(f_fe, rel=0.01), kind
         vec = np.array(
-            [
-                m["shape"][str(sc.markers[i].id)][ax]
-                for i in moving
-                for ax in ("lateral", "vertical")
-            ]
+            [m.shape[str(sc.markers[i].id)][ax] for i in moving for ax in ("lateral", "vertical")]
         )
         assert mac(vec, shapes_fe[:, :, k].ravel()) >= 0.95, kind
 
@@ -208,11 +204,12 @@ def test_torsion_and_fe_comparison():
     found = identify_modes(
         d + 2e-4 * np.random.default_rng(0).standard_normal(d.shape), chans, FS, start_s=0.55
     )
-    compare_with_fe(found, sc)
+    compared = compare_with_fe(found.modes, sc)
+    assert all(m.mac is None for m in found.modes)  # the input is left as it was
     first = min(
-        found, key=lambda m: abs(m["frequency_hz"] - basis.frequencies_hz[basis.first("vertical")])
+        compared, key=lambda m: abs(m.frequency_hz - basis.frequencies_hz[basis.first("vertical")])
     )
-    assert first["fe_kind"] == "vertical" and first["mac"] > 0.95
+    assert first.fe_kind == "vertical" and first.mac > 0.95
 
 
 def test_field_plots_and_deflection_events(cli, tmp_path):

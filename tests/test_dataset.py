@@ -13,6 +13,7 @@ import pytest
 import twin.dataset as td
 from twin.dataset.generate import generate_dataset
 from twin.dataset.truth import truth_arrays
+from twin.render.params import RenderParams
 from twin.scene import load_scene
 from twin.structure.simulate import simulate
 from twin.tracking.centroid import binary_moments, weighted_centroid
@@ -31,7 +32,7 @@ def scene():
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory, scene):
     out = tmp_path_factory.mktemp("ds") / "ds"
-    generate_dataset(scene, out, frames=FRAMES, zarr=True, spp=16, chunk=4)
+    generate_dataset(scene, out, RenderParams(frames=FRAMES, spp=16), zarr=True, chunk=4)
     return out
 
 
@@ -123,18 +124,23 @@ def test_interrupted_generation_resumes_to_the_same_bytes(tmp_path, scene, datas
 
     with pytest.raises(KeyboardInterrupt):
         generate_dataset(
-            scene, out, frames=FRAMES, zarr=True, spp=16, chunk=4, progress=stop_after_five
+            scene,
+            out,
+            RenderParams(frames=FRAMES, spp=16),
+            zarr=True,
+            chunk=4,
+            progress=stop_after_five,
         )
     assert not (out / "manifest.json").exists()  # an unfinished dataset has no manifest
     assert not any(p.name.endswith(".tmp") for p in out.rglob("*"))
     journal = (out / ".journal").read_text().split()
     assert journal.count("-") == 1  # one batch of four frames (and its Zarr chunk) done
-    res = generate_dataset(scene, out, frames=FRAMES, zarr=True, spp=16, chunk=4)
+    res = generate_dataset(scene, out, RenderParams(frames=FRAMES, spp=16), zarr=True, chunk=4)
     assert res["status"] == "resumed" and res["frames"] == 8
     a = json.loads((out / "manifest.json").read_text())["files"]
     b = json.loads((dataset / "manifest.json").read_text())["files"]
     assert a == b
-    again = generate_dataset(scene, out, frames=FRAMES, zarr=True, spp=16, chunk=4)
+    again = generate_dataset(scene, out, RenderParams(frames=FRAMES, spp=16), zarr=True, chunk=4)
     assert again["status"] == "complete" and again["frames"] == 0
 
 
@@ -182,7 +188,7 @@ def test_bad_input_one_line(tmp_path, dataset, cli):
 
 def test_tiff16(tmp_path, scene):
     out = tmp_path / "t16"
-    generate_dataset(scene, out, frames="118:120", fmt="tiff16", spp=16)
+    generate_dataset(scene, out, RenderParams(frames="118:120", spp=16), fmt="tiff16")
     img = cv2.imread(str(out / "frames/frame_000119.tiff"), cv2.IMREAD_UNCHANGED)
     assert img.dtype == np.uint16 and img.shape == (1000, 128)
     assert img.max() > 255 * 64  # a 16-bit read-out of markers that peak near 200 DN at 8 bits

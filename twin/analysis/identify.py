@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import csv
 import os
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from twin.analysis.ssi import Mode, ssi_cov
+from twin.analysis.ssi import Pole, ssi_cov
 from twin.errors import TwinError
 from twin.scene.models import Scene
 
@@ -43,6 +44,56 @@ def read_tracks(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[tuple[in
     return data, chans, unit
 
 
+@dataclass(frozen=True)
+class IdentifiedMode:
+    """One mode identified from measured displacements.
+
+    ``shape`` maps marker id (as a string) → axis → component, normalised to a largest
+    magnitude of 1. The ``fe_*`` fields and ``mac`` are set by :func:`compare_with_fe`.
+    """
+
+    frequency_hz: float
+    damping_ratio: float
+    direction: str
+    stable_poles: int
+    shape: dict[str, dict[str, float]]
+    fe_frequency_hz: float | None = None
+    fe_kind: str | None = None
+    mac: float | None = None
+
+    def to_dict(self) -> dict:
+        """Plain mapping for JSON."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What :func:`identify_modes` found: the modes and the stabilisation diagram."""
+
+    modes: list[IdentifiedMode]
+    poles: list[list[Pole]]
+
+
+def _fill_gaps(data: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """Channels with > 90 % valid samples and some motion, their few gaps (lost markers)
+    filled linearly; returns the filled array and the kept channel indices."""
+    y = np.asarray(data, float)
+    keep = [
+        j
+        for j in range(y.shape[1])
+        if np.isfinite(y[:, j]).sum() > 0.9 * len(y) and np.nanstd(y[:, j]) > 0
+    ]
+    if not keep:
+        raise TwinError("no channel has enough valid samples to analyse")
+    y = y[:, keep].copy()
+    t = np.arange(len(y))
+    for j in range(y.shape[1]):
+        bad = ~np.isfinite(y[:, j])
+        if bad.any():
+            y[bad, j] = np.interp(t[bad], t[~bad], y[~bad, j])
+    return y, keep
+
+
 def identify_modes(
     data: np.ndarray,
     channels: list[tuple[int, str]],
@@ -51,29 +102,31 @@ def identify_modes(
     start_s: float = 0.0,
     block_rows: int = 40,
     max_order: int = 60,
-    diagram: list | None = None,
-) -> list[dict]:
-    """SSI-cov modes of the channels (NaN gaps filled by interpolation), each with its
-    direction (the axis carrying most of the shape's energy) and its shape per marker.
-    Pass a list as ``diagram`` to receive the stabilisation diagram's poles."""
-    y = np.asarray(data, float)[round(start_s * fs_hz) :]
-    keep = [
-        j
-        for j in range(y.shape[1])
-        if np.isfinite(y[:, j]).sum() > 0.9 * len(y) and np.nanstd(y[:, j]) > 0
-    ]
-    if len(keep) < 1:
-        raise TwinError("no channel has enough valid samples to analyse")
-    y = y[:, keep]
-    t = np.arange(len(y))
-    for j in range(y.shape[1]):  # fill the few gaps (lost markers) linearly
-        bad = ~np.isfinite(y[:, j])
-        if bad.any():
-            y[bad, j] = np.interp(t[bad], t[~bad], y[~bad, j])
+) -> Identification:
+    """SSI-cov modes of the channels (NaN gaps filled by interpolation).
+
+    Parameters
+    ----------
+    data : (samples, channels) ndarray
+        Displacements, one column per (marker, axis) channel.
+    channels : list of (int, str)
+        Marker id and axis (``"lateral"``/``"vertical"``) of each column.
+    fs_hz : float
+        Sample rate.
+    start_s : float
+        Seconds skipped at the start (e.g. the tap itself).
+    block_rows, max_order : int
+        SSI-cov block rows and largest model order (:func:`twin.analysis.ssi.ssi_cov`).
+
+    Returns
+    -------
+    Identification
+        Each mode with its direction (the axis carrying most of the shape's energy) and
+        its shape per marker; the stabilisation diagram's poles.
+    """
+    y, keep = _fill_gaps(np.asarray(data, float)[round(start_s * fs_hz) :])
     scale = y.std(axis=0)
     modes, poles = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
-    if diagram is not None:  # the stabilisation diagram, for plots
-        diagram.extend(poles)
     chans = [channels[j] for j in keep]
     out = []
     for m in modes:
@@ -82,21 +135,22 @@ def identify_modes(
             axis: float(sum(shape[i] ** 2 for i, c in enumerate(chans) if c[1] == axis))
             for axis in ("lateral", "vertical")
         }
-        entry: dict = {
-            "frequency_hz": m.frequency_hz,
-            "damping_ratio": m.damping_ratio,
-            "direction": max(energy, key=energy.get),
-            "stable_poles": m.poles,
-            "shape": {},
-        }
-        norm = np.abs(shape).max()
-        for (marker, axis), v in zip(chans, shape / norm, strict=True):
-            entry["shape"].setdefault(str(marker), {})[axis] = float(v)
-        out.append(entry)
-    return out
+        per_marker: dict[str, dict[str, float]] = {}
+        for (marker, axis), v in zip(chans, shape / np.abs(shape).max(), strict=True):
+            per_marker.setdefault(str(marker), {})[axis] = float(v)
+        out.append(
+            IdentifiedMode(
+                frequency_hz=m.frequency_hz,
+                damping_ratio=m.damping_ratio,
+                direction=max(energy, key=energy.get),
+                stable_poles=m.poles,
+                shape=per_marker,
+            )
+        )
+    return Identification(out, poles)
 
 
-__all__ = ["Mode", "identify_modes", "read_tracks"]
+__all__ = ["Identification", "IdentifiedMode", "identify_modes", "read_tracks"]
 
 
 def torsion_channels(
@@ -123,9 +177,9 @@ def torsion_channels(
     return (np.stack(cols, axis=1) if cols else np.empty((len(data), 0))), names
 
 
-def compare_with_fe(modes: list[dict], scene: Scene) -> None:
-    """Add the nearest FE mode's frequency, kind and the MAC of the marker shapes to each
-    identified mode (in place)."""
+def compare_with_fe(modes: list[IdentifiedMode], scene: Scene) -> list[IdentifiedMode]:
+    """Each identified mode with the nearest FE mode's frequency and kind and the MAC of
+    the marker shapes (the FE mode maximising MAC − |f_FE / f − 1|)."""
     from twin.analysis.mac import mac
     from twin.structure.build import build_model, scene_modes
     from twin.structure.kinematics import marker_shapes
@@ -134,21 +188,82 @@ def compare_with_fe(modes: list[dict], scene: Scene) -> None:
     basis = scene_modes(scene, model)
     fe = marker_shapes(model, basis.shapes, scene.markers)  # (markers, 3, modes)
     index = {m.id: i for i, m in enumerate(scene.markers)}
+    out = []
     for entry in modes:
-        ids = [int(k) for k in entry["shape"]]
         vec, ref_rows = [], []
-        for mid in ids:
+        for mid, comps in entry.shape.items():
             for a, axis in enumerate(("lateral", "vertical")):
-                if axis in entry["shape"][str(mid)]:
-                    vec.append(entry["shape"][str(mid)][axis])
-                    ref_rows.append((index[mid], a))
+                if axis in comps:
+                    vec.append(comps[axis])
+                    ref_rows.append((index[int(mid)], a))
+        measured = np.array(vec)
+
+        def fe_mac(k: int, measured: np.ndarray = measured, rows: list = ref_rows) -> float:
+            return mac(measured, np.array([fe[i, a, k] for i, a in rows]))
+
         best = max(
             range(len(basis.kinds)),
-            key=lambda k: (
-                mac(np.array(vec), np.array([fe[i, a, k] for i, a in ref_rows]))
-                - abs(basis.frequencies_hz[k] / entry["frequency_hz"] - 1)
-            ),
+            key=lambda k, f=entry.frequency_hz: fe_mac(k) - abs(basis.frequencies_hz[k] / f - 1),
         )
-        entry["fe_frequency_hz"] = float(basis.frequencies_hz[best])
-        entry["fe_kind"] = basis.kinds[best]
-        entry["mac"] = mac(np.array(vec), np.array([fe[i, a, best] for i, a in ref_rows]))
+        out.append(
+            replace(
+                entry,
+                fe_frequency_hz=float(basis.frequencies_hz[best]),
+                fe_kind=basis.kinds[best],
+                mac=float(fe_mac(best)),
+            )
+        )
+    return out
+
+
+#: A twist below this fraction of the vertical motion's spread is measurement noise (a
+#: symmetric tap excites no torsion): no torsion channels are analysed then.
+TWIST_NOISE_FRACTION = 0.05
+#: Half the deck width (m) assumed for the twist's size when the scene has no structure.
+DEFAULT_HALF_WIDTH_M = 0.15
+
+
+def significant_torsion(
+    data: np.ndarray, channels: list[tuple[int, str]], scene: Scene
+) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """:func:`torsion_channels`, or none when the twist (times half the deck width) is
+    below ``TWIST_NOISE_FRACTION`` of the vertical motion's spread."""
+    twist, names = torsion_channels(data, channels, scene)
+    vert = [j for j, c in enumerate(channels) if c[1] == "vertical"]
+    if not names or not vert:
+        return twist, names
+    half = 0.5 * scene.structure.width_m if scene.structure else DEFAULT_HALF_WIDTH_M
+    if np.nanstd(twist * half) < TWIST_NOISE_FRACTION * np.nanstd(data[:, vert]):
+        return twist[:, :0], []
+    return twist, names
+
+
+def analyse_tracks(
+    data: np.ndarray,
+    channels: list[tuple[int, str]],
+    fs_hz: float,
+    *,
+    scene: Scene | None = None,
+    start_s: float = 0.0,
+    block_rows: int = 40,
+    max_order: int = 60,
+) -> tuple[Identification, int]:
+    """Modes of a tracks table; with its scene, compared with the FE model and joined by
+    the torsion modes of a dual-side layout's twist channels.
+
+    Returns
+    -------
+    Identification, int
+        The modes (sorted by frequency) with the stabilisation diagram of the marker
+        channels, and the number of torsion channels analysed.
+    """
+    opts = {"start_s": start_s, "block_rows": block_rows, "max_order": max_order}
+    found = identify_modes(data, channels, fs_hz, **opts)
+    if scene is None:
+        return found, 0
+    modes = compare_with_fe(found.modes, scene)
+    twist, names = significant_torsion(data, channels, scene)
+    if names:
+        tor = identify_modes(twist, names, fs_hz, **opts).modes
+        modes += [replace(m, direction="torsion") for m in tor]
+    return Identification(sorted(modes, key=lambda m: m.frequency_hz), found.poles), len(names)

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.analysis.identify import IdentifiedMode
 from twin.analysis.spectra import amplitude_spectrum, pick_peaks
 from twin.analysis.ssi import Pole
+from twin.fileio import save_figure
 
 
 def save_plots(
@@ -15,18 +17,16 @@ def save_plots(
     data: np.ndarray,
     channels: list[tuple[int, str]],
     fs_hz: float,
-    modes: list[dict],
+    modes: list[IdentifiedMode],
     poles: list[list[Pole]],
 ) -> list[Path]:
     """Write spectra.png, stabilisation.png and mode_shapes.png into ``out_dir``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig = Figure(figsize=(9, 6))
+    axes = fig.subplots(2, 1, sharex=True)
     for ax, axis in zip(axes, ("lateral", "vertical"), strict=True):
         cols = [j for j, c in enumerate(channels) if c[1] == axis]
         if not cols:
@@ -44,44 +44,42 @@ def save_plots(
     axes[-1].set_xlabel("frequency (Hz)")
     axes[0].set_title("mean amplitude spectrum of all markers, with half-power damping")
     files.append(out_dir / "spectra.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, files[-1])
 
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig = Figure(figsize=(9, 5))
+
+    ax = fig.subplots()
     for ps in poles:
         st = [p for p in ps if p.stable]
         un = [p for p in ps if not p.stable]
         ax.plot([p.frequency_hz for p in un], [p.order for p in un], "x", color="0.7", ms=3)
         ax.plot([p.frequency_hz for p in st], [p.order for p in st], "o", color="C0", ms=3)
     for m in modes:
-        ax.axvline(m["frequency_hz"], color="C3", lw=0.6)
+        ax.axvline(m.frequency_hz, color="C3", lw=0.6)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("model order")
     ax.set_title("SSI-cov stabilisation diagram (o stable, x unstable, | identified)")
     files.append(out_dir / "stabilisation.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, files[-1])
 
-    fig, axes = plt.subplots(
-        len(modes) or 1, 1, figsize=(8, 1.8 * max(1, len(modes))), squeeze=False
-    )
+    fig = Figure(figsize=(8, 1.8 * max(1, len(modes))))
+    axes = fig.subplots(len(modes) or 1, 1, squeeze=False)
     for ax, m in zip(axes[:, 0], modes, strict=False):
-        markers = sorted(m["shape"], key=int)
+        markers = sorted(m.shape, key=int)
         for axis, style in (("lateral", "s-"), ("vertical", "o-")):
             ax.plot(
                 [int(k) for k in markers],
-                [m["shape"][k].get(axis, np.nan) for k in markers],
+                [m.shape[k].get(axis, np.nan) for k in markers],
                 style,
                 ms=3,
                 label=axis,
             )
-        ax.set_ylabel(f"{m['frequency_hz']:.2f} Hz")
+        ax.set_ylabel(f"{m.frequency_hz:.2f} Hz")
         ax.axhline(0, color="0.5", lw=0.5)
     axes[0, 0].legend(fontsize=7)
     axes[-1, 0].set_xlabel("marker")
     files.append(out_dir / "mode_shapes.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, files[-1])
     return files
 
 
@@ -95,10 +93,7 @@ def save_field_plots(
     """spectrogram.png of the most moving vertical channel and, with a scene, the
     differential displacement (Eq. 4.2) between the markers nearest mid-span and a
     support against the Table 4.1 limits (deflection.png). Returns files and events."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from twin.analysis.field import (
         deflection_events,
@@ -113,14 +108,14 @@ def save_field_plots(
         return files, events
     j = max(vert, key=lambda k: np.nanstd(data[:, k]))
     f, t, s = displacement_spectrogram(data[:, j], fs_hz)
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig = Figure(figsize=(9, 3.5))
+    ax = fig.subplots()
     ax.pcolormesh(t, f, s, shading="auto")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(f"spectrogram of marker {channels[j][0]} (vertical; 128-sample bins, 33 ms step)")
     files.append(out_dir / "spectrogram.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, files[-1])
     if scene is None or scene.structure is None:
         return files, events
     st = scene.structure
@@ -140,7 +135,8 @@ def save_field_plots(
                 "passes": e.passes,
             }
         )
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig = Figure(figsize=(9, 3.5))
+    ax = fig.subplots()
     tt = np.arange(len(d)) / fs_hz
     ax.plot(tt, d * 1e3, lw=0.8, label=f"D = S{mid_id} − S{sup_id} (Eq. 4.2)")
     for n, style in ((800, "--"), (1000, ":")):
@@ -149,6 +145,5 @@ def save_field_plots(
     ax.set_ylabel("differential displacement (mm)")
     ax.legend(fontsize=7)
     files.append(out_dir / "deflection.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, files[-1])
     return files, events

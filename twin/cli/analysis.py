@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 import typer
 from rich.table import Table
 
 from twin.cli.common import console, print_json, require
+
+if TYPE_CHECKING:
+    from twin.analysis.identify import Identification, IdentifiedMode
+    from twin.scene.models import Scene
 
 
 def analyze_command(
@@ -33,78 +37,68 @@ def analyze_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ) -> None:
     """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles)."""
-    from twin.analysis.identify import identify_modes, read_tracks
+    from twin.analysis.identify import analyse_tracks, read_tracks
 
     require(fs > 0, "--fs", f"must be > 0 (got {fs:g})")
     require(block_rows >= 2, "--block-rows", f"must be >= 2 (got {block_rows})")
     require(max_order >= 2, "--max-order", f"must be >= 2 (got {max_order})")
     data, chans, unit = read_tracks(tracks)
-    sc, names, twist = None, [], None
+    sc = None
     if scene is not None:
-        from twin.analysis.identify import torsion_channels
         from twin.scene.io import load_scene
 
         sc = load_scene(scene)
-        twist, names = torsion_channels(data, chans, sc)
-        vert = [j for j, c in enumerate(chans) if c[1] == "vertical"]
-        if names and vert:
-            # skip a twist that is only measurement noise (e.g. a symmetric tap)
-            half_width = 0.5 * sc.structure.width_m if sc.structure else 0.15
-            if np.nanstd(twist * half_width) < 0.05 * np.nanstd(data[:, vert]):
-                names = []
-        if names:
-            console.print(
-                f"{len(names)} torsion channels from the two sides"
-            ) if not as_json else None
-    diagram: list = []
-    modes = identify_modes(
-        data,
-        chans,
-        fs,
-        start_s=start,
-        block_rows=block_rows,
-        max_order=max_order,
-        diagram=diagram,
+    found, n_torsion = analyse_tracks(
+        data, chans, fs, scene=sc, start_s=start, block_rows=block_rows, max_order=max_order
     )
-    if sc is not None:
-        from twin.analysis.identify import compare_with_fe
-
-        compare_with_fe(modes, sc)
-        if names:
-            tor = identify_modes(
-                twist, names, fs, start_s=start, block_rows=block_rows, max_order=max_order
-            )
-            for m in tor:
-                m["direction"] = "torsion"
-            modes = sorted(modes + tor, key=lambda m: m["frequency_hz"])
+    if n_torsion and not as_json:
+        console.print(f"{n_torsion} torsion channels from the two sides")
     if plots is not None:
-        from twin.analysis.plots import save_field_plots, save_plots
-
-        written = save_plots(plots, data[round(start * fs) :], chans, fs, modes, diagram)
-        more, events = save_field_plots(plots, data, chans, fs, sc)
-        written += more
-        if not as_json:
-            console.print("wrote " + ", ".join(str(f) for f in written))
-            for e in events:
-                verdict = "pass" if e["passes"] else "FAIL"
-                console.print(
-                    f"event at {e['time_s']:.1f} s: {e['peak_mm']:.3f} mm against "
-                    f"{e['limit_mm']:.1f} mm (span/800): {verdict}"
-                )
+        _write_plots(plots, data, chans, fs, start, found, sc, quiet=as_json)
     if as_json:
-        print_json(modes)
+        print_json([m.to_dict() for m in found.modes])
         return
-    table = Table(title=f"{tracks}: {len(chans)} channels ({unit}), SSI-cov")
+    _print_modes(found.modes, f"{tracks}: {len(chans)} channels ({unit}), SSI-cov")
+
+
+def _write_plots(
+    folder: Path,
+    data: np.ndarray,
+    chans: list[tuple[int, str]],
+    fs: float,
+    start: float,
+    found: Identification,
+    scene: Scene | None,
+    *,
+    quiet: bool,
+) -> None:
+    from twin.analysis.plots import save_field_plots, save_plots
+
+    written = save_plots(folder, data[round(start * fs) :], chans, fs, found.modes, found.poles)
+    more, events = save_field_plots(folder, data, chans, fs, scene)
+    if quiet:
+        return
+    console.print("wrote " + ", ".join(str(f) for f in [*written, *more]))
+    for e in events:
+        verdict = "pass" if e["passes"] else "FAIL"
+        console.print(
+            f"event at {e['time_s']:.1f} s: {e['peak_mm']:.3f} mm against "
+            f"{e['limit_mm']:.1f} mm (span/800): {verdict}"
+        )
+
+
+def _print_modes(modes: list[IdentifiedMode], title: str) -> None:
+    table = Table(title=title)
     for col in ("mode", "frequency Hz", "damping", "direction", "stable poles", "FE Hz", "MAC"):
         table.add_column(col, justify="right")
     for i, m in enumerate(modes, 1):
         table.add_row(
             str(i),
-            f"{m['frequency_hz']:.3f}",
-            f"{m['damping_ratio']:.4f}",
-            m["direction"],
-            str(m["stable_poles"]),
-            f"{m['fe_frequency_hz']:.3f}" if "fe_frequency_hz" in m else "-",
-            f"{m['mac']:.3f}" if "mac" in m else "-",
+            f"{m.frequency_hz:.3f}",
+            f"{m.damping_ratio:.4f}",
+            m.direction,
+            str(m.stable_poles),
+            f"{m.fe_frequency_hz:.3f}" if m.fe_frequency_hz is not None else "-",
+            f"{m.mac:.3f}" if m.mac is not None else "-",
         )
     console.print(table)

@@ -91,13 +91,10 @@ def stage_progress(prefix: str = "") -> Iterator[Callable[[str, int, int], None]
         yield progress
 
 
-#: Below this many samples per pixel a blurred edge is quantised in steps of ~1/spp of
-#: the plateau, which hides the sensor-noise flicker at the threshold (docs/rendering.md).
-ACCURATE_SPP = 64
-
-
 def note_low_spp(spp: int) -> None:
     """Say (on stderr) when ``spp`` is too low for accuracy figures."""
+    from twin.render.params import ACCURATE_SPP
+
     if spp < ACCURATE_SPP:
         err_console.print(
             f"[yellow]note:[/] --spp {spp} < {ACCURATE_SPP}: the rendered edges are quantised in "

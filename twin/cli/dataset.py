@@ -13,7 +13,6 @@ from twin.cli.common import (
     console,
     note_low_spp,
     print_json,
-    require,
     stage_progress,
 )
 from twin.errors import TwinError
@@ -48,21 +47,19 @@ def generate_command(
     scene, seeds, versions and a manifest of checksums. Rerunning an interrupted
     generation resumes it; rerunning a finished one does nothing."""
     from twin.dataset.generate import generate_dataset
+    from twin.render.params import RenderParams
     from twin.scene.io import load_scene
 
-    require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+    params = RenderParams.from_options(spp=spp, seed=seed, mode=mode, frames=frames)
     note_low_spp(spp)
     sc = load_scene(scene)
     with about_scene(scene), stage_progress("dataset: ") as progress:
         res = generate_dataset(
             sc,
             out,
-            frames=frames,
+            params,
             fmt=fmt,
             zarr=zarr,
-            mode=mode,
-            spp=spp,
-            seed=seed,
             chunk=chunk,
             overwrite=overwrite,
             progress=progress,

@@ -55,6 +55,7 @@ def run_command(
         typer.Option("--out", help="Run the whole twin and write everything here."),
     ] = None,
     spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of the renders.")] = 64,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
     sample_every: Annotated[
         int, typer.Option("--sample-every", help="Keep every N-th frame as PNG.")
     ] = 100,
@@ -77,18 +78,20 @@ def run_command(
     if out is not None:
         from twin.cli.common import about_scene, note_low_spp, require, stage_progress
         from twin.jobs.main import run_scene
+        from twin.render.params import RenderParams
 
-        require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+        params = RenderParams.from_options(spp=spp, seed=seed)
         note_low_spp(spp)
         require(sample_every >= 1, "--sample-every", f"must be >= 1 (got {sample_every})")
         with about_scene(scene), stage_progress() as progress:
             summary = run_scene(
-                sc, out, spp=spp, sample_every=sample_every, progress=progress, force=force
+                sc, out, params, sample_every=sample_every, progress=progress, force=force
             )
-        worst = max((m["rmse_mm"] or 0.0) for m in summary["markers"])
+        worst = summary.worst_rmse_mm()
+        worst_text = f"{worst:.4f} mm" if worst is not None else "none (no valid sample)"
         console.print(
-            f"{summary['frames']} frames; worst marker RMSE {worst:.4f} mm; "
-            f"{len(summary['modes'])} modes identified; report: {out / 'report.html'}"
+            f"{summary.frames} frames; worst marker RMSE {worst_text}; "
+            f"{len(summary.modes)} modes identified; report: {out / 'report.html'}"
         )
         return
     layout = scene_layout(sc)

@@ -21,7 +21,7 @@ def render_command(
     mode: Annotated[
         str, typer.Option("--mode", help="fast (render once, move exactly) or full (render all).")
     ] = "fast",
-    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 128,
+    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 64,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes for the fast path.")] = min(
         2, os.cpu_count() or 1
@@ -34,22 +34,14 @@ def render_command(
     positions, photometric factors, expected peak DN of every marker).
     """
     from twin.jobs.render import render_run
+    from twin.render.params import RenderParams
 
-    require(spp >= 1, "--spp", f"must be >= 1 (got {spp})")
+    params = RenderParams.from_options(spp=spp, seed=seed, mode=mode, frames=frames)
     note_low_spp(spp)
     require(workers >= 1, "--workers", f"must be >= 1 (got {workers})")
     sc = load_scene(scene)
     with about_scene(scene), stage_progress("render: ") as progress:
-        meta = render_run(
-            sc,
-            out,
-            frames=frames,
-            mode=mode,
-            spp=spp,
-            seed=seed,
-            workers=workers,
-            progress=progress,
-        )
+        meta = render_run(sc, out, params, workers=workers, progress=progress)
     peaks = [m["peak_mean_dn"] for m in meta["markers"]]
     console.print(
         f"wrote {meta['frames'][1] - meta['frames'][0]} frames ({mode}, {spp} spp) to "

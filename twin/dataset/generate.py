@@ -24,8 +24,10 @@ import os
 import shutil
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -41,9 +43,15 @@ from twin.dataset.manifest import (
 )
 from twin.dataset.truth import truth_arrays, truth_dataset, truth_table
 from twin.errors import TwinError
-from twin.fileio import atomic_bytes, atomic_text, atomic_write
+from twin.fileio import atomic_bytes, atomic_text, atomic_write, encode_frame
+from twin.jobs.render import parse_frames, render_metadata
+from twin.render.frames import FrameRenderer
+from twin.render.params import RenderParams
+from twin.render.staged import staged_renderer
 from twin.scene.io import save_scene, scene_to_toml
 from twin.scene.models import Scene
+from twin.structure.simulate import simulate
+from twin.structure.truth import GroundTruth, save_ground_truth
 
 FORMATS = ("png", "tiff16")
 PACKAGES = ("numpy", "scipy", "mitsuba", "drjit", "opencv-python-headless", "xarray", "zarr")
@@ -71,8 +79,40 @@ def dataset_scene(scene: Scene, fmt: str) -> Scene:
     return scene
 
 
+#: What a dataset folder holds besides other people's files: ``--overwrite`` removes these
+#: and nothing else.
+DATASET_ENTRIES = (
+    "frames",
+    "frames.zarr",
+    "truth.nc",
+    "truth.zarr",
+    "truth.parquet",
+    "truth.csv",
+    "ground_truth.npz",
+    "markers.csv",
+    "modes.json",
+    "render.json",
+    "scene.toml",
+    INFO,
+    MANIFEST,
+    JOURNAL,
+)
+
+
+def _remove_dataset(out: Path) -> None:
+    """Remove a dataset's own files from ``out`` (never anything else in the folder)."""
+    for name in DATASET_ENTRIES:
+        p = out / name
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink(missing_ok=True)
+
+
 def _prepare(out: Path, config: dict, overwrite: bool) -> bool:
     """Check DIR against the settings; returns True when the dataset is already complete."""
+    if out.exists() and not out.is_dir():
+        raise TwinError(f"{out}: is a file, not a folder")
     info = out / INFO
     if info.exists():
         try:
@@ -87,10 +127,12 @@ def _prepare(out: Path, config: dict, overwrite: bool) -> bool:
                 f"{out}: holds a dataset made with other settings ({', '.join(diff)}): "
                 "use another folder, or --overwrite to replace it"
             )
-    elif out.exists() and any(out.iterdir()) and not overwrite:
-        raise TwinError(f"{out}: exists and is not a twin dataset: use an empty folder")
-    if overwrite and out.exists():
-        shutil.rmtree(out)
+        _remove_dataset(out)
+    elif out.exists() and any(out.iterdir()):
+        raise TwinError(
+            f"{out}: exists and is not a twin dataset (no {INFO}): use an empty folder "
+            "(--overwrite replaces only a dataset, never other files)"
+        )
     return False
 
 
@@ -102,7 +144,7 @@ def _zarr_frames(out: Path, shape: tuple[int, int, int], dtype: np.dtype, chunk:
         arr = zarr.open_array(path, mode="r+")
         if arr.shape == shape and arr.dtype == dtype:
             return arr, False
-    except Exception:  # missing or torn metadata: start the store again
+    except (OSError, ValueError, KeyError, TypeError):  # missing or torn metadata: start again
         pass
     shutil.rmtree(path, ignore_errors=True)
     from numcodecs import Blosc
@@ -120,71 +162,8 @@ def _zarr_frames(out: Path, shape: tuple[int, int, int], dtype: np.dtype, chunk:
     return arr, True
 
 
-def generate_dataset(
-    scene: Scene,
-    out_dir: str | os.PathLike[str],
-    *,
-    frames: str | None = None,
-    fmt: str = "png",
-    zarr: bool = False,
-    mode: str = "fast",
-    spp: int = 64,
-    seed: int = 0,
-    chunk: int = 16,
-    overwrite: bool = False,
-    progress: Progress | None = None,
-) -> dict:
-    """Write (or resume, or confirm) a dataset of ``scene`` in ``out_dir``.
-
-    Returns
-    -------
-    dict
-        ``status`` ("written", "resumed" or "complete"), ``frames`` written now,
-        ``frames_total``, ``files`` in the manifest and ``path``.
-    """
-    from twin.fileio import encode_frame
-    from twin.jobs.render import parse_frames, render_metadata
-    from twin.render.staged import staged_renderer
-    from twin.structure.simulate import simulate
-    from twin.structure.truth import save_ground_truth
-
-    if fmt not in FORMATS:
-        raise TwinError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
-    if mode not in ("fast", "full"):
-        raise TwinError(f"--mode: {mode!r} is not 'fast' or 'full'")
-    if chunk < 1:
-        raise TwinError(f"--chunk: must be >= 1 (got {chunk})")
-    out = Path(out_dir)
-    scene = dataset_scene(scene, fmt)
-    config = {
-        "scene_sha256": hashlib.sha256(scene_to_toml(scene).encode()).hexdigest(),
-        "frames": frames,
-        "format": fmt,
-        "zarr": zarr,
-        "mode": mode,
-        "spp": spp,
-        "seed": seed,
-        "chunk": chunk,
-    }
-    if _prepare(out, config, overwrite):
-        n = len(json.loads((out / MANIFEST).read_text())["files"])
-        return {"status": "complete", "frames": 0, "files": n, "path": str(out)}
-    gt, _, _ = simulate(scene)
-    indices = parse_frames(frames, len(gt.times_s))  # before anything is written
-    out.mkdir(parents=True, exist_ok=True)
-    (out / MANIFEST).unlink(missing_ok=True)
-    journal = Journal.read(out)
-    resumed = bool(journal.entries)
-    info = {
-        "format_version": FORMAT_VERSION,
-        "kind": "twin dataset",
-        "config": config,
-        "seeds": {"monte_carlo_and_noise": seed, "load": getattr(scene.load, "seed", None)},
-        "versions": package_versions(),
-    }
-    atomic_text(out / INFO, json.dumps(info, indent=2))
-    save_scene(scene, out / "scene.toml")
-    idx = np.asarray(indices)
+def _write_truth(out: Path, gt: GroundTruth, scene: Scene, idx: np.ndarray, zarr: bool) -> None:
+    """The ground truth in every layout: npz/csv/json, NetCDF, Parquet, CSV (and Zarr)."""
     save_ground_truth(gt, out)
     arrays = truth_arrays(gt, scene, idx)  # projected once, written in three layouts
     tds = truth_dataset(gt, scene, arrays)
@@ -204,79 +183,192 @@ def generate_dataset(
         shutil.rmtree(out / "truth.zarr", ignore_errors=True)
         tds.to_zarr(out / "truth.zarr", mode="w", zarr_format=2, consolidated=True)
 
+
+@dataclass
+class _BatchWriter:
+    """Writes rendered batches (frame files and Zarr chunks) and journals each batch
+    once all its pieces are on disk."""
+
+    out: Path
+    fmt: str
+    batches: list[range]
+    chunk: int
+    journal: Journal
+    arr: object | None
+    total: int
+    done: int
+    progress: Progress | None
+
+    def finished(self, b: int) -> bool:
+        names = all(self.journal.done(self.out, frame_name(k, self.fmt)) for k in self.batches[b])
+        return names and (self.arr is None or f"@zarr/{b}" in self.journal.entries)
+
+    def write_files(self, b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
+        records = []
+        for k, frame in zip(self.batches[b], stack, strict=True):
+            rel = frame_name(k, self.fmt)
+            data = encode_frame(frame, ".png" if self.fmt == "png" else ".tiff", rel)
+            atomic_bytes(self.out / rel, data)
+            records.append((rel, hashlib.sha256(data).hexdigest(), len(data)))
+        return records
+
+    def write_chunk(self, b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
+        self.arr[b * self.chunk : b * self.chunk + len(stack)] = np.stack(stack)
+        return [(f"@zarr/{b}", "-", 0)]
+
+    def submit(self, pool: ThreadPoolExecutor, b: int, stack: list[np.ndarray]) -> list[Future]:
+        jobs = [pool.submit(self.write_files, b, stack)]
+        if self.arr is not None:
+            jobs.append(pool.submit(self.write_chunk, b, stack))
+        return jobs
+
+    def settle(self, jobs: list[Future], n: int) -> None:
+        """Journal a batch once its files and its Zarr chunk are all written."""
+        self.journal.add([r for job in jobs for r in job.result()])
+        self.done += n
+        self.report()
+
+    def report(self) -> None:
+        if self.progress:
+            self.progress("frames", self.done, self.total)
+
+
+def _render_pending(
+    writer: _BatchWriter,
+    pending: list[int],
+    renderer: FrameRenderer,
+    gt: GroundTruth,
+    params: RenderParams,
+    mi: ModuleType,
+) -> None:
+    """Render the unfinished batches; batch b is written (PNG encoding and Zarr
+    compression release the GIL) while batch b + 1 renders, so at most two batches are
+    held in memory."""
+    with ThreadPoolExecutor(2) as pool:
+        inflight: tuple[list[Future], int] | None = None
+        for b in pending:
+            frames = renderer.frames(gt, writer.batches[b], mode=params.mode, mi=mi, spp=params.spp)
+            stack = [f for _, f in frames]
+            if inflight is not None:
+                writer.settle(*inflight)
+            inflight = (writer.submit(pool, b, stack), len(stack))
+        if inflight is not None:
+            writer.settle(*inflight)
+
+
+def _dataset_info(scene: Scene, config: dict, seed: int) -> dict:
+    return {
+        "format_version": FORMAT_VERSION,
+        "kind": "twin dataset",
+        "config": config,
+        "seeds": {"monte_carlo_and_noise": seed, "load": getattr(scene.load, "seed", None)},
+        "versions": package_versions(),
+    }
+
+
+def _zarr_store(out: Path, scene: Scene, n: int, chunk: int, journal: Journal):
+    """The frames.zarr array of ``n`` frames; a fresh store forgets the journalled chunks."""
+    _, _, w, h = scene.sensor.roi_box
+    dtype = np.dtype(np.uint8 if scene.sensor.bit_depth == 8 else np.uint16)
+    arr, fresh = _zarr_frames(out, (n, h, w), dtype, chunk)
+    if fresh:
+        journal.entries = {k: v for k, v in journal.entries.items() if not k.startswith("@")}
+    return arr
+
+
+def generate_dataset(
+    scene: Scene,
+    out_dir: str | os.PathLike[str],
+    params: RenderParams | None = None,
+    *,
+    fmt: str = "png",
+    zarr: bool = False,
+    chunk: int = 16,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+) -> dict:
+    """Write (or resume, or confirm) a dataset of ``scene`` in ``out_dir``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The set-up.
+    out_dir : path-like
+        Dataset folder: empty, or a dataset of the same settings (resumed).
+    params : RenderParams, optional
+        spp, seed, mode and frame range.
+    fmt : {"png", "tiff16"}
+        Frame files.
+    zarr : bool
+        Also write ``frames.zarr`` and ``truth.zarr``.
+    chunk : int
+        Frames per batch (and per Zarr chunk).
+    overwrite : bool
+        Replace a dataset made with other settings (only its own files are removed).
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    dict
+        ``status`` ("written", "resumed" or "complete"), ``frames`` written now,
+        ``frames_total``, ``files`` in the manifest and ``path``.
+    """
+    params = params or RenderParams()
+    if fmt not in FORMATS:
+        raise TwinError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
+    if chunk < 1:
+        raise TwinError(f"--chunk: must be >= 1 (got {chunk})")
+    out = Path(out_dir)
+    scene = dataset_scene(scene, fmt)
+    config = {
+        "scene_sha256": hashlib.sha256(scene_to_toml(scene).encode()).hexdigest(),
+        "format": fmt,
+        "zarr": zarr,
+        "chunk": chunk,
+        **params.model_dump(),
+    }
+    if _prepare(out, config, overwrite):
+        n = len(json.loads((out / MANIFEST).read_text())["files"])
+        return {"status": "complete", "frames": 0, "files": n, "path": str(out)}
+    gt, _, _ = simulate(scene)
+    indices = parse_frames(params.frames, len(gt.times_s))  # before anything is written
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MANIFEST).unlink(missing_ok=True)
+    journal = Journal.read(out)
+    resumed = bool(journal.entries)
+    atomic_text(out / INFO, json.dumps(_dataset_info(scene, config, params.seed), indent=2))
+    save_scene(scene, out / "scene.toml")
+    _write_truth(out, gt, scene, np.asarray(indices), zarr)
     batches = [indices[i : i + chunk] for i in range(0, len(indices), chunk)]
-    arr = None
-    if zarr:
-        _, _, w, h = scene.sensor.roi_box
-        dtype = np.dtype(np.uint8 if scene.sensor.bit_depth == 8 else np.uint16)
-        arr, fresh = _zarr_frames(out, (len(indices), h, w), dtype, chunk)
-        if fresh:
-            journal.entries = {k: v for k, v in journal.entries.items() if not k.startswith("@")}
-
-    def finished(b: int) -> bool:
-        names = all(journal.done(out, frame_name(k, fmt)) for k in batches[b])
-        return names and (arr is None or f"@zarr/{b}" in journal.entries)
-
-    pending = [b for b in range(len(batches)) if not finished(b)]
+    arr = _zarr_store(out, scene, len(indices), chunk, journal) if zarr else None
+    writer = _BatchWriter(out, fmt, batches, chunk, journal, arr, len(indices), 0, progress)
+    pending = [b for b in range(len(batches)) if not writer.finished(b)]
+    writer.done = len(indices) - sum(len(batches[b]) for b in pending)
     if pending or not (out / "render.json").is_file():
         # render.json is written before any batch is journalled, so a run whose batches
         # are all done has it already and needs no Mitsuba render at all
-        mi, renderer = staged_renderer(scene, gt, spp=spp, seed=seed, progress=progress)
+        mi, renderer = staged_renderer(
+            scene, gt, spp=params.spp, seed=params.seed, progress=progress
+        )
         meta = render_metadata(
             scene,
             renderer,
             indices,
-            mode=mode,
-            spp=spp,
-            seed=seed,
+            mode=params.mode,
+            spp=params.spp,
+            seed=params.seed,
             frame_files=frame_name(0, fmt).replace("000000", "{index:06d}"),
         )
         atomic_text(out / "render.json", json.dumps(meta, indent=2))
-    done = len(indices) - sum(len(batches[b]) for b in pending)
-
-    def write_files(b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
-        records = []
-        for k, frame in zip(batches[b], stack, strict=True):
-            rel = frame_name(k, fmt)
-            data = encode_frame(frame, ".png" if fmt == "png" else ".tiff", rel)
-            atomic_bytes(out / rel, data)
-            records.append((rel, hashlib.sha256(data).hexdigest(), len(data)))
-        return records
-
-    def write_chunk(b: int, stack: list[np.ndarray]) -> list[tuple[str, str, int]]:
-        arr[b * chunk : b * chunk + len(stack)] = np.stack(stack)
-        return [(f"@zarr/{b}", "-", 0)]
-
-    def finish(jobs: list[Future], n: int) -> None:
-        """Journal a batch once its files and its Zarr chunk are all written."""
-        nonlocal done
-        journal.add([r for job in jobs for r in job.result()])
-        done += n
-        if progress:
-            progress("frames", done, len(indices))
-
-    # writer threads (PNG encoding and Zarr compression release the GIL): batch b is
-    # written while batch b + 1 renders; at most two batches are held in memory
-    with ThreadPoolExecutor(2) as writer:
-        inflight: tuple[list[Future], int] | None = None
-        for b in pending:
-            stack = [f for _, f in renderer.frames(gt, batches[b], mode=mode, mi=mi, spp=spp)]
-            if inflight is not None:
-                finish(*inflight)
-            jobs = [writer.submit(write_files, b, stack)]
-            if arr is not None:
-                jobs.append(writer.submit(write_chunk, b, stack))
-            inflight = (jobs, len(stack))
-        if inflight is not None:
-            finish(*inflight)
-    written = sum(len(batches[b]) for b in pending)
-    if progress and not pending:
-        progress("frames", done, len(indices))
+        _render_pending(writer, pending, renderer, gt, params, mi)
+    if not pending:
+        writer.report()
     manifest = write_manifest(out, journal.entries)
     (out / JOURNAL).unlink(missing_ok=True)
     return {
         "status": "resumed" if resumed else "written",
-        "frames": written,
+        "frames": sum(len(batches[b]) for b in pending),
         "frames_total": len(indices),
         "files": len(manifest["files"]),
         "path": str(out),

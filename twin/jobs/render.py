@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from types import ModuleType
 
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
 from twin.render.appearance import photometric_factor
 from twin.render.frames import FrameRenderer
+from twin.render.params import RenderParams
 from twin.render.staged import staged_renderer
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
@@ -46,46 +48,77 @@ def _fast_frame(k: int) -> int:
     return k
 
 
+def _frames_in_pool(
+    renderer: FrameRenderer, gt: GroundTruth, indices: range, frame_dir: Path, workers: int
+) -> Iterator[int]:
+    with ProcessPoolExecutor(
+        workers, initializer=_init_worker, initargs=(renderer, gt, str(frame_dir))
+    ) as pool:
+        yield from pool.map(_fast_frame, indices, chunksize=16)
+
+
 def render_run(
     scene: Scene,
     out_dir: str | os.PathLike[str],
+    params: RenderParams | None = None,
     *,
-    frames: str | None = None,
-    mode: str = "fast",
-    spp: int = 128,
-    seed: int = 0,
     workers: int = 1,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict:
-    """Simulate, render and write a run; returns the metadata written to ``render.json``."""
-    if mode not in ("fast", "full"):
-        raise TwinError(f"--mode: {mode!r} is not 'fast' or 'full'")
+    """Simulate, render and write a run folder.
+
+    Parameters
+    ----------
+    scene : Scene
+        The set-up.
+    out_dir : path-like
+        Run folder: frames/frame_NNNNNN.png, ground truth, scene.toml, render.json.
+    params : RenderParams, optional
+        spp, seed, mode and frame range (defaults: 64 spp, seed 0, fast, all frames).
+    workers : int
+        Processes for the fast path.
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    dict
+        The metadata written to ``render.json``.
+    """
+    params = params or RenderParams()
     out = Path(out_dir)
     frame_dir = out / "frames"
     frame_dir.mkdir(parents=True, exist_ok=True)
     gt, _, _ = simulate(scene)
-    indices = parse_frames(frames, len(gt.times_s))
+    indices = parse_frames(params.frames, len(gt.times_s))
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
-    mi, renderer = staged_renderer(scene, gt, spp=spp, seed=seed, progress=progress)
-    done = 0
-    if mode == "fast" and workers > 1:
-        with ProcessPoolExecutor(
-            workers, initializer=_init_worker, initargs=(renderer, gt, str(frame_dir))
-        ) as pool:
-            for _ in pool.map(_fast_frame, indices, chunksize=16):
-                done += 1
-                if progress:
-                    progress("frames", done, len(indices))
+    mi, renderer = staged_renderer(scene, gt, spp=params.spp, seed=params.seed, progress=progress)
+    if params.mode == "fast" and workers > 1:
+        written: Iterable[int] = _frames_in_pool(renderer, gt, indices, frame_dir, workers)
     else:
-        for k, frame in renderer.frames(gt, indices, mode=mode, mi=mi, spp=spp):
-            write_png(frame_dir / f"frame_{k:06d}.png", frame)
-            done += 1
-            if progress:
-                progress("frames", done, len(indices))
-    meta = render_metadata(scene, renderer, indices, mode=mode, spp=spp, seed=seed)
+        written = _frames_here(renderer, gt, indices, frame_dir, params, mi)
+    for done, _ in enumerate(written, 1):
+        if progress:
+            progress("frames", done, len(indices))
+    meta = render_metadata(
+        scene, renderer, indices, mode=params.mode, spp=params.spp, seed=params.seed
+    )
     atomic_text(out / "render.json", json.dumps(meta, indent=2))
     return meta
+
+
+def _frames_here(
+    renderer: FrameRenderer,
+    gt: GroundTruth,
+    indices: range,
+    frame_dir: Path,
+    params: RenderParams,
+    mi: ModuleType,
+) -> Iterator[int]:
+    for k, frame in renderer.frames(gt, indices, mode=params.mode, mi=mi, spp=params.spp):
+        write_png(frame_dir / f"frame_{k:06d}.png", frame)
+        yield k
 
 
 def render_metadata(

@@ -135,7 +135,7 @@ def score_run(
         "threshold": threshold,
         "scaling": scaling,
         "frames": len(tracks.frame_index),
-        "markers": rows,
+        "markers": [r.to_dict() for r in rows],
     }
     atomic_text(run / "score.json", json.dumps(result, indent=2))
     plot_tracked_vs_true(run / "score.png", tracks, d_m, gt, scene, rows)

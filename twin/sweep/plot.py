@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import TwinError
+from twin.fileio import save_figure
 from twin.sweep.run import RESULTS
 
 PREFERRED_AXES = ("distance_m", "blur_px", "f_number", "focus_distance_m", "marker_diameter_m")
@@ -51,10 +52,7 @@ def plot_sweep(
     Two varied parameters give a map (cells annotated, failed cases blank); one gives a
     curve. Further parameters are averaged over. Returns the files written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     df, varied = read_results(folder)
     if score not in df.columns and f"score_{score}" not in df.columns:
@@ -64,7 +62,8 @@ def plot_sweep(
     ok = df[df.status == "ok"]
     out = Path(folder) / "plots"
     out.mkdir(exist_ok=True)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.subplots()
     scattered = y is not None and max(df[x].nunique(), df[y].nunique()) > 12
     if score not in df.columns and f"score_{score}" in df.columns:
         score = f"score_{score}"
@@ -108,6 +107,5 @@ def plot_sweep(
         fontsize=9,
     )
     path = out / (f"{score}_{x}" + (f"_{y}" if y else "") + ".png")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path)
     return [path]

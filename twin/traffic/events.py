@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from twin.fileio import save_figure
 from twin.traffic.counting import CountedVehicle
 
 #: Vehicles at least this long are "large" (§4.4.2: AASHTO 3.66 m + 4.27 m ≈ 7.9 m, 26 ft).
@@ -71,16 +72,14 @@ def clock(t_s: float) -> str:
 def plot_traffic(out_dir, effects: list[dict], span_m: float) -> list:
     """Fig. 4.12 (length and speed histograms) and Fig. 4.13 (displacement against length
     and speed) as ``traffic_histograms.png`` and ``traffic_displacement.png``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     files = []
     length = np.array([e["length_m"] for e in effects])
     speed = np.array([e["speed_km_h"] for e in effects])
     peak = np.array([abs(e["peak_mm"]) for e in effects])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig = Figure(figsize=(10, 3.6))
+    axes = fig.subplots(1, 2)
     axes[0].hist(length, bins=np.arange(0, max(length.max(initial=0), 16) + 1, 1.0))
     axes[0].axvline(LARGE_VEHICLE_M, color="C3", ls="--", label="7.9 m (large vehicles)")
     axes[0].set_xlabel("vehicle length (m)")
@@ -92,9 +91,9 @@ def plot_traffic(out_dir, effects: list[dict], span_m: float) -> list:
     axes[1].legend(fontsize=8)
     fig.suptitle(f"{len(effects)} counted vehicles (cf. thesis Fig. 4.12)", fontsize=10)
     files.append(out_dir / "traffic_histograms.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    save_figure(fig, files[-1])
+    fig = Figure(figsize=(10, 3.6))
+    axes = fig.subplots(1, 2, sharey=True)
     big = length >= LARGE_VEHICLE_M
     for ax, x, lab in ((axes[0], length, "vehicle length (m)"), (axes[1], speed, "speed (km/h)")):
         ax.scatter(x[~big], peak[~big], s=10, label="< 7.9 m")
@@ -105,6 +104,5 @@ def plot_traffic(out_dir, effects: list[dict], span_m: float) -> list:
     axes[0].legend(fontsize=8)
     fig.suptitle("displacement against length and speed (cf. thesis Fig. 4.13)", fontsize=10)
     files.append(out_dir / "traffic_displacement.png")
-    fig.savefig(files[-1], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, files[-1])
     return files
