@@ -15,6 +15,7 @@ import numpy as np
 from _common import output_dir, print_table, save_figure, write_csv
 
 from twin.backend import load_mitsuba
+from twin.data import fig_3_12_peaks
 from twin.optics.layout import scene_layout
 from twin.optics.psf import binarised_diameter
 from twin.render.appearance import render_appearances
@@ -67,8 +68,9 @@ def main() -> None:
         ax2.plot(d, [r["mean_dn"] for r in sub], mk, mfc="none", label=f"mean ≥ 10, {side}")
     ax1.plot([], [], "k+", label="thin lens at θ = 10")
     ax1.plot([], [], "x", color="grey", label="Eq. 3.5")
-    ax2.axhspan(115, 128, color="C0", alpha=0.1, label="thesis, direct")
-    ax2.axhspan(105, 120, color="C1", alpha=0.1, label="thesis, mirrors")
+    thesis = fig_3_12_peaks()
+    ax2.axhspan(*thesis["right"], color="C0", alpha=0.1, label="thesis, direct")
+    ax2.axhspan(*thesis["left"], color="C1", alpha=0.1, label="thesis, mirrors")
     ax1.set_ylabel("apparent diameter (px)")
     ax2.set_ylabel("brightness (DN)")
     for ax in (ax1, ax2):

@@ -14,10 +14,11 @@ import numpy as np
 from _common import output_dir, print_table, save_figure, write_csv
 from scipy.optimize import least_squares
 
+from twin.data import table_3_4
 from twin.structure.generators import TrussOptions, warren_truss
 from twin.structure.modes import modal_analysis
 
-THESIS_3_4 = {8: (9.85, 9.82), 6: (9.98, 9.78), 4: (10.20, 9.52), 2: (11.70, 9.41)}  # vert, lat
+THESIS_3_4 = table_3_4()  # plates → (vertical, lateral) Hz, twin/data/table_3_4.csv
 THESIS_CH2 = {
     "Table 2.2 (LED, deckless)": (0, 19.6875, 8.6133),
     "Table 2.5 (corner cube, full deck)": (8, 9.9, 15.6),

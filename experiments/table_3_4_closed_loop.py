@@ -16,6 +16,7 @@ from _common import output_dir, print_table, save_figure, write_csv
 
 from twin.analysis.identify import identify_modes
 from twin.analysis.mac import mac
+from twin.data import table_3_4
 from twin.jobs.render import render_run
 from twin.jobs.track import track_run
 from twin.render.params import RenderParams
@@ -23,7 +24,7 @@ from twin.scene import load_scene
 from twin.structure.build import build_model, scene_modes
 from twin.structure.kinematics import marker_shapes
 
-THESIS = {8: (9.85, 9.82), 6: (9.98, 9.78), 4: (10.20, 9.52), 2: (11.70, 9.41)}
+THESIS = table_3_4()  # plates → (vertical, lateral) Hz, twin/data/table_3_4.csv
 
 
 def main() -> None:

@@ -196,11 +196,17 @@ def test_torsion_and_fe_comparison():
     moving = [i for i, m in enumerate(sc.markers) if not m.fiducial]
     d = gt.marker_displacement_m[:, moving, :2].reshape(len(gt.times_s), -1) * 1e3
     chans = [(sc.markers[i].id, ax) for i in moving for ax in ("lateral", "vertical")]
-    twist, names = torsion_channels(d, chans, sc)
+    # a known rigid rotation θ(t) of every cross-section about the bridge axis (through
+    # x = 0.05 m, y = 0): a marker at (x, y) moves by θ·(−(y − 0), x − 0.05)
+    theta = 1e-3 * np.sin(2 * np.pi * 3.0 * gt.times_s)  # rad
+    rigid = np.zeros_like(d)
+    for j, (mid, ax) in enumerate(chans):
+        x, y, _ = next(m.position_m for m in sc.markers if m.id == mid)
+        rigid[:, j] = theta * (x - 0.05 if ax == "vertical" else -y) * 1e3  # mm
+    twist, names = torsion_channels(rigid, chans, sc)
     assert len(names) == 7 and names[0] == (1, "torsion")
-    # marker 1 (right) and 10 (left) sit at the same station, 0.37 m apart
-    j1, j10 = chans.index((1, "vertical")), chans.index((10, "vertical"))
-    np.testing.assert_allclose(twist[:, 0], (d[:, j10] - d[:, j1]) / 0.37, rtol=1e-6)
+    # every right/left pair at one station recovers θ (mm per m = mrad)
+    np.testing.assert_allclose(twist, np.repeat(theta[:, None] * 1e3, 7, axis=1), atol=1e-9)
     found = identify_modes(
         d + 2e-4 * np.random.default_rng(0).standard_normal(d.shape), chans, FS, start_s=0.55
     )

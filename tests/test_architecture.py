@@ -147,3 +147,33 @@ def test_no_upward_or_sideways_import():
 def test_scene_imports_only_the_foundation():
     deps = {_package(d) for m, ds in _graph().items() if _package(m) == "scene" for d in ds}
     assert deps - {"scene"} <= {"data", "errors", "fileio"}
+
+
+#: The longest function a reader should have to hold in their head (lines, docstring in).
+MAX_FUNCTION_LINES = 80
+
+
+def test_no_function_over_80_lines():
+    long = []
+    for path in ROOT.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{path.relative_to(ROOT.parent)}:{node.lineno} {node.name} {n}")
+    assert long == []
+
+
+def test_no_closure_state_backend_switch_or_bare_catch_all():
+    """``nonlocal`` state, ``matplotlib.use`` in a library function and ``except
+    Exception`` are gone; the one catch-all left (a sweep case's failure is its result)
+    says so on its line."""
+    found = []
+    for path in ROOT.rglob("*.py"):
+        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            code = line.split("#")[0]
+            if "nonlocal " in code or "matplotlib.use(" in code:
+                found.append(f"{path.name}:{i}")
+            if "except Exception" in code and "result to record" not in line:
+                found.append(f"{path.name}:{i}")
+    assert found == []

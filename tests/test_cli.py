@@ -62,12 +62,22 @@ def test_dof_beyond_hyperfocal_is_null_far_limit(cli):
     assert data["far_m"] is None and data["depth_m"] is None and data["near_m"] > 0
 
 
-def test_dof_exact_differs_slightly(cli):
+def test_dof_exact_is_the_thin_lens_solution(cli):
+    """``--exact``'s limits are where a Gaussian thin lens (1/f = 1/d + 1/v) focused at
+    9.3 m spreads a point into a 40 px (0.22 mm) disk: the cone from the f/32 aperture
+    towards v(d), cut by the sensor at v(D), has diameter (f/N)·|v(d) − v(D)| / v(d)."""
     args = [*THESIS_DOF, "--json"]
     approx = json.loads(cli(*args).out)
     exact = json.loads(cli(*args, "--exact").out)
+    f, n, focus, blur = 0.41, 32.0, 9.3, 40 * 5.5e-6
+
+    def v(d: float) -> float:
+        return f * d / (d - f)
+
+    for d in (exact["near_m"], exact["far_m"]):
+        assert (f / n) * abs(v(d) - v(focus)) / v(d) == pytest.approx(blur, rel=1e-9)
+    # Eqs. (3.2)-(3.3) write D for D - f, which widens the range on both sides
     assert exact["near_m"] > approx["near_m"] and exact["far_m"] < approx["far_m"]
-    assert exact["depth_m"] == pytest.approx(approx["depth_m"], rel=0.1)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,5 @@
-"""The experiment scripts and notebooks run and write what they promise."""
+"""The experiment scripts and notebooks run, and their tables agree with the thesis (or
+with the erratum that explains where they do not)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from twin.data import fig_3_12_peaks, table_3_4, thesis_table
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = [
@@ -29,7 +33,7 @@ EXPERIMENTS = [
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
-def test_experiment_writes_csv_and_png(name, tmp_path):
+def test_experiment_against_the_thesis(name, tmp_path):
     proc = subprocess.run(
         [sys.executable, str(ROOT / "experiments" / f"{name}.py"), "--out", str(tmp_path)],
         capture_output=True,
@@ -53,8 +57,8 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
         peaks = {r["side"]: [] for r in rows}
         for r in rows:
             peaks[r["side"]].append(int(r["peak_dn"]))
-        assert 115 <= min(peaks["right"]) <= max(peaks["right"]) <= 128
-        assert 105 <= min(peaks["left"]) <= max(peaks["left"]) <= 120
+        for side, (lo, hi) in fig_3_12_peaks().items():
+            assert lo <= min(peaks[side]) <= max(peaks[side]) <= hi, side
     if name == "fig_3_13_render":
         assert max(abs(float(r["thin_error_percent"])) for r in rows) < 0.5
         assert max(abs(float(r["pinhole_error_percent"])) for r in rows) < 0.5
@@ -83,6 +87,49 @@ def test_experiment_writes_csv_and_png(name, tmp_path):
         sharp = next(r for r in rows if r["distance_m"] == "9.3" and r["theta_dn"] == "5")
         blurred = next(r for r in rows if r["distance_m"] == "7.3" and r["theta_dn"] == "5")
         assert float(sharp["scatter_px"]) > 2 * float(blurred["scatter_px"])
+    if name == "table_3_3":  # Eq. (3.5) against Table 3.3; "furthest" is erratum E4
+        for r in rows:
+            if r["row"] == "closest":
+                assert float(r["twin_px"]) == pytest.approx(float(r["thesis_px"]), abs=0.05)
+            else:  # the printed value is the diameter at the focus distance
+                assert float(r["twin_at_focus_px"]) == pytest.approx(
+                    float(r["thesis_px"]), abs=0.05
+                )
+                assert float(r["twin_px"]) > float(r["thesis_px"])
+    if name == "fig_3_3":  # the curves through Table 3.2's printed limits (E1: 1 px, E2)
+        for t in thesis_table("table_3_2"):
+            if t["blur_px"] == "1":
+                continue
+            r = next(
+                r
+                for r in rows
+                if r["setup"] == t["setup"] and float(r["blur_px"]) == float(t["blur_px"])
+            )
+            assert float(r["near_m"]) == pytest.approx(float(t["near_m"]), abs=0.006)
+            erratum_e2 = t["setup"] == "actual_bridge" and t["blur_px"] == "10"
+            far = float(t["near_m"]) + float(t["depth_m"]) if erratum_e2 else float(t["far_m"])
+            assert float(r["far_m"]) == pytest.approx(far, abs=0.011)
+        # the exact thin lens (D − f, not D) narrows every range
+        assert all(float(r["near_exact_m"]) > float(r["near_m"]) for r in rows)
+        assert all(float(r["far_exact_m"]) < float(r["far_m"]) for r in rows)
+    if name == "fig_3_4":  # Eq. (3.5) through Table 3.3's closest rows and, at the focus
+        # distance, through its "furthest" rows (erratum E4)
+        for t in thesis_table("table_3_3"):
+            sub = [r for r in rows if r["setup"] == t["setup"]]
+            d = [float(r["distance_m"]) for r in sub]
+            px = [float(r["diameter_px"]) for r in sub]
+            at = float(t["distance_m"]) if t["row"] == "closest" else float(t["focus_distance_m"])
+            assert float(np.interp(at, d, px)) == pytest.approx(float(t["diameter_px"]), abs=0.05)
+    if name == "table_3_4":  # first vertical mode of the calibrated truss, Table 3.4
+        for plates, (vertical, _) in table_3_4().items():
+            r = next(r for r in rows if r["case"] == f"Table 3.4, {plates} plates")
+            assert float(r["twin_vertical_hz"]) == pytest.approx(vertical, rel=0.015)
+    if name == "girder_trucks":  # Table 4.1 limits for the 25 m span; every truck passes
+        assert {float(r["span_800_mm"]) for r in rows} == {25e3 / 800}
+        assert {float(r["span_1000_mm"]) for r in rows} == {25e3 / 1000}
+        peaks = {r["truck"]: float(r["peak_deflection_mm"]) for r in rows}
+        assert all(0 < v < 25.0 for v in peaks.values()) and len(peaks) == 10
+        assert min(peaks, key=peaks.get) == "two_axle_truck"  # the lightest, 13.64 t
     if name == "fig_3_13b":
         px = [float(r["px_per_10mm"]) for r in rows]
         assert max(px) == pytest.approx(104.8, rel=3e-3)

@@ -58,13 +58,13 @@ def test_exact_limits_have_the_permissible_blur(f, n, r, e):
 
 
 @given(focal, fnum, ratio, blur)
-def test_eq_3_1_is_the_difference_of_eqs_3_2_and_3_3(f, n, r, e):
+def test_depth_is_eq_3_1(f, n, r, e):
+    """The depth of field against the closed form Eq. (3.1), 2εf²FD² / (f⁴ − ε²F²D²)."""
     d = f * r
-    near, far, depth = depth_of_field(f, n, d, e)
+    _, _, depth = depth_of_field(f, n, d, e)
     den = f**4 - e**2 * n**2 * d**2
     assume(den > 0)
-    np.testing.assert_allclose(far - near, 2 * e * f**2 * n * d**2 / den, rtol=1e-9)
-    np.testing.assert_allclose(depth, far - near)
+    np.testing.assert_allclose(depth, 2 * e * f**2 * n * d**2 / den, rtol=1e-9)
 
 
 @given(vec, unit, vec)

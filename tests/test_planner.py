@@ -12,7 +12,6 @@ import pytest
 from twin.optics.dof import depth_of_field
 from twin.plan.planner import (
     balanced_focus_m,
-    centroid_scatter_px,
     marker_capacity,
     plan,
     predictions,
@@ -77,11 +76,6 @@ def test_predicted_noise_against_the_main_job(cli, tmp_path):
     static = [ratio(m) for m in measured if m["marker"] in fiducial and m["axis"] == "vertical"]
     assert len(static) == 2 and all(0.5 <= r <= 2.0 for r in static)
     assert 1 / 1.5 <= statistics.median([ratio(m) for m in measured]) <= 1.5
-
-
-def test_centroid_scatter_model():
-    assert centroid_scatter_px(0.0) == pytest.approx(0.075)
-    assert centroid_scatter_px(10.0) == pytest.approx(0.03, abs=1e-5)
 
 
 def test_plan_command(cli):

@@ -7,13 +7,14 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
+from twin.data import table_3_4
 from twin.data.vehicles import TABLE_4_2
 from twin.scene import load_scene
 from twin.structure.build import build_model, scene_modes
 from twin.structure.deflection import crossing_deflection, deflection_limit_m
 from twin.structure.generators import PLATE_PANELS, warren_truss
 
-TABLE_3_4_VERTICAL = {8: 9.85, 6: 9.98, 4: 10.20, 2: 11.70}
+TABLE_3_4_VERTICAL = {p: v for p, (v, _) in table_3_4().items()}
 
 
 def truss_scene(plates: int):

@@ -33,6 +33,7 @@ def test_report_views_render_off_screen(tmp_path):
     sc = load_scene("dual_side_truss")
     model = build_model(sc)
     files = report_views(sc, model, scene_modes(sc, model), tmp_path)
+    assert [f.name for f in files] == ["setup_3d.png", "modes_3d.png"]
     for f in files:
         img = cv2.imread(str(f))
         assert img is not None and img.shape[0] >= 600

@@ -119,6 +119,6 @@ def load_mitsuba(variant: str = "llvm_ad_mono") -> ModuleType:
         raise BackendError(f"Mitsuba is not installed ({exc}): run `pip install mitsuba`.") from exc
     try:
         mi.set_variant(variant)
-    except Exception as exc:
+    except (ImportError, RuntimeError, ValueError, AttributeError) as exc:
         raise BackendError(f"Mitsuba variant {variant!r} cannot start: {exc}") from exc
     return mi

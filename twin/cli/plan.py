@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.table import Table
@@ -11,6 +11,10 @@ from rich.table import Table
 from twin.cli.common import console, print_json
 from twin.errors import TwinError
 from twin.scene.io import load_scene
+
+if TYPE_CHECKING:
+    from twin.plan.planner import Plan
+    from twin.plan.search import Search
 
 
 def _floats(text: str, option: str, n: int | None = None) -> tuple[float, ...]:
@@ -62,7 +66,30 @@ def plan_command(
     if write is not None:
         save_scene(found.scene, write)
     cap = capacity_note(found.scene, p)
-    rows = [
+    rows = _candidate_rows(found)
+    if as_json:
+        out = {**asdict(p), "marker_capacity": cap, "offsets": found.best.offsets}
+        out["problems"] = found.best.problems
+        out["camera_m"] = list(found.best.camera_m)
+        out["candidates"] = rows
+        print_json(out)
+        return
+    if len(rows) > 1:
+        _print_candidates(rows)
+        console.print(f"chosen: camera at {', '.join(f'{v:g}' for v in found.best.camera_m)} m")
+    console.print(
+        f"focus {p.focus_distance_m:.2f} m, F/{p.f_number:g}, f = {p.focal_length_m * 1e3:g} mm: "
+        f"depth of field {p.near_m:.2f}–{p.far_m:.2f} m at {sc.lens.permissible_blur_px:g} px; "
+        f"about {cap} markers of Ø {sc.markers[0].diameter_m * 1e3:g} mm fit along the sensor"
+    )
+    _print_predictions(sc.name, p)
+    _print_verdict(found)
+    if write is not None:
+        console.print(f"wrote the chosen set-up to {write}")
+
+
+def _candidate_rows(found: Search) -> list[dict]:
+    return [
         {
             "focal_length_m": c.focal_length_m,
             "camera_m": list(c.camera_m),
@@ -74,34 +101,26 @@ def plan_command(
         }
         for c in found.candidates
     ]
-    if as_json:
-        out = {**asdict(p), "marker_capacity": cap, "offsets": found.best.offsets}
-        out["problems"] = found.best.problems
-        out["camera_m"] = list(found.best.camera_m)
-        out["candidates"] = rows
-        print_json(out)
-        return
-    if len(rows) > 1:
-        cand = Table(title="candidates")
-        for col in ("f mm", "camera m", "F", "focus m", "mean resolution mm", "problems"):
-            cand.add_column(col, justify="right")
-        for r in rows:
-            cand.add_row(
-                f"{r['focal_length_m'] * 1e3:g}",
-                ", ".join(f"{v:g}" for v in r["camera_m"]),
-                f"{r['f_number']:g}",
-                f"{r['focus_distance_m']:.2f}",
-                f"{r['mean_resolution_mm']:.5f}",
-                str(len(r["problems"])),
-            )
-        console.print(cand)
-        console.print(f"chosen: camera at {', '.join(f'{v:g}' for v in found.best.camera_m)} m")
-    console.print(
-        f"focus {p.focus_distance_m:.2f} m, F/{p.f_number:g}, f = {p.focal_length_m * 1e3:g} mm: "
-        f"depth of field {p.near_m:.2f}–{p.far_m:.2f} m at {sc.lens.permissible_blur_px:g} px; "
-        f"about {cap} markers of Ø {sc.markers[0].diameter_m * 1e3:g} mm fit along the sensor"
-    )
-    table = Table(title=f"{sc.name}: predictions")
+
+
+def _print_candidates(rows: list[dict]) -> None:
+    cand = Table(title="candidates")
+    for col in ("f mm", "camera m", "F", "focus m", "mean resolution mm", "problems"):
+        cand.add_column(col, justify="right")
+    for r in rows:
+        cand.add_row(
+            f"{r['focal_length_m'] * 1e3:g}",
+            ", ".join(f"{v:g}" for v in r["camera_m"]),
+            f"{r['f_number']:g}",
+            f"{r['focus_distance_m']:.2f}",
+            f"{r['mean_resolution_mm']:.5f}",
+            str(len(r["problems"])),
+        )
+    console.print(cand)
+
+
+def _print_predictions(name: str, p: Plan) -> None:
+    table = Table(title=f"{name}: predictions")
     for col in ("id", "path m", "blur px", "φ px", "SF lat", "SF vert", "peak DN", "resolution mm"):
         table.add_column(col, justify="right")
     for r in p.markers:
@@ -116,6 +135,9 @@ def plan_command(
             f"{r['resolution_mm']:.4f}",
         )
     console.print(table)
+
+
+def _print_verdict(found: Search) -> None:
     for row in found.best.offsets:
         console.print(
             f"offset marker {row['id']} sideways by {row['moved_mm']:+.1f} mm "
@@ -125,5 +147,3 @@ def plan_command(
         console.print(f"[bold red]problem:[/] {prob}", soft_wrap=True)
     if not found.best.problems:
         console.print("every marker is measurable with these settings")
-    if write is not None:
-        console.print(f"wrote the chosen set-up to {write}")

@@ -276,6 +276,45 @@ def _zarr_store(out: Path, scene: Scene, n: int, chunk: int, journal: Journal):
     return arr
 
 
+def _renderer_with_metadata(
+    out: Path,
+    scene: Scene,
+    gt: GroundTruth,
+    indices: range,
+    params: RenderParams,
+    fmt: str,
+    progress: Progress | None,
+) -> tuple[ModuleType, FrameRenderer]:
+    """Render the marker appearances and write ``render.json``."""
+    mi, renderer = staged_renderer(scene, gt, spp=params.spp, seed=params.seed, progress=progress)
+    meta = render_metadata(
+        scene,
+        renderer,
+        indices,
+        mode=params.mode,
+        spp=params.spp,
+        seed=params.seed,
+        frame_files=frame_name(0, fmt).replace("000000", "{index:06d}"),
+    )
+    atomic_text(out / "render.json", json.dumps(meta, indent=2))
+    return mi, renderer
+
+
+def _config(scene: Scene, params: RenderParams, fmt: str, zarr: bool, chunk: int) -> dict:
+    """The settings a dataset is made with (a rerun with other settings is refused)."""
+    if fmt not in FORMATS:
+        raise TwinError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
+    if chunk < 1:
+        raise TwinError(f"--chunk: must be >= 1 (got {chunk})")
+    return {
+        "scene_sha256": hashlib.sha256(scene_to_toml(scene).encode()).hexdigest(),
+        "format": fmt,
+        "zarr": zarr,
+        "chunk": chunk,
+        **params.model_dump(),
+    }
+
+
 def generate_dataset(
     scene: Scene,
     out_dir: str | os.PathLike[str],
@@ -315,19 +354,9 @@ def generate_dataset(
         ``frames_total``, ``files`` in the manifest and ``path``.
     """
     params = params or RenderParams()
-    if fmt not in FORMATS:
-        raise TwinError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
-    if chunk < 1:
-        raise TwinError(f"--chunk: must be >= 1 (got {chunk})")
     out = Path(out_dir)
     scene = dataset_scene(scene, fmt)
-    config = {
-        "scene_sha256": hashlib.sha256(scene_to_toml(scene).encode()).hexdigest(),
-        "format": fmt,
-        "zarr": zarr,
-        "chunk": chunk,
-        **params.model_dump(),
-    }
+    config = _config(scene, params, fmt, zarr, chunk)
     if _prepare(out, config, overwrite):
         n = len(json.loads((out / MANIFEST).read_text())["files"])
         return {"status": "complete", "frames": 0, "files": n, "path": str(out)}
@@ -348,19 +377,7 @@ def generate_dataset(
     if pending or not (out / "render.json").is_file():
         # render.json is written before any batch is journalled, so a run whose batches
         # are all done has it already and needs no Mitsuba render at all
-        mi, renderer = staged_renderer(
-            scene, gt, spp=params.spp, seed=params.seed, progress=progress
-        )
-        meta = render_metadata(
-            scene,
-            renderer,
-            indices,
-            mode=params.mode,
-            spp=params.spp,
-            seed=params.seed,
-            frame_files=frame_name(0, fmt).replace("000000", "{index:06d}"),
-        )
-        atomic_text(out / "render.json", json.dumps(meta, indent=2))
+        mi, renderer = _renderer_with_metadata(out, scene, gt, indices, params, fmt, progress)
         _render_pending(writer, pending, renderer, gt, params, mi)
     if not pending:
         writer.report()

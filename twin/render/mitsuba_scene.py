@@ -13,6 +13,7 @@ A·f_img·|1/d − 1/D| (A the aperture diameter), so A = (f/F)·v/f_img.
 
 from __future__ import annotations
 
+import hashlib
 import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
@@ -21,6 +22,7 @@ from types import ModuleType
 
 import numpy as np
 
+from twin.fileio import atomic_bytes
 from twin.optics.dof import image_distance
 from twin.render import geometry
 from twin.scene.models import Marker, Scene
@@ -37,6 +39,19 @@ SCENE_SCALE = 100.0
 #: Reflectance of the grey backdrop behind printed targets (set the scene's
 #: ``illumination.background_radiance`` to this × the daylight radiance).
 BACKDROP_REFLECTANCE = 0.2
+#: The backdrop sits this far behind a printed target and is this many times its size.
+BACKDROP_GAP_M = 0.02
+BACKDROP_SIZE = 4.0
+#: Refractive index of air (dry, 15 °C, 589 nm) around the BK7 prism.
+AIR_IOR = 1.000277
+#: The coaxial source sits this far in front of the lens (real size), so the lens does not
+#: shadow it.
+COAXIAL_SETBACK_M = 1e-3
+#: Path depth: a ray into a corner cube refracts in, reflects three times and refracts out
+#: (5 bounces) and may do it twice through the beam splitter; Russian roulette only after
+#: that.
+MAX_DEPTH = 12
+RR_DEPTH = 20
 
 
 @dataclass(frozen=True)
@@ -51,15 +66,20 @@ class CropSpec:
 
 @lru_cache(maxsize=32)
 def _mesh_file(kind: str, diameter_m: float) -> str:
+    """A PLY of the marker's mesh in the temporary folder, named by the hash of its bytes:
+    a changed geometry never reuses a stale file, and the file is renamed into place whole,
+    so a Dask worker never reads a half-written one."""
     if kind == "corner_cube":
         mesh = geometry.corner_cube_solid(diameter_m)
     elif kind == "hollow_corner_cube":
         mesh = geometry.corner_cube_hollow(diameter_m)
     else:
         mesh = geometry.disk(diameter_m)
-    path = Path(tempfile.gettempdir()) / f"twin_{kind}_{diameter_m * 1e3:.4f}mm.ply"
+    data = mesh.export(file_type="ply")
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    path = Path(tempfile.gettempdir()) / f"twin_{kind}_{diameter_m * 1e3:.4f}mm_{digest}.ply"
     if not path.exists():
-        mesh.export(path)
+        atomic_bytes(path, data)
     return str(path)
 
 
@@ -88,6 +108,138 @@ def camera_lens(scene: Scene) -> tuple[float, float]:
     return f_img, aperture / 2
 
 
+def _sensor(
+    scene: Scene,
+    rel_cam: np.ndarray,
+    look: np.ndarray,
+    up: np.ndarray,
+    crop: CropSpec,
+    spp: int,
+    seed: int,
+) -> dict:
+    """The ``thinlens`` sensor at ``rel_cam`` (scaled local coordinates) over ``crop``."""
+    k = SCENE_SCALE
+    f_img, ap_r = camera_lens(scene)
+    w_px, h_px = scene.sensor.resolution_px
+    fov = float(np.degrees(2 * np.arctan(w_px * scene.sensor.pixel_pitch_m / (2 * f_img))))
+    return {
+        "type": "thinlens",
+        "fov": fov,
+        "fov_axis": "x",
+        "aperture_radius": ap_r * k,
+        "focus_distance": scene.lens.focus_distance_m * k,
+        "to_world": mi_transform(camera_to_world(rel_cam, look, up)),
+        "film": {
+            "type": "hdrfilm",
+            "width": w_px,
+            "height": h_px,
+            "crop_offset_x": crop.u0,
+            "crop_offset_y": crop.v0,
+            "crop_width": crop.width,
+            "crop_height": crop.height,
+            "rfilter": {"type": "box"},
+            "pixel_format": "luminance",
+        },
+        "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
+    }
+
+
+def mi_transform(matrix: np.ndarray) -> object:
+    """A 4×4 numpy matrix as Mitsuba's ``ScalarTransform4f`` (Mitsuba must be imported)."""
+    import mitsuba as mi
+
+    return mi.ScalarTransform4f(np.asarray(matrix).tolist())
+
+
+def _retroreflector(
+    marker: Marker,
+    pose: object,
+    rel_cam: np.ndarray,
+    look: np.ndarray,
+    ap_r: float,
+    radiance: float,
+) -> dict:
+    """A corner cube (BK7 prism or hollow aluminium) and the coaxial source: a disk just in
+    front of the lens, facing along the view axis (the beam splitter's image of the lamp)."""
+    import mitsuba as mi
+
+    T = mi.ScalarTransform4f
+    k = SCENE_SCALE
+    bsdf = (
+        {"type": "dielectric", "int_ior": geometry.N_BK7, "ext_ior": AIR_IOR}
+        if marker.kind == "corner_cube"
+        else {"type": "twosided", "bsdf": {"type": "conductor", "material": "Al"}}
+    )
+    src_r = COAXIAL_MARGIN * (ap_r + marker.diameter_m * k)
+    axis = look / np.linalg.norm(look)
+    rot = np.eye(4)
+    rot[:3, :3] = geometry.orientation_to(axis)
+    src_pose = (
+        T().translate((rel_cam - COAXIAL_SETBACK_M * k * axis).tolist())
+        @ mi_transform(rot)
+        @ T().scale([src_r, src_r, 1.0])
+    )
+    return {
+        "marker": {
+            "type": "ply",
+            "filename": _mesh_file(marker.kind, marker.diameter_m),
+            "face_normals": True,
+            "to_world": pose,
+            "bsdf": bsdf,
+        },
+        "coaxial_light": {
+            "type": "disk",
+            "to_world": src_pose,
+            "emitter": {"type": "area", "radiance": {"type": "uniform", "value": radiance}},
+        },
+    }
+
+
+def _led(marker: Marker, pose: object, radiance: float) -> dict:
+    """An LED: a black emitting disk of the marker's diameter."""
+    return {
+        "marker": {
+            "type": "ply",
+            "filename": _mesh_file("disk", marker.diameter_m),
+            "to_world": pose,
+            "bsdf": {"type": "diffuse", "reflectance": 0.0},
+            "emitter": {"type": "area", "radiance": {"type": "uniform", "value": radiance}},
+        }
+    }
+
+
+def _printed(mi: ModuleType, marker: Marker, pose: object, radiance: float) -> dict:
+    """A printed target: a square of side ``diameter_m`` with a speckle print, a grey
+    backdrop behind it (so the crop blends into the frame's background of
+    ``BACKDROP_REFLECTANCE`` × radiance) and uniform daylight."""
+    T = mi.ScalarTransform4f
+    pattern = geometry.speckle_pattern(seed=marker.id)
+    half = marker.diameter_m / 2
+    return {
+        "marker": {
+            "type": "rectangle",
+            "to_world": pose @ T().scale([half, half, 1.0]),
+            "bsdf": {
+                "type": "diffuse",
+                "reflectance": {
+                    "type": "bitmap",
+                    "bitmap": mi.Bitmap(pattern[..., None]),
+                    "raw": True,
+                    "filter_type": "bilinear",
+                },
+            },
+        },
+        "backdrop": {
+            "type": "rectangle",
+            "to_world": pose
+            @ T().translate([0.0, 0.0, -BACKDROP_GAP_M])
+            @ T().scale([BACKDROP_SIZE * half, BACKDROP_SIZE * half, 1.0]),
+            "bsdf": {"type": "diffuse", "reflectance": BACKDROP_REFLECTANCE},
+        },
+        "daylight": {"type": "constant", "radiance": {"type": "uniform", "value": radiance}},
+    }
+
+
 def marker_scene_dict(
     mi: ModuleType,
     scene: Scene,
@@ -105,126 +257,51 @@ def marker_scene_dict(
 
     Parameters
     ----------
+    mi : module
+        Mitsuba with its variant set.
+    scene : Scene
+        Camera, lens and sensor.
+    marker : Marker
+        The marker rendered (corner cube, hollow cube, LED or printed target).
     virtual_position_m : (3,) array
         Marker centre (front-face centre) in world coordinates, already unfolded through any
         mirrors.
+    crop : CropSpec
+        The part of the sensor rendered.
+    spp, seed : int
+        Samples per pixel and sampler seed.
     camera_position_m, camera_rotation : array, optional
         Lens centre and world→camera rotation (rows x_c, y_c, z_c; see
         :mod:`twin.optics.camera`), default the scene's camera; a swaying camera passes its
         pose here.
     radiance : float
         Radiance of the coaxial source or of an LED's face (relative units).
+
+    Returns
+    -------
+    dict
+        For ``mi.load_dict``.
     """
-    T = mi.ScalarTransform4f
     cam = np.asarray(scene.camera.position_m if camera_position_m is None else camera_position_m)
     if camera_rotation is None:
-        look = np.asarray(scene.camera.look_at_m) - np.asarray(scene.camera.position_m)
-        up = list(scene.camera.up)
+        look = np.asarray(scene.camera.look_at_m, float) - np.asarray(scene.camera.position_m)
+        up = np.asarray(scene.camera.up, float)
     else:
-        look, up = camera_rotation[2], (-camera_rotation[1]).tolist()
+        look, up = np.asarray(camera_rotation[2], float), -np.asarray(camera_rotation[1], float)
     k = SCENE_SCALE
     rel_cam = (cam - virtual_position_m) * k
-    f_img, ap_r = camera_lens(scene)
-    ap_r *= k
-    w_px, h_px = scene.sensor.resolution_px
-    pitch = scene.sensor.pixel_pitch_m
-    fov = float(np.degrees(2 * np.arctan(w_px * pitch / (2 * f_img))))
-    to_cam = rel_cam / np.linalg.norm(rel_cam)
-    sensor = {
-        "type": "thinlens",
-        "fov": fov,
-        "fov_axis": "x",
-        "aperture_radius": ap_r,
-        "focus_distance": scene.lens.focus_distance_m * k,
-        "to_world": T(
-            camera_to_world(rel_cam, np.asarray(look, float), np.asarray(up, float)).tolist()
-        ),
-        "film": {
-            "type": "hdrfilm",
-            "width": w_px,
-            "height": h_px,
-            "crop_offset_x": crop.u0,
-            "crop_offset_y": crop.v0,
-            "crop_width": crop.width,
-            "crop_height": crop.height,
-            "rfilter": {"type": "box"},
-            "pixel_format": "luminance",
-        },
-        "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
-    }
-    rot = geometry.orientation_to(to_cam)
     m4 = np.eye(4)
-    m4[:3, :3] = rot * k
-    pose = T(m4.tolist())
+    m4[:3, :3] = geometry.orientation_to(rel_cam / np.linalg.norm(rel_cam)) * k
+    pose = mi_transform(m4)
     d: dict = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": 12, "rr_depth": 20},
-        "sensor": sensor,
+        "integrator": {"type": "path", "max_depth": MAX_DEPTH, "rr_depth": RR_DEPTH},
+        "sensor": _sensor(scene, rel_cam, look, up, crop, spp, seed),
     }
     if marker.kind in ("corner_cube", "hollow_corner_cube"):
-        bsdf = (
-            {"type": "dielectric", "int_ior": geometry.N_BK7, "ext_ior": 1.000277}
-            if marker.kind == "corner_cube"
-            else {"type": "twosided", "bsdf": {"type": "conductor", "material": "Al"}}
-        )
-        d["marker"] = {
-            "type": "ply",
-            "filename": _mesh_file(marker.kind, marker.diameter_m),
-            "face_normals": True,
-            "to_world": pose,
-            "bsdf": bsdf,
-        }
-        src_r = COAXIAL_MARGIN * (ap_r + marker.diameter_m * k)
-        axis = look / np.linalg.norm(look)
-        src_pose = (
-            T().translate((rel_cam - 1e-3 * k * axis).tolist())
-            @ T(
-                np.block(
-                    [
-                        [geometry.orientation_to(axis), np.zeros((3, 1))],
-                        [np.zeros((1, 3)), np.ones((1, 1))],
-                    ]
-                ).tolist()
-            )
-            @ T().scale([src_r, src_r, 1.0])
-        )
-        d["coaxial_light"] = {
-            "type": "disk",
-            "to_world": src_pose,
-            "emitter": {"type": "area", "radiance": {"type": "uniform", "value": radiance}},
-        }
+        d |= _retroreflector(marker, pose, rel_cam, look, camera_lens(scene)[1] * k, radiance)
     elif marker.kind == "led":
-        d["marker"] = {
-            "type": "ply",
-            "filename": _mesh_file("disk", marker.diameter_m),
-            "to_world": pose,
-            "bsdf": {"type": "diffuse", "reflectance": 0.0},
-            "emitter": {"type": "area", "radiance": {"type": "uniform", "value": radiance}},
-        }
-    else:  # printed target: a square of side `diameter_m` with a speckle print, daylight
-        pattern = geometry.speckle_pattern(seed=marker.id)
-        half = marker.diameter_m * k / 2
-        d["marker"] = {
-            "type": "rectangle",
-            "to_world": pose @ T().scale([half / k, half / k, 1.0]),
-            "bsdf": {
-                "type": "diffuse",
-                "reflectance": {
-                    "type": "bitmap",
-                    "bitmap": mi.Bitmap(pattern[..., None]),
-                    "raw": True,
-                    "filter_type": "bilinear",
-                },
-            },
-        }
-        # a grey backdrop (guardrail, deck) 2 cm behind, so the crop blends into the frame's
-        # background of BACKDROP_REFLECTANCE × radiance
-        d["backdrop"] = {
-            "type": "rectangle",
-            "to_world": pose
-            @ T().translate([0.0, 0.0, -0.02])
-            @ T().scale([4 * half / k, 4 * half / k, 1.0]),
-            "bsdf": {"type": "diffuse", "reflectance": BACKDROP_REFLECTANCE},
-        }
-        d["daylight"] = {"type": "constant", "radiance": {"type": "uniform", "value": radiance}}
+        d |= _led(marker, pose, radiance)
+    else:
+        d |= _printed(mi, marker, pose, radiance)
     return d

@@ -47,6 +47,142 @@ class TrussOptions:
     segments: int = 2  # elements per chord member
 
 
+class _TrussBuilder:
+    """Builds the Warren truss node by node and member by member (state: the model)."""
+
+    def __init__(
+        self,
+        length_m: float,
+        height_m: float,
+        width_m: float,
+        panels: int,
+        origin_m: tuple[float, float, float],
+        options: TrussOptions,
+    ) -> None:
+        self.model = FEModel(name="Warren truss")
+        self.height_m, self.width_m, self.panels, self.options = height_m, width_m, panels, options
+        self.origin_m = origin_m
+        self.step = length_m / panels
+        self.sides = {"right": origin_m[0] - width_m / 2, "left": origin_m[0] + width_m / 2}
+        self.chord = angle(0.025, 0.025, 0.0012, "L 25x25x1.2")
+        self.web = flat_bar(0.015, 0.002, "FB 15x2")
+        self.web_kind = "bar" if options.web_members == "bar" else "frame"
+
+    def node(self, side: str, level: str, k: int) -> int:
+        name = f"{level}_{side}_{k}"
+        if name not in self.model.node_names:
+            y = self.origin_m[1] + (self.height_m if level == "upper" else 0.0)
+            self.model.add_node((self.sides[side], y, self.origin_m[2] + k * self.step), name)
+        return self.model.node(name)
+
+    def member(
+        self, a: int, b: int, section: Section, kind: str, group: str, segments: int = 1
+    ) -> None:
+        """A member from node a to b, split into ``segments`` elements."""
+        pa, pb = np.asarray(self.model.nodes[a]), np.asarray(self.model.nodes[b])
+        ends = [a]
+        ends += [
+            self.model.add_node(tuple(pa + (pb - pa) * s / segments)) for s in range(1, segments)
+        ]
+        ends.append(b)
+        for n1, n2 in pairwise(ends):
+            self.model.add_member(
+                n1,
+                n2,
+                section,
+                ALUMINIUM,
+                kind=kind,
+                group=group,
+                axial_factor=self.options.joint_axial_factor,
+            )
+
+    def side_frames(self) -> None:
+        """Chords and end posts (split into segments), verticals and Warren diagonals."""
+        n, node, panels = self.member, self.node, self.panels
+        seg = max(1, self.options.segments)
+        for side in self.sides:
+            for level, first, last in (("lower", 0, panels), ("upper", 1, panels - 1)):
+                for k in range(first, last):
+                    n(
+                        node(side, level, k),
+                        node(side, level, k + 1),
+                        self.chord,
+                        "frame",
+                        f"{level} chord",
+                        seg,
+                    )
+            for lo, up in ((0, 1), (panels, panels - 1)):
+                n(
+                    node(side, "lower", lo),
+                    node(side, "upper", up),
+                    self.chord,
+                    "frame",
+                    "end post",
+                    seg,
+                )
+            for k in range(1, panels):
+                n(
+                    node(side, "lower", k),
+                    node(side, "upper", k),
+                    self.web,
+                    self.web_kind,
+                    "vertical",
+                )
+            for k in range(1, panels - 1):  # Warren zig-zag between the end posts
+                lo, up = (k + 1, k) if k % 2 else (k, k + 1)
+                n(
+                    node(side, "upper", up),
+                    node(side, "lower", lo),
+                    self.web,
+                    self.web_kind,
+                    "diagonal",
+                )
+
+    def struts(self) -> None:
+        """Transverse struts at every lower and upper panel point."""
+        for level, ks in (("lower", range(self.panels + 1)), ("upper", range(1, self.panels))):
+            for k in ks:
+                a, b = self.node("right", level, k), self.node("left", level, k)
+                self.member(a, b, self.web, "frame", f"{level} strut")
+
+    def cross_bars(
+        self, p: int, section: Section, material: object, group: str, **kw: float
+    ) -> None:
+        """Two crossed bars over lower panel ``p`` (between panel points p − 1 and p)."""
+        for s1, s2 in (("right", "left"), ("left", "right")):
+            self.model.add_member(
+                self.node(s1, "lower", p - 1),
+                self.node(s2, "lower", p),
+                section,
+                material,
+                kind="bar",
+                group=group,
+                **kw,
+            )
+
+    def plates(self, deck_plates: int) -> None:
+        """Deck plates as lumped masses and, with ``plate_bracing``, as shear panels."""
+        for p in PLATE_PANELS[deck_plates]:
+            for side in self.sides:
+                for k in (p - 1, p):
+                    self.model.add_mass(self.node(side, "lower", k), DECK_PLATE_KG / 4)
+            if self.options.plate_bracing > 0:
+                # The plate as a shear panel: two crossed steel bars with the same in-plane
+                # shear stiffness G t b / a, scaled by how well the plate is fixed.
+                a, b = self.step, self.width_m
+                d = float(np.hypot(a, b))
+                area = (
+                    STEEL.shear_modulus_pa
+                    * DECK_PLATE_THICKNESS_M
+                    * d**3
+                    / (2 * STEEL.youngs_modulus_pa * a * b)
+                )
+                brace = Section(
+                    "plate shear panel", self.options.plate_bracing * area, 0, 0, 0, 0, 0
+                )
+                self.cross_bars(p, brace, STEEL, "deck plate", mass_per_m=0.0)
+
+
 def warren_truss(
     *,
     length_m: float = 4.0,
@@ -67,115 +203,22 @@ def warren_truss(
     """
     if deck_plates not in PLATE_PANELS or (panels != 8 and deck_plates):
         raise ValueError(f"deck plates must be one of {sorted(PLATE_PANELS)} on the 8-panel truss")
-    ox, oy, oz = origin_m
-    model = FEModel(name="Warren truss")
-    chord, web = angle(0.025, 0.025, 0.0012, "L 25x25x1.2"), flat_bar(0.015, 0.002, "FB 15x2")
-    web_kind = "bar" if options.web_members == "bar" else "frame"
-    step = length_m / panels
-    sides = {"right": ox - width_m / 2, "left": ox + width_m / 2}
-
-    def node(side: str, level: str, k: int) -> int:
-        name = f"{level}_{side}_{k}"
-        if name not in model.node_names:
-            y = oy + (height_m if level == "upper" else 0.0)
-            model.add_node((sides[side], y, oz + k * step), name)
-        return model.node(name)
-
-    def member(a: int, b: int, section, kind: str, group: str, segments: int = 1) -> None:
-        pa, pb = np.asarray(model.nodes[a]), np.asarray(model.nodes[b])
-        prev = a
-        for s in range(1, segments):
-            mid = model.add_node(tuple(pa + (pb - pa) * s / segments))
-            model.add_member(
-                prev,
-                mid,
-                section,
-                ALUMINIUM,
-                kind=kind,
-                group=group,
-                axial_factor=options.joint_axial_factor,
-            )
-            prev = mid
-        model.add_member(
-            prev,
-            b,
-            section,
-            ALUMINIUM,
-            kind=kind,
-            group=group,
-            axial_factor=options.joint_axial_factor,
-        )
-
-    seg = max(1, options.segments)
-    for side in sides:
-        for level, first, last in (("lower", 0, panels), ("upper", 1, panels - 1)):
-            for k in range(first, last):
-                a, b = node(side, level, k), node(side, level, k + 1)
-                member(a, b, chord, "frame", f"{level} chord", seg)
-        member(node(side, "lower", 0), node(side, "upper", 1), chord, "frame", "end post", seg)
-        member(
-            node(side, "lower", panels),
-            node(side, "upper", panels - 1),
-            chord,
-            "frame",
-            "end post",
-            seg,
-        )
-        for k in range(1, panels):
-            member(node(side, "lower", k), node(side, "upper", k), web, web_kind, "vertical")
-        for k in range(1, panels - 1):  # Warren zig-zag between the end posts
-            lo, up = (k + 1, k) if k % 2 else (k, k + 1)
-            member(node(side, "upper", up), node(side, "lower", lo), web, web_kind, "diagonal")
-    for k in range(panels + 1):
-        member(node("right", "lower", k), node("left", "lower", k), web, "frame", "lower strut")
-    for k in range(1, panels):
-        member(node("right", "upper", k), node("left", "upper", k), web, "frame", "upper strut")
+    t = _TrussBuilder(length_m, height_m, width_m, panels, origin_m, options)
+    t.side_frames()
+    t.struts()
     if options.lateral_bracing_area_m2 > 0:
         brace = Section("lateral bracing", options.lateral_bracing_area_m2, 0, 0, 0, 0, 0)
-        for k in range(panels):
-            for s1, s2 in (("right", "left"), ("left", "right")):
-                model.add_member(
-                    node(s1, "lower", k),
-                    node(s2, "lower", k + 1),
-                    brace,
-                    ALUMINIUM,
-                    kind="bar",
-                    group="lateral bracing",
-                )
-    for side in sides:
+        for k in range(1, panels + 1):
+            t.cross_bars(k, brace, ALUMINIUM, "lateral bracing")
+    for side in t.sides:
         for k in (0, panels):
-            model.support(node(side, "lower", k), options.supports)
-    for p in PLATE_PANELS[deck_plates]:
-        for side in sides:
-            for k in (p - 1, p):
-                model.add_mass(node(side, "lower", k), DECK_PLATE_KG / 4)
-        if options.plate_bracing > 0:
-            # The plate as a shear panel: two crossed steel bars with the same in-plane
-            # shear stiffness G t b / a, scaled by how well the plate is fixed.
-            a, b = step, width_m
-            d = float(np.hypot(a, b))
-            area = (
-                STEEL.shear_modulus_pa
-                * DECK_PLATE_THICKNESS_M
-                * d**3
-                / (2 * STEEL.youngs_modulus_pa * a * b)
-            )
-            brace = Section("plate shear panel", options.plate_bracing * area, 0, 0, 0, 0, 0)
-            for s1, s2 in (("right", "left"), ("left", "right")):
-                model.add_member(
-                    node(s1, "lower", p - 1),
-                    node(s2, "lower", p),
-                    brace,
-                    STEEL,
-                    kind="bar",
-                    group="deck plate",
-                    mass_per_m=0.0,
-                )
+            t.model.support(t.node(side, "lower", k), options.supports)
+    t.plates(deck_plates)
     if options.added_mass_kg > 0:
-        lower = [i for n, i in model.node_names.items() if n.startswith("lower_")]
+        lower = [i for n, i in t.model.node_names.items() if n.startswith("lower_")]
         for i in lower:
-            model.add_mass(i, options.added_mass_kg / len(lower))
-    return model
+            t.model.add_mass(i, options.added_mass_kg / len(lower))
+    return t.model
 
 
 def plate_girder(

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import ValidationError
 
+from twin.errors import TwinError
 from twin.optics.dof import depth_of_field, focus_for_blur
 from twin.scene.io import format_validation_error
 from twin.scene.models import Scene
@@ -110,7 +111,7 @@ def case_cost(base: Scene, spec: SweepSpec, params: dict[str, float]) -> float:
         return 0.0
     try:
         p = optics_scores(case_scene(base, spec, params))
-    except Exception:  # the case will fail and be recorded when it runs
+    except (TwinError, ValueError, ArithmeticError):  # it fails, recorded, when it runs
         return 0.0
     return (p["apparent_diameter_px"] + 24.0) ** 2
 

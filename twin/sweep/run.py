@@ -17,6 +17,7 @@ import os
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from twin.errors import TwinError
@@ -43,7 +44,8 @@ def run_one(base: Scene, spec: SweepSpec, params: dict, cid: str) -> dict:
     try:
         rec["scores"] = run_case(base, spec, params, case_seed(spec, cid))
         rec["status"] = "ok"
-    except Exception as exc:  # recorded; the sweep goes on
+    except Exception as exc:  # any failure of a case is a result to record (Mitsuba,
+        # numerical, memory): the sweep goes on with the other cases
         rec["status"] = "failed"
         first = (str(exc).strip().splitlines() or [""])[0]
         rec["error"] = f"{type(exc).__name__}: {first}"
@@ -131,30 +133,39 @@ def _client(scheduler: str | None, workers: int):
     return local_cluster(workers)
 
 
-def run_sweep(
-    spec: SweepSpec,
-    base: Scene,
-    out_dir: str | os.PathLike[str],
-    *,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    client=None,
-    progress: Progress | None = None,
-) -> dict:
-    """Run every unfinished case of ``spec`` and write the results table.
+@dataclass
+class _Recorder:
+    """Writes each case record as it arrives and rebuilds the table every few seconds."""
 
-    ``client``: an existing ``dask.distributed.Client`` to use (it is left open);
-    otherwise ``scheduler`` (an address) or a ``LocalCluster`` of ``workers`` processes,
-    or a plain loop in this process when ``workers == 0``.
+    out: Path
+    spec: SweepSpec
+    records: dict[str, dict]
+    total: int
+    finished: int
+    progress: Progress | None
+    failed: int = 0
+    last_write: float = 0.0
 
-    Returns
-    -------
-    dict
-        ``cases`` (in the sweep), ``ran`` (now), ``skipped`` (finished before),
-        ``failed`` (now), ``seconds`` (wall time of the cases run now) and ``results``
-        (path of the Parquet table).
-    """
-    out = Path(out_dir)
+    #: Seconds between rebuilds of results.parquet while cases finish.
+    WRITE_EVERY_S = 2.0
+
+    def report(self) -> None:
+        if self.progress:
+            self.progress(self.finished, self.failed, self.total)
+
+    def __call__(self, rec: dict) -> None:
+        atomic_text(self.out / "cases" / f"{rec['case']}.json", json.dumps(rec, indent=1))
+        self.records[rec["case"]] = rec
+        self.finished += rec["status"] == "ok"
+        self.failed += rec["status"] != "ok"
+        if time.perf_counter() - self.last_write > self.WRITE_EVERY_S:
+            write_results(self.out, self.spec, self.records)
+            self.last_write = time.perf_counter()
+        self.report()
+
+
+def _claim_folder(out: Path, spec: SweepSpec, base: Scene) -> None:
+    """Refuse a folder holding another sweep; write the sweep's spec and base scene."""
     (out / "cases").mkdir(parents=True, exist_ok=True)
     stamp = hashlib.sha256(spec.model_dump_json().encode()).hexdigest()
     old = out / "sweep.json"
@@ -164,67 +175,98 @@ def run_sweep(
         )
     atomic_text(old, json.dumps({"stamp": stamp, "spec": spec.model_dump(mode="json")}, indent=2))
     save_scene(base, out / "base_scene.toml")
+
+
+def _failed_task(case: str, params: dict, fut) -> dict:
+    err = fut.exception() or RuntimeError(f"task {fut.status}")
+    return {
+        "case": case,
+        "params": params,
+        "status": "failed",
+        "error": f"{type(err).__name__}: {err}",
+        "seconds": 0.0,
+    }
+
+
+def _run_on_dask(client, base: Scene, spec: SweepSpec, todo: list, record: _Recorder) -> None:
+    """Submit every case (longest first) and record each as it completes."""
+    from dask.distributed import as_completed
+
+    # a fresh key per sweep: with content-hashed keys a second sweep on the same client
+    # can race the release of the first one's copy ("Could not find data")
+    base_f = client.scatter(base, broadcast=True, hash=False)
+    futures = {
+        client.submit(run_one, base_f, spec, p, c, key=f"case-{c}", pure=False, priority=-i): (
+            c,
+            p,
+        )
+        for i, (c, p) in enumerate(todo)
+    }
+    for fut in as_completed(futures):
+        c, p = futures[fut]
+        # a task that did not finish: the worker died (out of memory, segfault)
+        record(fut.result() if fut.status == "finished" else _failed_task(c, p, fut))
+
+
+def run_sweep(
+    spec: SweepSpec,
+    base: Scene,
+    out_dir: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client=None,  # a dask Client
+    progress: Progress | None = None,
+) -> dict:
+    """Run every unfinished case of ``spec`` and write the results table.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The parameter study.
+    base : Scene
+        The scene whose first marker every case varies.
+    out_dir : path-like
+        Sweep folder (resumed when it holds the same sweep).
+    scheduler : str, optional
+        Address of a running Dask scheduler.
+    workers : int, optional
+        Processes of the in-process LocalCluster; ``0``: a plain loop here.
+    client : dask.distributed.Client, optional
+        An existing client to use (left open).
+    progress : callable, optional
+        ``progress(finished, failed, total)``.
+
+    Returns
+    -------
+    dict
+        ``cases`` (in the sweep), ``ran`` (now), ``skipped`` (finished before),
+        ``failed`` (now), ``seconds`` (wall time of the cases run now) and ``results``
+        (path of the Parquet table).
+    """
+    out = Path(out_dir)
+    _claim_folder(out, spec, base)
     cases = {case_id(p): p for p in spec.cases()}
     records = read_records(out)
     done = {c for c, r in records.items() if r["status"] == "ok" and c in cases}
     todo = [(c, p) for c, p in cases.items() if c not in done]
-    finished, failed = len(done), 0
-    if progress:
-        progress(finished, failed, len(cases))
-    last_write = 0.0
+    record = _Recorder(out, spec, records, len(cases), len(done), progress)
+    record.report()
     t0 = time.perf_counter()
-
-    def record(rec: dict) -> None:
-        nonlocal finished, failed, last_write
-        atomic_text(out / "cases" / f"{rec['case']}.json", json.dumps(rec, indent=1))
-        records[rec["case"]] = rec
-        finished += rec["status"] == "ok"
-        failed += rec["status"] != "ok"
-        if time.perf_counter() - last_write > 2.0:
-            write_results(out, spec, records)
-            last_write = time.perf_counter()
-        if progress:
-            progress(finished, failed, len(cases))
-
     if todo and workers == 0 and not scheduler and client is None:
         for c, p in todo:
             record(run_one(base, spec, p, c))
     elif todo:
-        from dask.distributed import as_completed
-
         from twin.sweep.case import case_cost
 
         # longest first: the last cases to finish are short, so no worker idles long
         todo.sort(key=lambda cp: -case_cost(base, spec, cp[1]))
-
         own = client is None
+        cluster = None
         if own:
             client, cluster = _client(scheduler, workers or min(os.cpu_count() or 1, len(todo)))
         try:
-            # a fresh key per sweep: with content-hashed keys a second sweep on the same
-            # client can race the release of the first one's copy ("Could not find data")
-            base_f = client.scatter(base, broadcast=True, hash=False)
-            futures = {
-                client.submit(
-                    run_one, base_f, spec, p, c, key=f"case-{c}", pure=False, priority=-i
-                ): (c, p)
-                for i, (c, p) in enumerate(todo)
-            }
-            for fut in as_completed(futures):
-                c, p = futures[fut]
-                if fut.status == "finished":
-                    record(fut.result())
-                else:  # the worker died (out of memory, segfault): record and go on
-                    err = fut.exception() or RuntimeError(f"task {fut.status}")
-                    record(
-                        {
-                            "case": c,
-                            "params": p,
-                            "status": "failed",
-                            "error": f"{type(err).__name__}: {err}",
-                            "seconds": 0.0,
-                        }
-                    )
+            _run_on_dask(client, base, spec, todo, record)
         finally:
             if own:
                 client.close()
@@ -236,7 +278,7 @@ def run_sweep(
         "cases": len(cases),
         "ran": len(todo),
         "skipped": len(done),
-        "failed": failed,
+        "failed": record.failed,
         "seconds": seconds,
         "results": str(results),
     }
