@@ -85,22 +85,33 @@ def test_apparent_diameter_matches_the_thin_lens_at_the_threshold(mi, kind):
     assert max(abs(e) for e in errors.values()) < 1.0, errors
 
 
+#: Seeds of a statistical render check, and the two-sided confidence it is stated at.
+SEEDS = (11, 12, 13, 14)
+T_999_3 = 12.924  # Student's t, 99.9 % two-sided, 3 degrees of freedom
+
+
 @pytest.mark.parametrize("scale_model", ["pinhole", "thin_lens"])
 def test_ten_millimetre_jig_gives_the_scaling_factor(mi, scale_model):
     """§2.4.3.1 / §3.3.3: a 10 mm vertical stage motion, rendered, gives the scaling factor
-    within 0.5 % of the camera model's value."""
+    of the camera model: with 99.9 % confidence (four seeds, Student's t on their spread)
+    the rendered factor lies within 0.5 % of it."""
     for d in (7.3, 11.3):
         sc = single_marker_scene(d, "corner_cube", scale_model)
         mk = sc.markers[0]
         cam = camera_model(sc)
-        pos = []
-        for dy in (0.0, 0.010):
-            p = mk.position_m + np.array([0.0, dy, 0.0])
-            crop = crop_around(cam.project(p), 128)
-            pos.append(centroid(render_crop(mi, sc, mk, p, crop, spp=96, seed=2), crop))
-        shift = np.linalg.norm(pos[1] - pos[0])
         expected = 1e-3 * scene_layout(sc).markers[0].sf_vertical_projection_mm_per_px
-        assert 0.010 / shift == pytest.approx(expected, rel=5e-3)
+        factors = []
+        for seed in SEEDS:
+            pos = []
+            for dy in (0.0, 0.010):
+                p = mk.position_m + np.array([0.0, dy, 0.0])
+                crop = crop_around(cam.project(p), 128)
+                img = render_crop(mi, sc, mk, p, crop, spp=32, seed=seed)
+                pos.append(centroid(img, crop))
+            factors.append(0.010 / np.linalg.norm(pos[1] - pos[0]))
+        mean = float(np.mean(factors))
+        half = T_999_3 * float(np.std(factors, ddof=1)) / np.sqrt(len(SEEDS))
+        assert abs(mean - expected) + half < 5e-3 * expected, (d, mean, half, expected)
 
 
 @pytest.fixture(scope="module")
@@ -174,10 +185,14 @@ def test_sensor_model():
     assert dist.sum() == pytest.approx(1.0) and int(np.argmax(dist)) == 2
     rng = np.random.default_rng(0)
     flat = np.full((300, 300), 0.05, np.float32)
-    lut = s.expose(flat, 0.002, rng, background=0.05, boxes=[])
-    explicit = s.expose(flat, 0.002, rng)
-    assert lut.mean() == pytest.approx(explicit.mean(), abs=0.02)
-    assert lut.std() == pytest.approx(explicit.std(), rel=0.03)
+    lut = s.expose(flat, 0.002, rng, background=0.05, boxes=[]).astype(float)
+    explicit = s.expose(flat, 0.002, rng).astype(float)
+    # the Poissonised background and the explicit read-out draw the same distribution: a
+    # z-test on the means and on the variances (90,000 pixels each) at |z| < 4 (p < 1e-4)
+    n, var = flat.size, explicit.var()
+    assert abs(lut.mean() - explicit.mean()) < 4 * np.sqrt(2 * var / n)
+    kurt = np.mean((explicit - explicit.mean()) ** 4) / var**2
+    assert abs(lut.var() - var) < 4 * var * np.sqrt(2 * (kurt - 1) / n)
     assert s.expose(np.full((4, 4), 10.0, np.float32), 0.002, rng).min() == 255  # saturates
     # the noise-free mean against the exact level distribution (Poisson shot noise ⊗
     # Gaussian read noise, rounded; scipy), whose expectation it must be below full scale

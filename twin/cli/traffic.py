@@ -18,7 +18,7 @@ def _config(path: Path):
     from twin.traffic.counting import CountingConfig
 
     try:
-        return CountingConfig.from_dict(json.loads(path.read_text()))
+        return CountingConfig.from_dict(json.loads(path.read_text()), source=str(path))
     except FileNotFoundError:
         raise TwinError(f"{path}: no such counting configuration") from None
     except (ValueError, KeyError, TypeError) as exc:

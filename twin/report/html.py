@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from twin.fileio import atomic_text
 from twin.tracking.rois import Roi
 
 #: Headings of the report's plots (else the file's stem).
@@ -110,5 +111,5 @@ def write_report(
     head = f"<head><meta charset='utf-8'><title>twin report</title>{style}</head>"
     page = f"<!doctype html><html>{head}<body>{''.join(parts)}</body></html>"
     path = out_dir / "report.html"
-    path.write_text(page, encoding="utf-8")
+    atomic_text(path, page)
     return path

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from twin.errors import TwinError
+from twin.fileio import atomic_text
 from twin.optics.layout import scene_layout
 from twin.scene.models import Scene
 
@@ -56,7 +57,8 @@ def overlapping(rois: list[Roi]) -> list[tuple[int, int]]:
 
 
 def save_rois(rois: list[Roi], path: str | os.PathLike[str]) -> None:
-    Path(path).write_text(json.dumps([asdict(r) for r in rois], indent=2))
+    """Write ROIs as the JSON list ``twin track --rois`` reads (atomically)."""
+    atomic_text(path, json.dumps([asdict(r) for r in rois], indent=2))
 
 
 def load_rois(

@@ -16,64 +16,103 @@ width while the vehicle is seen whole, times the lane's scale (36.55 / 38.38 mm/
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
+from typing import Literal
 
 import cv2
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from twin.errors import TwinError
 
 
-@dataclass(frozen=True)
-class LaneBand:
+class _Config(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class LaneBand(_Config):
     """A lane as the counter reads it."""
 
     name: str
-    direction: int  # +1: vehicles move left in the image (eastbound), −1: right
-    m_per_px: float
-    rows: tuple[int, int]  # band of frame rows searched for this lane's vehicles
+    direction: Literal[1, -1] = Field(
+        description="+1: vehicles move left in the image (eastbound), −1: right."
+    )
+    m_per_px: float = Field(gt=0, description="Lane scale along the road (m per pixel).")
+    rows: tuple[int, int] = Field(description="Band of frame rows searched for this lane.")
 
 
-@dataclass(frozen=True)
-class CountingConfig:
-    """Parameters of the counting pipeline (thesis values by default)."""
+class CountingConfig(_Config):
+    """Parameters of the counting pipeline (thesis values by default), validated like a
+    scene: unknown keys, wrong types and out-of-range values are refused."""
 
-    lanes: tuple[LaneBand, ...]
-    lines_u_px: tuple[float, float]
-    frame_rate_hz: float = 60.0
-    threshold_dn: float = 28.0
-    merge_px: int = 10
-    min_width_px: int = 60
-    background_init_s: float = 4.0
-    background_refresh_s: float = 600.0
-    coast_s: float = 2.0
-    expected_speed_m_s: float = 12.5
+    lanes: tuple[LaneBand, ...] = Field(min_length=1)
+    lines_u_px: tuple[float, float] = Field(description="The two detection lines (columns).")
+    frame_rate_hz: float = Field(default=60.0, gt=0)
+    threshold_dn: float = Field(default=28.0, ge=0, description="Foreground threshold.")
+    merge_px: int = Field(default=10, ge=0, description="Blobs closer than this are merged.")
+    min_width_px: int = Field(default=60, ge=1, description="Narrowest blob that is a vehicle.")
+    min_blob_px: int = Field(default=40, ge=1, description="Narrower blobs are ignored.")
+    background_init_s: float = Field(default=4.0, gt=0)
+    background_refresh_s: float = Field(default=600.0, gt=0)
+    coast_s: float = Field(default=2.0, ge=0, description="A lost track coasts this long.")
+    expected_speed_m_s: float = Field(default=12.5, gt=0, description="A new track's speed.")
+    occlusion_margin_px: int = Field(
+        default=5, ge=0, description="Far-lane blobs within this of a near vehicle are hidden."
+    )
+    gate_min_px: float = Field(
+        default=30.0, gt=0, description="Smallest gate around a track's predicted front."
+    )
+    gate_frames: float = Field(
+        default=4.0, gt=0, description="The gate also spans this many frames of motion."
+    )
+    fragment_px: float = Field(
+        default=200.0, ge=0, description="A new blob this near a track is a fragment of it."
+    )
+    velocity_memory: float = Field(
+        default=0.7, ge=0, lt=1, description="Weight of the old velocity in each update."
+    )
 
     @classmethod
-    def from_view(cls, view) -> CountingConfig:
+    def from_view(cls, view: object) -> CountingConfig:
         """The configuration matching a :class:`twin.traffic.sideview.SideView`."""
         near, far = view.lane(1), view.lane(-1)
         r0, r1 = view.roi_rows
         return cls(
             lanes=(
-                LaneBand(near.name, 1, near.m_per_px, (far.ground_row + 6, r1)),
-                LaneBand(far.name, -1, far.m_per_px, (r0, far.ground_row + 3)),
+                LaneBand(
+                    name=near.name,
+                    direction=1,
+                    m_per_px=float(near.m_per_px),
+                    rows=(int(far.ground_row + 6), int(r1)),
+                ),
+                LaneBand(
+                    name=far.name,
+                    direction=-1,
+                    m_per_px=float(far.m_per_px),
+                    rows=(int(r0), int(far.ground_row + 3)),
+                ),
             ),
-            lines_u_px=view.lines_u_px,
-            frame_rate_hz=view.frame_rate_hz,
+            lines_u_px=tuple(float(u) for u in view.lines_u_px),
+            frame_rate_hz=float(view.frame_rate_hz),
         )
 
     def to_dict(self) -> dict:
         """Every field, JSON-ready (the inverse of :meth:`from_dict`)."""
-        return asdict(self)
+        return self.model_dump(mode="json")
 
     @classmethod
-    def from_dict(cls, d: dict) -> CountingConfig:
-        lanes = tuple(
-            LaneBand(ln["name"], int(ln["direction"]), float(ln["m_per_px"]), tuple(ln["rows"]))
-            for ln in d["lanes"]
-        )
-        rest = {k: v for k, v in d.items() if k not in ("lanes", "lines_u_px")}
-        return cls(lanes=lanes, lines_u_px=tuple(d["lines_u_px"]), **rest)
+    def from_dict(cls, d: dict, *, source: str = "<config>") -> CountingConfig:
+        """Validate a mapping (e.g. a JSON file); a bad one raises a one-line TwinError
+        naming ``source``, the field and the reason."""
+        try:
+            return cls.model_validate_json(json.dumps(d))  # JSON arrays → tuples, no coercion
+        except ValidationError as exc:
+            err = exc.errors(include_url=False)[0]
+            where = ".".join(str(p) for p in err["loc"])
+            msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+            raise TwinError(f"{source}: {where}: {msg}") from None
 
 
 @dataclass
@@ -158,7 +197,7 @@ class VehicleCounter:
         found: dict[str, list] = {}
         for ln in sorted(self.cfg.lanes, key=lambda x: -x.direction):  # near lane first
             band = mask[ln.rows[0] - self.rows[0] : ln.rows[1] - self.rows[0]]
-            found[ln.name] = _blobs(band, 40)
+            found[ln.name] = _blobs(band, self.cfg.min_blob_px)
         # far-band blobs under a tall near-lane vehicle: occluded, not evidence
         near_tracks = [t for t in self.tracks if t.lane.direction == 1]
         quiet = True
@@ -167,8 +206,9 @@ class VehicleCounter:
             if ln.direction == -1 and near:
                 spans = [(x0, x1) for x0, x1, _, _ in found[near[0].name]]
                 spans += [self._extent(t) for t in near_tracks]
+                m = self.cfg.occlusion_margin_px
                 blobs = [
-                    b for b in blobs if not any(b[0] < s1 + 5 and b[1] > s0 - 5 for s0, s1 in spans)
+                    b for b in blobs if not any(b[0] < s1 + m and b[1] > s0 - m for s0, s1 in spans)
                 ]
             quiet &= not any(b[1] - b[0] >= self.cfg.min_width_px for b in blobs)
             self._associate(ln, blobs, k)
@@ -193,7 +233,7 @@ class VehicleCounter:
         pairs = []
         for ti, t in enumerate(mine):
             pred = t.front_px + t.vel_px * (k - t.last_k)
-            gate = max(30.0, 4 * abs(t.vel_px))
+            gate = max(cfg.gate_min_px, cfg.gate_frames * abs(t.vel_px))
             for bi, (x0, x1, _, _) in enumerate(blobs):
                 front = x0 if lane.direction == 1 else x1
                 if abs(front - pred) < gate:
@@ -212,7 +252,8 @@ class VehicleCounter:
             front = x0 if lane.direction == 1 else x1
             at_edge = x1 >= self.width - 2 if lane.direction == 1 else x0 <= 1
             if not at_edge and any(
-                abs((t.front_px + t.vel_px * (k - t.last_k)) - front) < 200 for t in mine
+                abs((t.front_px + t.vel_px * (k - t.last_k)) - front) < cfg.fragment_px
+                for t in mine
             ):
                 continue  # a fragment of a vehicle already tracked
             t = _Track(self._next_id, lane, float(front), default_v, k, k)
@@ -226,7 +267,8 @@ class VehicleCounter:
         if not first:
             dk = max(k - t.last_k, 1)
             v = (front - t.front_px) / dk
-            t.vel_px = 0.7 * t.vel_px + 0.3 * v
+            w = self.cfg.velocity_memory
+            t.vel_px = w * t.vel_px + (1 - w) * v
             self._cross(t, t.front_px, front, t.last_k, k)
             t.moved_px += front - t.front_px
         t.front_px, t.last_k = front, k
