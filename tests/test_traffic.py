@@ -183,3 +183,34 @@ def test_field_traffic_stage_joins_counts_to_displacements(tmp_path, cli):
     )
     r = cli("traffic", "count", str(tmp_path / "side_view.avi"), "--out", str(tmp_path / "x.csv"))
     assert r.code == 2 and "--config FILE is needed" in r.err
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"duration_s": -1.0},
+        {"mix": {"bus": 1.0}},
+        {"seed": True},
+        {"speed_mean_m_s": "12"},
+        {"x": 1},
+    ],
+)
+def test_traffic_spec_is_validated_like_a_scene(bad):
+    with pytest.raises(ValueError):
+        TrafficSpec(**bad)
+
+
+def test_counting_config_refuses_unknown_keys_and_types(tmp_path):
+    from twin.errors import TwinError
+    from twin.traffic.counting import CountingConfig
+    from twin.traffic.sideview import SideView
+
+    good = CountingConfig.from_view(SideView()).to_dict()
+    assert CountingConfig.from_dict(good) == CountingConfig.from_view(SideView())
+    with pytest.raises(TwinError, match=r"^cfg.json: merge_pix: unknown key$"):
+        CountingConfig.from_dict({**good, "merge_pix": 3}, source="cfg.json")
+    with pytest.raises(TwinError, match=r"^cfg.json: min_width_px: "):
+        CountingConfig.from_dict({**good, "min_width_px": "60"}, source="cfg.json")
+    with pytest.raises(TwinError, match=r"^cfg.json: lanes.0.direction: "):
+        lanes = [{**good["lanes"][0], "direction": 2}, good["lanes"][1]]
+        CountingConfig.from_dict({**good, "lanes": lanes}, source="cfg.json")

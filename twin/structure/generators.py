@@ -7,10 +7,12 @@ deck (girder), at the centre of the width.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import pairwise
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import ConfigDict, Field
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 
 from twin.structure.model import FEModel
 from twin.structure.sections import (
@@ -34,17 +36,27 @@ DECK_PLATE_THICKNESS_M = 0.0025
 PLATE_PANELS = {0: (), 2: (4, 5), 4: (3, 4, 5, 6), 6: (2, 3, 4, 5, 6, 7), 8: tuple(range(1, 9))}
 
 
-@dataclass(frozen=True)
+#: Checked like a scene: unknown fields, wrong types and out-of-range values are refused.
+_STRICT = ConfigDict(extra="forbid", strict=True)
+
+
+@pydantic_dataclass(frozen=True, config=_STRICT)
 class TrussOptions:
     """Calibration choices of the truss model (see docs/structure.md)."""
 
-    supports: str = "pinned"
-    web_members: str = "frame"  # "frame" (rigid joints) or "bar" (pin-jointed web)
-    added_mass_kg: float = 0.0  # non-structural mass (joints, bolts, jigs), spread on nodes
-    joint_axial_factor: float = 1.0  # EA of every member × this (slip of bolted joints)
-    plate_bracing: float = 0.0  # 0: plates are mass only; 1: full steel shear panels
-    lateral_bracing_area_m2: float = 0.0  # X-bracing bars in the lower plane, every panel
-    segments: int = 2  # elements per chord member
+    supports: Literal["pinned", "fixed", "roller", "free"] = "pinned"
+    #: "frame" (rigid joints) or "bar" (pin-jointed web)
+    web_members: Literal["frame", "bar"] = "frame"
+    #: non-structural mass (joints, bolts, jigs), spread on the lower nodes
+    added_mass_kg: Annotated[float, Field(ge=0)] = 0.0
+    #: EA of every member × this (slip of bolted joints)
+    joint_axial_factor: Annotated[float, Field(gt=0, le=1)] = 1.0
+    #: 0: plates are mass only; 1: full steel shear panels
+    plate_bracing: Annotated[float, Field(ge=0, le=1)] = 0.0
+    #: X-bracing bars in the lower plane, every panel
+    lateral_bracing_area_m2: Annotated[float, Field(ge=0)] = 0.0
+    #: elements per chord member
+    segments: Annotated[int, Field(ge=1)] = 2
 
 
 class _TrussBuilder:
@@ -191,7 +203,7 @@ def warren_truss(
     panels: int = 8,
     origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
     deck_plates: int = 0,
-    options: TrussOptions = TrussOptions(),
+    options: TrussOptions | None = None,
 ) -> FEModel:
     """The aluminium Warren truss bridge model of thesis chs. 2–3.
 
@@ -203,6 +215,7 @@ def warren_truss(
     """
     if deck_plates not in PLATE_PANELS or (panels != 8 and deck_plates):
         raise ValueError(f"deck plates must be one of {sorted(PLATE_PANELS)} on the 8-panel truss")
+    options = options or TrussOptions()
     t = _TrussBuilder(length_m, height_m, width_m, panels, origin_m, options)
     t.side_frames()
     t.struts()

@@ -10,8 +10,11 @@ guardrail markers; westbound along −z in the lane next to them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import ConfigDict, Field
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 
 from twin.data.vehicles import VEHICLE_CLASSES
 from twin.scene.models import Scene, Vehicle
@@ -28,32 +31,46 @@ DEFAULT_MIX = {
 }
 
 
-@dataclass(frozen=True)
+#: Checked like a scene: unknown fields, wrong types and out-of-range values are refused.
+_STRICT = ConfigDict(extra="forbid", strict=True)
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+
+
+@pydantic_dataclass(frozen=True, config=_STRICT)
 class Direction:
     """One direction of travel: its lane and arrival rate."""
 
     name: str  # "eastbound" or "westbound"
-    direction: int  # +1 along +z, −1 along −z
+    direction: Literal[1, -1]  # +1 along +z, −1 along −z
     lane_x_m: float
-    rate_per_min: float
+    rate_per_min: NonNegative
 
 
-@dataclass(frozen=True)
+@pydantic_dataclass(frozen=True, config=_STRICT)
 class TrafficSpec:
     """Parameters of a traffic stream (SI units; speeds in m/s)."""
 
-    duration_s: float = 35 * 60.0
+    duration_s: Positive = 35 * 60.0
     directions: tuple[Direction, ...] = (
         Direction("eastbound", 1, 6.5, 4.13),
         Direction("westbound", -1, 2.3, 3.25),
     )
-    mix: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_MIX))
-    speed_mean_m_s: float = 45 / 3.6  # drivers "adhered to the 50 km/h limit" (Fig. 4.12b)
-    speed_sd_m_s: float = 4 / 3.6
-    speed_min_m_s: float = 25 / 3.6
-    min_gap_s: float = 1.5  # time between a vehicle's rear and the next one's front
-    pedestrians_per_min: float = 0.2
-    seed: int = 0
+    mix: dict[str, NonNegative] = field(default_factory=lambda: dict(DEFAULT_MIX))
+    speed_mean_m_s: Positive = 45 / 3.6  # drivers "adhered to the 50 km/h limit" (Fig. 4.12b)
+    speed_sd_m_s: NonNegative = 4 / 3.6
+    speed_min_m_s: Positive = 25 / 3.6
+    min_gap_s: NonNegative = 1.5  # time between a vehicle's rear and the next one's front
+    pedestrians_per_min: NonNegative = 0.2
+    seed: Annotated[int, Field(ge=0)] = 0
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.mix) - set(VEHICLE_CLASSES))
+        if unknown:
+            known = ", ".join(sorted(VEHICLE_CLASSES))
+            raise ValueError(f"mix: unknown vehicle classes {unknown} (one of {known})")
+        if not sum(self.mix.values()) > 0:
+            raise ValueError("mix: the shares must add up to more than 0")
 
 
 @dataclass(frozen=True)
@@ -74,9 +91,6 @@ def generate_traffic(
     of the one ahead (same lane) is held back to that gap, so no two overlap. The entry
     time is when the front axle reaches the span.
     """
-    for name in spec.mix:
-        if name not in VEHICLE_CLASSES:
-            raise ValueError(f"mix: unknown vehicle class {name!r}")
     rng = np.random.default_rng(spec.seed)
     names = list(spec.mix)
     p = np.array([spec.mix[n] for n in names], float)
