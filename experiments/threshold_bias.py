@@ -31,7 +31,7 @@ def main() -> None:
         moves = np.zeros((40, 3))
         moves[:, :2] = rng.uniform(-0.2e-3, 0.2e-3, size=(40, 2))  # ± ~2 px
         for theta in THRESHOLDS:
-            vt = measure_positions(mi, sc, sc.markers[0], moves, spp=64, threshold=theta, seed=3)
+            vt = measure_positions(mi, sc, sc.markers[0], moves, spp=64, threshold_dn=theta, seed=3)
             e = vt.tracked_px - vt.true_px
             w = vt.weighted_px - vt.true_px
             rows.append(

@@ -63,12 +63,12 @@ def test_tracking_a_moving_disk_with_nan_for_lost_frames():
         if k == 4:
             f[:] = 2  # the marker is occluded in frame 4
         frames.append((k, f))
-    tr = track(iter(frames), [Roi(7, 10, 10, 120, 120)], threshold=10.0, chunk=3)
+    tr = track(iter(frames), [Roi(7, 10, 10, 120, 120)], threshold_dn=10.0, chunk=3)
     assert np.isnan(tr.x_px[4, 0]) and tr.flags[4, 0] & LOST
     good = [k for k in range(10) if k != 4]
     np.testing.assert_allclose(tr.x_px[good, 0], [truth[k][0] for k in good], atol=0.08)
     np.testing.assert_allclose(tr.y_px[good, 0], [truth[k][1] for k in good], atol=0.08)
-    wt = track(iter(frames), [Roi(7, 10, 10, 120, 120)], threshold=10.0, method="weighted")
+    wt = track(iter(frames), [Roi(7, 10, 10, 120, 120)], threshold_dn=10.0, method="weighted")
     np.testing.assert_allclose(wt.x_px[good, 0], [truth[k][0] for k in good], atol=0.02)
 
 

@@ -91,7 +91,7 @@ def save_field_plots(
     scene,
 ) -> tuple[list[Path], list[dict]]:
     """spectrogram.png of the most moving vertical channel and, with a scene, the
-    differential displacement (Eq. 4.2) between the markers nearest mid-span and a
+    differential displacement [Eq. (4.2)] between the markers nearest mid-span and a
     support against the Table 4.1 limits (deflection.png). Returns files and events."""
     from matplotlib.figure import Figure
 
@@ -138,7 +138,7 @@ def save_field_plots(
     fig = Figure(figsize=(9, 3.5))
     ax = fig.subplots()
     tt = np.arange(len(d)) / fs_hz
-    ax.plot(tt, d * 1e3, lw=0.8, label=f"D = S{mid_id} − S{sup_id} (Eq. 4.2)")
+    ax.plot(tt, d * 1e3, lw=0.8, label=f"D = S{mid_id} − S{sup_id} [Eq. (4.2)]")
     for n, style in ((800, "--"), (1000, ":")):
         ax.axhline(-st.length_m / n * 1e3, color="C3", ls=style, label=f"−span/{n}")
     ax.set_xlabel("time (s)")

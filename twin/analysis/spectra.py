@@ -1,4 +1,4 @@
-"""Spectra, peak picking and half-power damping (thesis §2.3.2, §2.4.3.4, Eq. 2.12)."""
+"""Spectra, peak picking and half-power damping (thesis §2.3.2, §2.4.3.4, Eq. (2.12))."""
 
 from __future__ import annotations
 

@@ -129,8 +129,28 @@ def _ssi_poles(
 def stabilise(
     poles_by_order: list[list[Pole]], *, df: float = 0.01, dz: float = 0.05, dmac: float = 0.02
 ) -> list[list[Pole]]:
-    """Mark poles stable when the previous order has one within ``df`` (relative frequency),
-    ``dz`` (relative damping) and MAC ≥ 1 − ``dmac``."""
+    """Mark poles stable when the previous order has a pole close in frequency, damping and
+    shape.
+
+    Parameters
+    ----------
+    poles_by_order : list of list of Pole
+        Poles at increasing model orders.
+    df, dz : float
+        Largest relative change of frequency and of damping ratio.
+    dmac : float
+        Largest 1 − MAC between the two poles' shapes.
+
+    Returns
+    -------
+    list of list of Pole
+        The same poles, ``stable`` set.
+
+    References
+    ----------
+    .. [1] B. Peeters and G. De Roeck, Mech. Syst. Signal Process. 13(6), 855–878, 1999
+       (the stabilisation diagram, §4).
+    """
     out = [poles_by_order[0]]
     for prev, cur in pairwise(poles_by_order):
         marked = []
@@ -149,7 +169,22 @@ def stabilise(
 def cluster_modes(
     poles_by_order: list[list[Pole]], *, tolerance: float = 0.01, min_poles: int = 5
 ) -> list[Mode]:
-    """Group stable poles whose frequencies lie within ``tolerance`` of each other."""
+    """Group stable poles whose frequencies lie within ``tolerance`` of each other.
+
+    Parameters
+    ----------
+    poles_by_order : list of list of Pole
+        The stabilisation diagram.
+    tolerance : float
+        Relative frequency gap that starts a new cluster.
+    min_poles : int
+        Fewest stable poles a cluster needs.
+
+    Returns
+    -------
+    list of Mode
+        Median frequency, damping and shape of each cluster, by frequency.
+    """
     stable = sorted(
         (p for ps in poles_by_order for p in ps if p.stable), key=lambda p: p.frequency_hz
     )
@@ -185,7 +220,35 @@ def cluster_modes(
 def ssi_cov(
     y: np.ndarray, fs_hz: float, *, block_rows: int = 40, max_order: int = 60, min_poles: int = 5
 ) -> tuple[list[Mode], list[list[Pole]]]:
-    """Identified modes and the stabilisation diagram's poles of the records ``y`` (N, l)."""
+    """Covariance-driven stochastic subspace identification with stabilisation.
+
+    Parameters
+    ----------
+    y : (N, l) ndarray
+        Output records, one column per channel (each scaled to unit spread is best).
+    fs_hz : float
+        Sample rate.
+    block_rows : int
+        Block rows b of the Toeplitz matrix (lags 1 … 2b − 1).
+    max_order : int
+        Largest model order; poles are computed at every even order up to it.
+    min_poles : int
+        Fewest stable poles a cluster needs to count as a mode.
+
+    Returns
+    -------
+    modes : list of Mode
+        Clusters of stable poles (median frequency and damping).
+    poles : list of list of Pole
+        The stabilisation diagram, one list per order.
+
+    References
+    ----------
+    .. [1] B. Peeters and G. De Roeck, "Reference-based stochastic subspace identification
+       for output-only modal analysis", Mech. Syst. Signal Process. 13(6), 855–878, 1999.
+    .. [2] E. Reynders, "System identification methods for (operational) modal analysis:
+       review and comparison", Arch. Comput. Methods Eng. 19, 51–124, 2012.
+    """
     poles = stabilise(ssi_poles(y, fs_hz, block_rows=block_rows, max_order=max_order))
     return cluster_modes(poles, min_poles=min_poles), poles
 

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 
 def analyze_command(
     tracks: Annotated[Path, typer.Argument(help="Tracks table (CSV or Parquet) from twin track.")],
-    fs: Annotated[float, typer.Option("--fs", help="Sample (frame) rate, Hz.")],
+    fs_hz: Annotated[float, typer.Option("--fs", help="Sample (frame) rate, Hz.")],
     start: Annotated[float, typer.Option("--start", help="Skip this many seconds first.")] = 0.0,
     block_rows: Annotated[int, typer.Option("--block-rows", help="SSI block rows.")] = 40,
     max_order: Annotated[int, typer.Option("--max-order", help="Largest model order.")] = 60,
@@ -39,7 +39,7 @@ def analyze_command(
     """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles)."""
     from twin.analysis.identify import analyse_tracks, read_tracks
 
-    require(fs > 0, "--fs", f"must be > 0 (got {fs:g})")
+    require(fs_hz > 0, "--fs", f"must be > 0 (got {fs_hz:g})")
     require(block_rows >= 2, "--block-rows", f"must be >= 2 (got {block_rows})")
     require(max_order >= 2, "--max-order", f"must be >= 2 (got {max_order})")
     data, chans, unit = read_tracks(tracks)
@@ -49,12 +49,12 @@ def analyze_command(
 
         sc = load_scene(scene)
     found, n_torsion = analyse_tracks(
-        data, chans, fs, scene=sc, start_s=start, block_rows=block_rows, max_order=max_order
+        data, chans, fs_hz, scene=sc, start_s=start, block_rows=block_rows, max_order=max_order
     )
     if n_torsion and not as_json:
         console.print(f"{n_torsion} torsion channels from the two sides")
     if plots is not None:
-        _write_plots(plots, data, chans, fs, start, found, sc, quiet=as_json)
+        _write_plots(plots, data, chans, fs_hz, start, found, sc, quiet=as_json)
     if as_json:
         print_json([m.to_dict() for m in found.modes])
         return
@@ -65,7 +65,7 @@ def _write_plots(
     folder: Path,
     data: np.ndarray,
     chans: list[tuple[int, str]],
-    fs: float,
+    fs_hz: float,
     start: float,
     found: Identification,
     scene: Scene | None,
@@ -74,8 +74,10 @@ def _write_plots(
 ) -> None:
     from twin.analysis.plots import save_field_plots, save_plots
 
-    written = save_plots(folder, data[round(start * fs) :], chans, fs, found.modes, found.poles)
-    more, events = save_field_plots(folder, data, chans, fs, scene)
+    written = save_plots(
+        folder, data[round(start * fs_hz) :], chans, fs_hz, found.modes, found.poles
+    )
+    more, events = save_field_plots(folder, data, chans, fs_hz, scene)
     if quiet:
         return
     console.print("wrote " + ", ".join(str(f) for f in [*written, *more]))

@@ -14,7 +14,7 @@ from twin.optics.layout import SceneLayout, scene_layout
 from twin.scene.io import load_scene
 
 app = typer.Typer(
-    help="Optics relations of the thesis (Eqs. 2.1–2.8, 3.1–3.6).", no_args_is_help=True
+    help="Optics relations of the thesis (Eqs. (2.1)–(2.8), (3.1)–(3.6)).", no_args_is_help=True
 )
 
 
@@ -28,11 +28,11 @@ def dof_command(
     blur_px: Annotated[float, typer.Option("--blur-px", help="Permissible blur ε, pixels.")],
     pixel_pitch: Annotated[float, typer.Option("--pixel-pitch", help="Pixel pitch, metres.")],
     exact: Annotated[
-        bool, typer.Option("--exact", help="Solve Eq. 3.4 exactly instead of Eqs. 3.2–3.3.")
+        bool, typer.Option("--exact", help="Solve Eq. (3.4) exactly instead of Eqs. (3.2)–(3.3).")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
 ) -> None:
-    """Near and far limits and depth of field (Eqs. 3.1–3.3). Far = inf past hyperfocal."""
+    """Near and far limits and depth of field [Eqs. (3.1)–(3.3)]. Far = inf past hyperfocal."""
     require(focal_length > 0, "--focal-length", f"must be > 0 (got {focal_length:g})")
     require(f_number >= 1, "--f-number", f"must be >= 1 (got {f_number:g})")
     require(
@@ -49,7 +49,7 @@ def dof_command(
     if as_json:
         print_json({"near_m": near, "far_m": far, "depth_m": depth})
         return
-    model = "exact thin lens (Eq. 3.4 solved)" if exact else "Eqs. 3.1–3.3"
+    model = "exact thin lens [Eq. (3.4) solved]" if exact else "Eqs. (3.1)–(3.3)"
     console.print(
         f"blur {blur_px:g} px = {blur_px * pixel_pitch * 1e3:.4g} mm, {model}\n"
         f"near limit  {near:.4f} m\nfar limit   {far:.4f} m\ndepth       {depth:.4f} m"
@@ -95,7 +95,7 @@ def print_layout(layout: SceneLayout, title: str) -> None:
     console.print(
         f"depth of field at {layout.permissible_blur_px:g} px blur: "
         f"{layout.near_m:.3f}–{layout.far_m:.3f} m ({layout.depth_m:.3f} m); "
-        f"scale model: {layout.scale_model}; SF in mm/px (Eqs. 2.6–2.8); "
+        f"scale model: {layout.scale_model}; SF in mm/px [Eqs. (2.6)–(2.8)]; "
         "'out' = outside the ROI, 'miss' = ray misses a mirror; --json has the exact "
         "projection scaling factors too"
     )

@@ -16,7 +16,7 @@ ThresholdOption = Annotated[
     float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
 ]
 ScalingOption = Annotated[
-    str, typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. 3.12).")
+    str, typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. (3.12)).")
 ]
 
 
@@ -31,15 +31,17 @@ def track_command(
         Path | None,
         typer.Option("--out", help="Tracks table, .csv or .parquet (default RUN/tracks.csv)."),
     ] = None,
-    threshold: ThresholdOption = 10.0,
+    threshold_dn: ThresholdOption = 10.0,
     method: Annotated[
         str,
-        typer.Option("--method", help="binary (Eqs. 3.7–3.11), weighted, or dic (ZNCC facets)."),
+        typer.Option(
+            "--method", help="binary [Eqs. (3.7)–(3.11)], weighted, or dic (ZNCC facets)."
+        ),
     ] = "binary",
     scaling: ScalingOption = "projection",
     fiducial: Annotated[
         int | None,
-        typer.Option("--fiducial", help="Marker id for ego-motion compensation (Eq. 4.1)."),
+        typer.Option("--fiducial", help="Marker id for ego-motion compensation [Eq. (4.1)]."),
     ] = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags)."""
@@ -48,11 +50,11 @@ def track_command(
     from twin.tracking.sources import iter_frames
     from twin.tracking.track import track
 
-    require(threshold >= 0, "--threshold", f"must be >= 0 (got {threshold:g})")
+    require(threshold_dn >= 0, "--threshold", f"must be >= 0 (got {threshold_dn:g})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     if is_run(source):
         tracks, d_px, d_m, scene = track_run(
-            source, threshold=threshold, method=method, fiducial=fiducial, scaling=scaling
+            source, threshold_dn=threshold_dn, method=method, fiducial=fiducial, scaling=scaling
         )
         dest = out or source / "tracks.csv"
         write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
@@ -76,7 +78,7 @@ def track_command(
 
             tracks = track_dic(chained(), roi_list, margin_px=16, facet_scale=1.0)
         else:
-            tracks = track(chained(), roi_list, threshold=threshold, method=method)
+            tracks = track(chained(), roi_list, threshold_dn=threshold_dn, method=method)
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
         d_px = uv - np.nanmean(uv[:1], axis=0)[None]
         dest = out
@@ -90,7 +92,7 @@ def track_command(
 
 def score_command(
     run: Annotated[Path, typer.Argument(help="A rendered run folder (twin render).")],
-    threshold: ThresholdOption = 10.0,
+    threshold_dn: ThresholdOption = 10.0,
     scaling: ScalingOption = "projection",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -98,7 +100,7 @@ def score_command(
     from twin.jobs.track import score_run
 
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
-    result = score_run(run, threshold=threshold, scaling=scaling)
+    result = score_run(run, threshold_dn=threshold_dn, scaling=scaling)
     if as_json:
         print_json(result)
         return

@@ -64,7 +64,7 @@ def _quiet(progress: Progress | None) -> Progress:
 
 
 def eq_4_1_fiducial(scene: Scene) -> int | None:
-    """The fiducial whose image motion is subtracted (Eq. 4.1): the one fiducial of a
+    """The fiducial whose image motion is subtracted [Eq. (4.1)]: the one fiducial of a
     printed-target (ch. 4) scene, else None."""
     fiducials = [m.id for m in scene.markers if m.fiducial]
     printed = all(m.kind == "printed" for m in scene.markers)

@@ -36,18 +36,26 @@ def run_rois(run_dir: Path) -> list[Roi]:
 
 
 def write_tracks(
-    path: Path, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
+    path: Path,
+    tracks: Tracks,
+    frame_rate_hz: float | None,
+    d_px: np.ndarray | None,
+    d_m: np.ndarray | None,
 ) -> None:
     """Tidy table: time_s, frame, marker, axis, position_px, px, mm, flags — Parquet when
     ``path`` ends in ``.parquet``, else CSV (atomic write either way)."""
     if path.suffix.lower() == ".parquet":
-        _write_parquet(path, tracks, fps, d_px, d_m)
+        _write_parquet(path, tracks, frame_rate_hz, d_px, d_m)
         return
-    atomic_write(path, lambda tmp: _write_csv(tmp, tracks, fps, d_px, d_m))
+    atomic_write(path, lambda tmp: _write_csv(tmp, tracks, frame_rate_hz, d_px, d_m))
 
 
 def _write_csv(
-    tmp: str, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
+    tmp: str,
+    tracks: Tracks,
+    frame_rate_hz: float | None,
+    d_px: np.ndarray | None,
+    d_m: np.ndarray | None,
 ) -> None:
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -58,7 +66,7 @@ def _write_csv(
                     pos = (tracks.x_px if a == 0 else tracks.y_px)[t, j]
                     w.writerow(
                         [
-                            f"{k / fps:.6f}" if fps else "",
+                            f"{k / frame_rate_hz:.6f}" if frame_rate_hz else "",
                             int(k),
                             int(mid),
                             axis,
@@ -71,7 +79,11 @@ def _write_csv(
 
 
 def _write_parquet(
-    path: Path, tracks: Tracks, fps: float | None, d_px: np.ndarray | None, d_m: np.ndarray | None
+    path: Path,
+    tracks: Tracks,
+    frame_rate_hz: float | None,
+    d_px: np.ndarray | None,
+    d_m: np.ndarray | None,
 ) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -83,7 +95,7 @@ def _write_parquet(
     pos = np.stack([tracks.x_px, tracks.y_px], axis=-1).ravel()
     table = pa.table(
         {
-            "time_s": frame / fps if fps else np.full(frame.shape, np.nan),
+            "time_s": frame / frame_rate_hz if frame_rate_hz else np.full(frame.shape, np.nan),
             "frame": frame,
             "marker": marker,
             "axis": axis,
@@ -99,7 +111,7 @@ def _write_parquet(
 def track_run(
     run_dir: str | os.PathLike[str],
     *,
-    threshold: float = 10.0,
+    threshold_dn: float = 10.0,
     method: str = "binary",
     fiducial: int | None = None,
     scaling: str = "projection",
@@ -114,7 +126,7 @@ def track_run(
         scene,
         iter_frames(run),
         run_rois(run),
-        threshold=threshold,
+        threshold_dn=threshold_dn,
         method=method,
         progress=progress,
     )
@@ -123,16 +135,16 @@ def track_run(
 
 
 def score_run(
-    run_dir: str | os.PathLike[str], *, threshold: float = 10.0, scaling: str = "projection"
+    run_dir: str | os.PathLike[str], *, threshold_dn: float = 10.0, scaling: str = "projection"
 ) -> dict:
     """Track a run and score it against its ground truth; writes score.json and score.png."""
     run = Path(run_dir)
-    tracks, _, d_m, scene = track_run(run, threshold=threshold, scaling=scaling)
+    tracks, _, d_m, scene = track_run(run, threshold_dn=threshold_dn, scaling=scaling)
     gt = load_ground_truth(run)
     rows = score_tracks(tracks, d_m, gt, scene)
     result = {
         "run": str(run),
-        "threshold": threshold,
+        "threshold_dn": threshold_dn,
         "scaling": scaling,
         "frames": len(tracks.frame_index),
         "markers": [r.to_dict() for r in rows],

@@ -36,7 +36,7 @@ def depth_of_field(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Near and far limits and depth of field for a permissible blur circle.
 
-    Eqs. (3.2), (3.3) and (3.1) (= Eqs. 2.2, 2.3, 2.1). These assume the focus distance
+    Eqs. (3.2), (3.3) and (3.1) (= Eqs. (2.2), (2.3), 2.1). These assume the focus distance
     D is much larger than f (they replace D − f by D); see :func:`depth_of_field_exact`.
 
     Parameters
@@ -143,7 +143,7 @@ def image_scale(
 ) -> np.ndarray:
     """Image size per object size (sensor metres per object metre) at distance d.
 
-    ``"pinhole"``: f/d, the thesis's model (Eqs. 2.6, 3.5). ``"thin_lens"``: v/d with
+    ``"pinhole"``: f/d, the thesis's model [Eqs. (2.6), (3.5)]. ``"thin_lens"``: v/d with
     v = fD/(D − f), a Gaussian thin lens focused at D (larger by D/(D − f)).
     """
     f = np.asarray(focal_length_m, dtype=float)

@@ -49,7 +49,8 @@ def measurability_problems(scene: Scene) -> list[str]:
             )
             sf = min(m.sf_lateral_mm_per_px, o.sf_lateral_mm_per_px)
             problems.append(
-                f"the images of markers {pair[0]} and {pair[1]} overlap by {gap:.0f} px (Eq. 3.6): "
+                f"the images of markers {pair[0]} and {pair[1]} overlap by {gap:.0f} px "
+                "[Eq. (3.6)]: "
                 f"offset one of them laterally by at least {gap * sf:.0f} mm"
             )
     if not all(m.mirrors_hit for m in lay.markers):

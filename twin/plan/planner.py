@@ -72,7 +72,7 @@ def marker_capacity(
     sensor_px: int,
 ) -> int:
     """How many markers spread evenly over [d_min, d_max] fit side by side along a sensor
-    line of ``sensor_px`` pixels without overlapping (Eq. 3.6 with Eq. 3.5 diameters)."""
+    line of ``sensor_px`` pixels without overlapping (Eq. (3.6) with Eq. (3.5) diameters)."""
     from twin.optics.dof import apparent_diameter
 
     n = 1

@@ -1,5 +1,5 @@
 """Layout search: the focal length and camera position that measure best, and the jig
-offsets that keep marker images apart (Eq. 3.6).
+offsets that keep marker images apart [Eq. (3.6)].
 
 For every candidate (focal length × camera position, the look-at point kept) the planner
 of :mod:`twin.plan.planner` sets the focus and F-number; a candidate whose only problem is

@@ -6,7 +6,7 @@ the marker at the origin and the camera at its relative position. Markers seen t
 plane mirrors are placed at their exact virtual (unfolded) position.
 
 Camera: ``thinlens`` with the field of view derived from the scene's image distance (f for
-the pinhole scale of Eq. 2.6, v = fD/(D − f) for a Gaussian thin lens) and an aperture
+the pinhole scale of Eq. (2.6), v = fD/(D − f) for a Gaussian thin lens) and an aperture
 chosen so that the blur circle equals Eq. (3.4) exactly: Mitsuba's blur on the film is
 A·f_img·|1/d − 1/D| (A the aperture diameter), so A = (f/F)·v/f_img.
 """

@@ -30,7 +30,7 @@ def plot_error_vs_distance(path: Path, scores: list[AxisScore], layout: SceneLay
             label=axis,
         )
     if sc is not None:
-        fig.colorbar(sc, ax=ax, label="blur (px, Eq. 3.4)")
+        fig.colorbar(sc, ax=ax, label="blur (px, Eq. (3.4))")
         ax.legend(fontsize=8)
     else:
         ax.text(0.5, 0.5, "no marker axis has a valid sample", ha="center", transform=ax.transAxes)

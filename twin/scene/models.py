@@ -60,7 +60,7 @@ class Lens(_Model):
     )
     scale_model: Literal["pinhole", "thin_lens"] = Field(
         default="pinhole",
-        description="Image scale f/d (thesis Eq. 2.6) or v/d of a thin lens focused at D.",
+        description="Image scale f/d (thesis Eq. (2.6)) or v/d of a thin lens focused at D.",
     )
 
     @model_validator(mode="after")

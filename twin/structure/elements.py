@@ -48,9 +48,29 @@ def frame_stiffness_local(
 ) -> np.ndarray:
     """Local 12×12 stiffness of a prismatic space-frame member.
 
-    With ``timoshenko`` the bending terms carry the shear parameter Φ = 12EI/(κGA L²)
-    (κA the shear area); without it Φ = 0 (Euler–Bernoulli). ``axial_factor`` scales EA,
-    e.g. for slip in bolted end connections.
+    Parameters
+    ----------
+    length_m : float
+        Member length L.
+    section, material : Section, Material
+        A, I_y, I_z, J and E, G.
+    timoshenko : bool
+        Bending terms carry the shear parameter Φ = 12EI/(κGA L²) (κA the shear area);
+        otherwise Φ = 0 (Euler–Bernoulli).
+    axial_factor : float
+        Scales EA, e.g. for slip in bolted end connections.
+
+    Returns
+    -------
+    (12, 12) ndarray
+        DOF order (u, v, w, θx, θy, θz) at node 1 then node 2, local axes.
+
+    References
+    ----------
+    .. [1] J. S. Przemieniecki, Theory of Matrix Structural Analysis, McGraw-Hill, 1968,
+       §5.6 (the space-frame element with shear deformation).
+    .. [2] W. McGuire, R. H. Gallagher and R. D. Ziemian, Matrix Structural Analysis,
+       2nd ed., Wiley, 2000, ch. 4.
     """
     e, g = material.youngs_modulus_pa, material.shear_modulus_pa
     a, iy, iz, j = section.area_m2, section.iy_m4, section.iz_m4, section.j_m4
@@ -90,9 +110,27 @@ def frame_mass_local(
 ) -> np.ndarray:
     """Local 12×12 mass of a frame member: consistent (cubic shape functions) or lumped.
 
-    ``polar_inertia_per_m`` is ρ(I_y + I_z), the rotary inertia per length about the axis.
-    Lumping is HRZ: half the mass on each node's translations and mL²/78 on the bending
-    rotations.
+    Parameters
+    ----------
+    length_m : float
+        Member length L.
+    mass_per_m : float
+        Mass per length m̄.
+    polar_inertia_per_m : float
+        ρ(I_y + I_z), the rotary inertia per length about the member axis.
+    lumped : bool
+        HRZ lumping: half the mass on each node's translations and mL²/78 on the bending
+        rotations; otherwise the consistent matrix.
+
+    Returns
+    -------
+    (12, 12) ndarray
+
+    References
+    ----------
+    .. [1] J. S. Przemieniecki, Theory of Matrix Structural Analysis, 1968, §11.
+    .. [2] E. Hinton, T. Rock and O. C. Zienkiewicz, "A note on mass lumping and related
+       processes in the finite element method", Earthq. Eng. Struct. Dyn. 4, 245–249, 1976.
     """
     L, m = length_m, mass_per_m * length_m
     ip = polar_inertia_per_m * L
@@ -134,7 +172,31 @@ def frame_element(
     timoshenko: bool = False,
     axial_factor: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Global stiffness and mass (12×12 each) of a space-frame member from p1 to p2."""
+    """Global stiffness and mass (12×12 each) of a space-frame member from p1 to p2.
+
+    Parameters
+    ----------
+    p1, p2 : (3,) ndarray
+        End nodes in world coordinates.
+    section, material : Section, Material
+        Cross-section and material.
+    mass_per_m : float, optional
+        Mass per length (default ρA).
+    lumped, timoshenko : bool
+        See :func:`frame_mass_local` and :func:`frame_stiffness_local`.
+    axial_factor : float
+        Scales EA.
+
+    Returns
+    -------
+    k, m : (12, 12) ndarray
+        Tᵀ k_local T and Tᵀ m_local T with T the block rotation of :func:`member_axes`.
+
+    References
+    ----------
+    .. [1] W. McGuire, R. H. Gallagher and R. D. Ziemian, Matrix Structural Analysis,
+       2nd ed., 2000, §5.2 (transformation to global axes).
+    """
     rot, length = member_axes(p1, p2)
     t = _transform(rot)
     k_loc = frame_stiffness_local(
@@ -158,7 +220,26 @@ def bar_element(
     lumped: bool = False,
     axial_factor: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Global stiffness and mass (12×12) of a pin-ended axial bar (translations only)."""
+    """Global stiffness and mass (12×12) of a pin-ended axial bar (translations only).
+
+    Parameters
+    ----------
+    p1, p2 : (3,) ndarray
+        End nodes in world coordinates.
+    section, material : Section, Material
+        Area and Young's modulus (and density for the mass).
+    mass_per_m : float, optional
+        Mass per length (default ρA).
+    lumped : bool
+        Half the mass on each end; otherwise the consistent bar mass.
+    axial_factor : float
+        Scales EA.
+
+    Returns
+    -------
+    k, m : (12, 12) ndarray
+        Rotational DOFs carry nothing.
+    """
     rot, length = member_axes(p1, p2)
     ex = rot[0]
     ea = axial_factor * material.youngs_modulus_pa * section.area_m2

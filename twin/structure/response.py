@@ -30,7 +30,32 @@ class ExactStep:
 
 
 def exact_step(omega: np.ndarray, zeta: np.ndarray, dt_s: float) -> ExactStep:
-    """Exact first-order-hold discretisation of each modal oscillator (Van Loan)."""
+    """Exact first-order-hold discretisation of each modal oscillator.
+
+    The augmented matrix exponential of (q, q̇, p, ṗ) over one step gives A = e^{Fh} and the
+    input matrices of a force that ramps linearly between samples [1]_ (Van Loan's method).
+
+    Parameters
+    ----------
+    omega : (n,) array_like
+        Circular natural frequencies (rad/s).
+    zeta : (n,) array_like or float
+        Damping ratios.
+    dt_s : float
+        Step h.
+
+    Returns
+    -------
+    ExactStep
+        A (n, 2, 2), B₀ and B₁ (n, 2) with x_{k+1} = A x_k + B₀ p_k + B₁ p_{k+1}.
+
+    References
+    ----------
+    .. [1] C. F. Van Loan, "Computing integrals involving the matrix exponential", IEEE
+       Trans. Autom. Control 23(3), 395–404, 1978.
+    .. [2] G. F. Franklin, J. D. Powell and M. L. Workman, Digital Control of Dynamic
+       Systems, 3rd ed., Addison-Wesley, 1998, §6.3.2 (triangle-hold equivalent).
+    """
     omega = np.atleast_1d(np.asarray(omega, float))
     zeta = np.broadcast_to(np.asarray(zeta, float), omega.shape)
     n = omega.size
@@ -73,7 +98,8 @@ def modal_response(
     q0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Modal coordinates and velocities for sampled modal forces.
+    """Modal coordinates and velocities for sampled modal forces (the exact scheme of
+    :func:`exact_step`, run as a second-order recursive filter).
 
     Parameters
     ----------
@@ -81,12 +107,19 @@ def modal_response(
         Circular natural frequencies (rad/s) and damping ratios.
     modal_force : (T, n) ndarray
         p_k = Φᵀ F(t_k) at t_k = k·dt (N per unit modal mass).
+    dt_s : float
+        Sample step.
     q0, v0 : (n,) array_like, optional
         Initial modal displacement and velocity (default at rest).
 
     Returns
     -------
     q, qdot : (T, n) ndarray
+        Exact for a force linear between samples; no drift however long the record.
+
+    References
+    ----------
+    .. [1] C. F. Van Loan, IEEE Trans. Autom. Control 23(3), 395–404, 1978.
     """
     p = np.asarray(modal_force, float)
     steps, n = p.shape
@@ -144,8 +177,28 @@ def newmark(
 ) -> np.ndarray:
     """Direct Newmark-β integration of M ü + C u̇ + K u = F(t), starting at rest.
 
-    The default β = 1/4, γ = 1/2 (average acceleration) is unconditionally stable and
-    second-order accurate. Matrices are over the free DOFs; ``force`` is (T, n).
+    Parameters
+    ----------
+    k_mat, m_mat, c_mat : sparse matrix
+        Stiffness, mass and damping over the free DOFs.
+    force : (T, n) ndarray
+        Nodal forces at each step.
+    dt_s : float
+        Step.
+    beta, gamma : float
+        Newmark parameters; the default β = 1/4, γ = 1/2 (average acceleration) is
+        unconditionally stable and second-order accurate.
+
+    Returns
+    -------
+    (T, n) ndarray
+        Displacements.
+
+    References
+    ----------
+    .. [1] N. M. Newmark, "A method of computation for structural dynamics", J. Eng. Mech.
+       Div. ASCE 85(EM3), 67–94, 1959.
+    .. [2] A. K. Chopra, Dynamics of Structures, 5th ed., Pearson, 2017, §5.4.
     """
     f = np.asarray(force, float)
     steps, n = f.shape

@@ -131,7 +131,7 @@ def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) 
     motion[:, 1] = amp * np.sin(2 * np.pi * t / 20)
     mk = scene.markers[0]
     vt = measure_positions(
-        _mitsuba(), scene, mk, motion, spp=spec.spp, threshold=spec.threshold, seed=seed
+        _mitsuba(), scene, mk, motion, spp=spec.spp, threshold_dn=spec.threshold, seed=seed
     )
     sf = float(camera_model(scene).scaling_factor(mk.position_m, [0, 1, 0]))
     true = motion[:, 1] - motion[0, 1]

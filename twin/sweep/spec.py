@@ -39,7 +39,7 @@ PARAMETERS = {
     "f_number": "lens F-number",
     "focus_distance_m": "lens focus distance",
     "focal_length_m": "lens focal length",
-    "blur_px": "blur at the marker; sets the focus distance in front of it (Eq. 3.4 inverted)",
+    "blur_px": "blur at the marker; sets the focus distance in front of it [Eq. (3.4) inverted]",
     "marker_diameter_m": "marker diameter",
     "read_noise_e": "sensor read noise (electrons)",
     "radiance": "illumination radiance (relative)",

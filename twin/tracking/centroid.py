@@ -36,17 +36,17 @@ class Moments:
         return 2.0 * np.sqrt(self.m00 / np.pi)
 
 
-def binary_moments(rois: np.ndarray, threshold: float) -> Moments:
+def binary_moments(rois: np.ndarray, threshold_dn: float) -> Moments:
     """Moments M00, M10, M01 of B = [I > θ] over the last two axes, Eqs. (2.9)–(2.10).
 
     Parameters
     ----------
     rois : (..., H, W) array
         Image regions (any integer or float type).
-    threshold : float
+    threshold_dn : float
         Binarisation threshold θ (the thesis used θ = 10 on 8-bit frames).
     """
-    b = np.asarray(rois) > threshold
+    b = np.asarray(rois) > threshold_dn
     h, w = b.shape[-2:]
     rows = b.sum(axis=-1, dtype=np.int64)  # (..., H): bright pixels per row
     cols = b.sum(axis=-2, dtype=np.int64)  # (..., W)
@@ -68,11 +68,11 @@ def weighted_centroid(rois: np.ndarray, background: float = 0.0) -> tuple[np.nda
 
 
 def quality_flags(
-    rois: np.ndarray, threshold: float, moments: Moments, *, saturation: int = 255
+    rois: np.ndarray, threshold_dn: float, moments: Moments, *, saturation: int = 255
 ) -> np.ndarray:
     """Reason flags per ROI: lost (nothing above θ), saturated, or bright pixels on the ROI
     border (the marker clipped by its ROI or merging with a neighbour)."""
-    b = np.asarray(rois) > threshold
+    b = np.asarray(rois) > threshold_dn
     flags = np.zeros(moments.m00.shape, dtype=np.int64)
     flags |= np.where(moments.m00 == 0, LOST, 0)
     flags |= np.where((np.asarray(rois) >= saturation).any(axis=(-2, -1)), SATURATED, 0)

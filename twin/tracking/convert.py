@@ -67,7 +67,7 @@ def displacements_m(
     With ``fiducial`` (a marker id on an abutment) its image motion is subtracted from
     every marker's before conversion — camera ego-motion compensation, Eq. (4.1).
     ``scaling`` is ``"projection"`` (exact inverse Jacobian per marker) or ``"lut"``
-    (the thesis's look-up table s(D), Eq. 3.12).
+    (the thesis's look-up table s(D), Eq. (3.12)).
 
     Returns
     -------

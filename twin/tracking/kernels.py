@@ -1,6 +1,6 @@
 """Compiled moment kernel (Numba): one pass over every ROI pixel of a batch of frames.
 
-For each frame and ROI it accumulates M00, M10, M01 of B = [I > θ] (Eqs. 3.9–3.11), and
+For each frame and ROI it accumulates M00, M10, M01 of B = [I > θ] [Eqs. (3.9)–(3.11)], and
 notes saturation and bright pixels on the ROI border — what :mod:`twin.tracking.centroid`
 computes in NumPy. The pixel loop only adds into per-column accumulators (Σ_y B, Σ_y y·B,
 max_y I), which vectorises; the moments come from those columns. Compiled on first use
@@ -30,7 +30,7 @@ def _kernel(narrow: bool = False):
     wcol_t = np.uint16 if narrow else np.int32
 
     @numba.njit(parallel=True, cache=True, fastmath=False, boundscheck=False)
-    def moments(frames, rois, threshold, saturation):  # pragma: no cover - compiled
+    def moments(frames, rois, threshold_dn, saturation):  # pragma: no cover - compiled
         n = len(frames)  # a (n, H, W) array or a typed list of (H, W) frames
         m = rois.shape[0]
         out = np.zeros((n, m, 3), np.float64)
@@ -49,7 +49,7 @@ def _kernel(narrow: bool = False):
                 yv = wcol_t(yy)
                 for xx in range(w):
                     v = row[xx]
-                    b = col_t(v > threshold)
+                    b = col_t(v > threshold_dn)
                     col[xx] += b
                     wcol[xx] += wcol_t(b) * yv
                     vmax[xx] = max(vmax[xx], v)
@@ -68,7 +68,7 @@ def _kernel(narrow: bool = False):
             first = fr[y0, x0 : x0 + w]
             last = fr[y0 + h - 1, x0 : x0 + w]
             for xx in range(w):
-                if first[xx] > threshold or last[xx] > threshold:
+                if first[xx] > threshold_dn or last[xx] > threshold_dn:
                     edge = 1
             out[f, r, 0] = s00
             out[f, r, 1] = s10
@@ -80,7 +80,7 @@ def _kernel(narrow: bool = False):
     return moments
 
 
-def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold: float, saturation: int):
+def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold_dn: float, saturation: int):
     """Moments (n, M, 3) and (saturated, at edge) flags (n, M, 2) of a frame batch.
 
     ``frames`` is (n, H, W) uint8/uint16, or a list of (H, W) frames of one type (passed
@@ -103,5 +103,5 @@ def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold: float, satura
     if isinstance(frames, list):
         frames = List(np.ascontiguousarray(f) for f in frames)
     # compare in the pixels' own type: θ rounded down (I > θ ⇔ I > floor θ for integers)
-    theta = dtype.type(min(max(int(np.floor(threshold)), 0), np.iinfo(dtype).max))
+    theta = dtype.type(min(max(int(np.floor(threshold_dn)), 0), np.iinfo(dtype).max))
     return kernel(frames, rois, theta, dtype.type(saturation))

@@ -35,7 +35,7 @@ class Roi:
 
 def rois_from_scene(scene: Scene, *, size_px: int | None = None, margin_px: int = 12) -> list[Roi]:
     """One square ROI per marker around its predicted image (``twin.optics`` layout),
-    in frame coordinates; size = apparent diameter (Eq. 3.5) + 2·margin unless given."""
+    in frame coordinates; size = apparent diameter [Eq. (3.5)] + 2·margin unless given."""
     u0, v0, w, h = scene.sensor.roi_box
     out = []
     for m in scene_layout(scene).markers:

@@ -50,12 +50,12 @@ def _check_fit(buf: list[tuple[int, np.ndarray]], rois: list[Roi], seen: set) ->
 
 
 def _fast_moments(
-    frames: list[np.ndarray], roi_table: np.ndarray, threshold: float, saturation: int
+    frames: list[np.ndarray], roi_table: np.ndarray, threshold_dn: float, saturation: int
 ) -> tuple[np.ndarray, ...] | None:
     """Binarised centroids of a chunk by the compiled kernel, or None where it cannot run."""
     if len({f.dtype for f in frames}) != 1 or frames[0].dtype not in (np.uint8, np.uint16):
         return None
-    fast = batch_moments(frames, roi_table, threshold, saturation)
+    fast = batch_moments(frames, roi_table, threshold_dn, saturation)
     if fast is None:
         return None
     mom, fl2 = fast
@@ -74,7 +74,7 @@ def _numpy_moments(
     frames: list[np.ndarray],
     rois: list[Roi],
     groups: list[np.ndarray],
-    threshold: float,
+    threshold_dn: float,
     method: str,
     saturation: int,
 ) -> tuple[np.ndarray, ...]:
@@ -82,9 +82,9 @@ def _numpy_moments(
     parts = []
     for grp in groups:
         st = np.stack([_stack(f, [rois[i] for i in grp]) for f in frames])  # (n, m, H, W)
-        mom = binary_moments(st, threshold)
-        x, y = mom.centroid if method == "binary" else weighted_centroid(st, threshold)
-        parts.append((x, y, mom.m00, quality_flags(st, threshold, mom, saturation=saturation)))
+        mom = binary_moments(st, threshold_dn)
+        x, y = mom.centroid if method == "binary" else weighted_centroid(st, threshold_dn)
+        parts.append((x, y, mom.m00, quality_flags(st, threshold_dn, mom, saturation=saturation)))
     order = np.argsort(np.concatenate(groups))  # back to the ROI order
     return tuple(np.concatenate([p[i] for p in parts], axis=1)[:, order] for i in range(4))
 
@@ -123,12 +123,12 @@ def track(
     frames: Iterable[tuple[int, np.ndarray]],
     rois: list[Roi],
     *,
-    threshold: float = 10.0,
+    threshold_dn: float = 10.0,
     method: str = "binary",
     chunk: int = 128,
     progress: Callable[[int], None] | None = None,
 ) -> Tracks:
-    """Binarised-moment (Eqs. 3.7–3.11) or intensity-weighted centroids in every ROI.
+    """Binarised-moment [Eqs. (3.7)–(3.11)] or intensity-weighted centroids in every ROI.
 
     Parameters
     ----------
@@ -136,10 +136,10 @@ def track(
         Frame index and frame (8- or 16-bit grey).
     rois : list of Roi
         One region of interest per marker.
-    threshold : float
-        Binarisation level θ in DN (Eq. 3.7).
+    threshold_dn : float
+        Binarisation level θ in DN [Eq. (3.7)].
     method : {"binary", "weighted"}
-        Binarised moments (Eqs. 3.8–3.11) or grey-value-weighted centroid above θ.
+        Binarised moments [Eqs. (3.8)–(3.11)] or grey-value-weighted centroid above θ.
     chunk : int
         Frames processed together.
     progress : callable, optional
@@ -164,9 +164,9 @@ def track(
         _check_fit(buf, rois, seen)
         imgs = [f for _, f in buf]
         sat = 255 if imgs[0].dtype == np.uint8 else 65535
-        res = _fast_moments(imgs, roi_table, threshold, sat) if method == "binary" else None
+        res = _fast_moments(imgs, roi_table, threshold_dn, sat) if method == "binary" else None
         if res is None:
-            res = _numpy_moments(imgs, rois, groups, threshold, method, sat)
+            res = _numpy_moments(imgs, rois, groups, threshold_dn, method, sat)
         out.add([k for k, _ in buf], *res)
         if progress:
             progress(len(buf))
@@ -194,7 +194,7 @@ def track_scene_frames(
     frames: Iterable[tuple[int, np.ndarray]],
     rois: list[Roi],
     *,
-    threshold: float = 10.0,
+    threshold_dn: float = 10.0,
     method: str = "binary",
     progress: Callable[[int], None] | None = None,
 ) -> Tracks:
@@ -204,4 +204,4 @@ def track_scene_frames(
         from twin.tracking.dic import track_dic
 
         return track_dic(frames, rois)
-    return track(frames, rois, threshold=threshold, method=method, progress=progress)
+    return track(frames, rois, threshold_dn=threshold_dn, method=method, progress=progress)

@@ -2,7 +2,7 @@
 
 Both cameras share one clock. A vehicle's effect is read in a window around the moment it
 crosses the second detection line (the lines lie over the span): the largest downward
-displacement of any marker and the largest differential displacement (Eq. 4.2) between the
+displacement of any marker and the largest differential displacement [Eq. (4.2)] between the
 mid-span marker and the marker nearest a support.
 """
 

@@ -37,7 +37,7 @@ def measure_positions(
     displacements_m: np.ndarray,
     *,
     spp: int = 64,
-    threshold: float = 10.0,
+    threshold_dn: float = 10.0,
     seed: int = 0,
     full: bool = False,
     crop_px: int | None = None,
@@ -80,7 +80,7 @@ def measure_positions(
             )
         img = img + np.float32(scene.illumination.background_radiance)
         frame = sensor.expose(img, scene.camera.exposure_s, rng)
-        mom = binary_moments(frame[None], threshold)
+        mom = binary_moments(frame[None], threshold_dn)
         bx, by = mom.centroid
         wx, wy = weighted_centroid(frame[None].astype(float), sensor.dark_level_dn + 0.5)
         rows.append(
