@@ -6,7 +6,23 @@ import numpy as np
 
 
 def mac(a: np.ndarray, b: np.ndarray) -> float:
-    """MAC = |aᴴb|² / ((aᴴa)(bᴴb)) of two (possibly complex) shape vectors, in [0, 1]."""
+    """Modal assurance criterion of two (possibly complex) shape vectors.
+
+    Parameters
+    ----------
+    a, b : (n,) array_like
+        Mode shapes at the same DOFs.
+
+    Returns
+    -------
+    float
+        |aᴴb|² / ((aᴴa)(bᴴb)), in [0, 1]; 1 for collinear shapes.
+
+    References
+    ----------
+    .. [1] R. J. Allemang and D. L. Brown, "A correlation coefficient for modal vector
+       analysis", Proc. 1st IMAC, 110–116, 1982.
+    """
     a = np.asarray(a).ravel()
     b = np.asarray(b).ravel()
     den = np.vdot(a, a).real * np.vdot(b, b).real
@@ -14,7 +30,18 @@ def mac(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def mac_matrix(shapes_a: np.ndarray, shapes_b: np.ndarray) -> np.ndarray:
-    """MAC between every column of ``shapes_a`` and of ``shapes_b``."""
+    """MAC between every column of ``shapes_a`` and of ``shapes_b``.
+
+    Parameters
+    ----------
+    shapes_a : (n, p) ndarray
+    shapes_b : (n, q) ndarray
+        Mode shapes as columns, at the same n DOFs.
+
+    Returns
+    -------
+    (p, q) ndarray
+    """
     return np.array(
         [
             [mac(shapes_a[:, i], shapes_b[:, j]) for j in range(shapes_b.shape[1])]

@@ -60,8 +60,27 @@ class Peak:
 
 
 def half_power_damping(freqs_hz: np.ndarray, amplitude: np.ndarray, index: int) -> float:
-    """ζ = (f₂ − f₁) / (2 f₀), Eq. (2.12), with f₁, f₂ where |X| falls to |X(f₀)|/√2
-    (linear interpolation between bins); NaN if a side never falls that low."""
+    """Damping ratio of a spectral peak by the half-power bandwidth, Eq. (2.12).
+
+    Parameters
+    ----------
+    freqs_hz : (K,) ndarray
+        Bin frequencies.
+    amplitude : (K,) ndarray
+        Amplitude spectrum |X|.
+    index : int
+        Bin of the peak f₀.
+
+    Returns
+    -------
+    float
+        ζ = (f₂ − f₁) / (2 f₀), with f₁, f₂ where |X| falls to |X(f₀)|/√2 (linear
+        interpolation between bins); NaN if a side never falls that low.
+
+    References
+    ----------
+    .. [1] A. K. Chopra, Dynamics of Structures, 5th ed., 2017, §3.2.6.
+    """
     a0 = amplitude[index]
     level = a0 / np.sqrt(2)
     lo = index
@@ -103,8 +122,24 @@ def pick_peaks(
     min_hz: float = 0.0,
     prominence: float = 0.05,
 ) -> list[Peak]:
-    """The ``count`` highest peaks above ``min_hz`` (prominence relative to the maximum),
-    each with its half-power damping."""
+    """The highest peaks of a spectrum, each with its half-power damping.
+
+    Parameters
+    ----------
+    freqs_hz, amplitude : (K,) ndarray
+        Spectrum.
+    count : int
+        How many peaks.
+    min_hz : float
+        Ignore peaks below this frequency.
+    prominence : float
+        Least prominence relative to the spectrum's maximum.
+
+    Returns
+    -------
+    list of Peak
+        By descending amplitude.
+    """
     amp = np.asarray(amplitude, float)
     valid = freqs_hz >= min_hz
     scale = amp[valid].max() if valid.any() else 1.0

@@ -24,7 +24,24 @@ _WORKER: dict = {}
 
 
 def parse_frames(spec: str | None, total: int) -> range:
-    """``START:STOP`` (either side optional) → range of frame indices within ``total``."""
+    """``START:STOP`` (either side optional) as a range of frame indices.
+
+    Parameters
+    ----------
+    spec : str or None
+        ``"10:20"``, ``":20"``, ``"10:"``, ``"7"`` or None (all).
+    total : int
+        Frames in the record.
+
+    Returns
+    -------
+    range
+
+    Raises
+    ------
+    TwinError
+        Naming ``--frames`` when the text is not a range or lies outside ``0:total``.
+    """
     if not spec:
         return range(total)
     try:
@@ -131,8 +148,29 @@ def render_metadata(
     seed: int,
     frame_files: str = "frames/frame_{index:06d}.png",
 ) -> dict:
-    """What ``render.json`` holds: settings, ROI, and per marker the crop, rest image
-    position, photometric factor and expected peak DN."""
+    """What ``render.json`` holds.
+
+    Parameters
+    ----------
+    scene : Scene
+        The set-up.
+    renderer : FrameRenderer
+        With its marker appearances.
+    indices : range
+        Frames rendered.
+    mode : str
+        ``fast`` or ``full``.
+    spp, seed : int
+        Render settings.
+    frame_files : str
+        Pattern of the frame files, relative to the run folder.
+
+    Returns
+    -------
+    dict
+        Settings, ROI, and per marker the crop, rest image position, photometric factor
+        and expected peak DN.
+    """
     return {
         "scene": scene.name,
         "mode": mode,

@@ -42,8 +42,19 @@ def write_tracks(
     d_px: np.ndarray | None,
     d_m: np.ndarray | None,
 ) -> None:
-    """Tidy table: time_s, frame, marker, axis, position_px, px, mm, flags — Parquet when
-    ``path`` ends in ``.parquet``, else CSV (atomic write either way)."""
+    """Write the tidy tracks table: time_s, frame, marker, axis, position_px, px, mm, flags.
+
+    Parameters
+    ----------
+    path : Path
+        ``.parquet`` is written as Parquet, anything else as CSV (atomically either way).
+    tracks : Tracks
+        Centroids and flags.
+    frame_rate_hz : float or None
+        For the time column (empty without it).
+    d_px, d_m : (T, M, 2) ndarray or None
+        Displacements in pixels and metres (columns left empty without them).
+    """
     if path.suffix.lower() == ".parquet":
         _write_parquet(path, tracks, frame_rate_hz, d_px, d_m)
         return
@@ -117,7 +128,27 @@ def track_run(
     scaling: str = "projection",
     progress: Callable[[int], None] | None = None,
 ) -> tuple[Tracks, np.ndarray, np.ndarray, Scene]:
-    """Track a rendered run folder; returns (tracks, d_px, d_m, scene)."""
+    """Track a rendered run folder.
+
+    Parameters
+    ----------
+    run_dir : path-like
+        A folder with scene.toml and frames/ (``twin render``, ``twin run``, a dataset).
+    threshold_dn : float
+        Binarisation level θ.
+    method : {"binary", "weighted"}
+        Centroid method (printed targets are always tracked by DIC).
+    fiducial : int, optional
+        Marker whose image motion is subtracted [Eq. (4.1)].
+    scaling : {"projection", "lut"}
+        Pixels → metres by the exact projection or the look-up table s(D) [Eq. (3.12)].
+    progress : callable, optional
+        Called with the frames done per chunk.
+
+    Returns
+    -------
+    tracks, d_px, d_m, scene
+    """
     run = Path(run_dir)
     if not is_run(run):
         raise TwinError(f"{run}: not a rendered run (needs scene.toml and frames/)")
@@ -137,7 +168,22 @@ def track_run(
 def score_run(
     run_dir: str | os.PathLike[str], *, threshold_dn: float = 10.0, scaling: str = "projection"
 ) -> dict:
-    """Track a run and score it against its ground truth; writes score.json and score.png."""
+    """Track a run and score it against its ground truth; writes score.json and score.png.
+
+    Parameters
+    ----------
+    run_dir : path-like
+        A rendered run folder with ground_truth.npz.
+    threshold_dn : float
+        Binarisation level θ.
+    scaling : {"projection", "lut"}
+        Pixels → metres.
+
+    Returns
+    -------
+    dict
+        What score.json holds: the settings and one row per marker axis.
+    """
     run = Path(run_dir)
     tracks, _, d_m, scene = track_run(run, threshold_dn=threshold_dn, scaling=scaling)
     gt = load_ground_truth(run)

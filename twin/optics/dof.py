@@ -71,10 +71,20 @@ def depth_of_field_exact(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Depth-of-field limits that solve Eq. (3.4) ε(d) = ε exactly (thin lens).
 
+    Eqs. (3.2)–(3.3) write D for D − f; this is the thin-lens solution they approximate.
+
+    Parameters
+    ----------
+    focal_length_m, f_number, focus_distance_m : array_like
+        f, F and D.
+    blur_m : array_like
+        Permissible blur ε on the sensor.
+
     Returns
     -------
     near_m, far_m, depth_m : numpy.ndarray
-        d with ε(d) = ε on either side of D: d = f²D / (f² ± εF(D − f)).
+        d with ε(d) = ε on either side of D: d = f²D / (f² ± εF(D − f)); far is ``inf``
+        past the hyperfocal distance.
     """
     f, n, d = _check_lens(focal_length_m, f_number, focus_distance_m)
     e = np.asarray(blur_m, dtype=float)
@@ -94,8 +104,18 @@ def blur_diameter(
 ) -> np.ndarray:
     """Blur-circle diameter on the sensor of a point at distance d, Eq. (3.4).
 
-    ε(d) = (f² / F) · |D − d| / (d (D − f)). This is exact for a Gaussian thin lens
-    focused at D (image distance v = fD/(D − f)), and ε(D) = 0.
+    Parameters
+    ----------
+    distance_m : array_like
+        Object distance d (> 0).
+    focal_length_m, f_number, focus_distance_m : array_like
+        f, F and the focus distance D (> f).
+
+    Returns
+    -------
+    ndarray
+        ε(d) = (f² / F) · |D − d| / (d (D − f)) in metres; exact for a Gaussian thin lens
+        focused at D (image distance v = fD/(D − f)), and ε(D) = 0.
     """
     f, n, dfoc = _check_lens(focal_length_m, f_number, focus_distance_m)
     d = np.asarray(distance_m, dtype=float)
@@ -143,8 +163,17 @@ def image_scale(
 ) -> np.ndarray:
     """Image size per object size (sensor metres per object metre) at distance d.
 
-    ``"pinhole"``: f/d, the thesis's model [Eqs. (2.6), (3.5)]. ``"thin_lens"``: v/d with
-    v = fD/(D − f), a Gaussian thin lens focused at D (larger by D/(D − f)).
+    Parameters
+    ----------
+    distance_m, focal_length_m, focus_distance_m : array_like
+        d, f and D.
+    model : {"pinhole", "thin_lens"}
+        ``"pinhole"``: f/d, the thesis's model [Eqs. (2.6), (3.5)]. ``"thin_lens"``: v/d
+        with v = fD/(D − f), a Gaussian thin lens focused at D (larger by D/(D − f)).
+
+    Returns
+    -------
+    ndarray
     """
     f = np.asarray(focal_length_m, dtype=float)
     d = np.asarray(distance_m, dtype=float)
@@ -172,8 +201,18 @@ def images_overlap(
 ) -> np.ndarray:
     """True where two marker images violate the non-overlap condition, Eq. (3.6).
 
-    The images are apart when |x_i − x_j| ≥ (φ_i + φ_j)/2; any consistent unit works
-    (metres on the sensor or pixels).
+    Parameters
+    ----------
+    position_i_m, position_j_m : array_like
+        Image positions x_i, x_j along the sensor.
+    diameter_i_m, diameter_j_m : array_like
+        Apparent diameters φ_i, φ_j (Eq. 3.5).
+
+    Returns
+    -------
+    ndarray of bool
+        The images are apart when |x_i − x_j| ≥ (φ_i + φ_j)/2; any consistent unit works
+        (metres on the sensor or pixels).
     """
     xi = np.asarray(position_i_m, dtype=float)
     xj = np.asarray(position_j_m, dtype=float)
@@ -191,10 +230,19 @@ def focus_for_blur(
 ) -> np.ndarray:
     """Focus distance D that gives a point at distance d the blur ε: Eq. (3.4) inverted.
 
-    ``side="near"`` focuses in front of the point (D < d), always possible:
-    D = d f (f + εF) / (f² + εFd). ``side="far"`` focuses behind it (D > d),
-    D = d f (f − εF) / (f² − εFd), possible only while ε < f² / (F d), the blur of a
-    lens focused at infinity (else ``inf``).
+    Parameters
+    ----------
+    distance_m, blur_m, focal_length_m, f_number : array_like
+        d, ε, f and F.
+    side : {"near", "far"}
+        ``"near"`` focuses in front of the point (D < d), always possible:
+        D = d f (f + εF) / (f² + εFd). ``"far"`` focuses behind it (D > d),
+        D = d f (f − εF) / (f² − εFd), possible only while ε < f² / (F d), the blur of a
+        lens focused at infinity (else ``inf``).
+
+    Returns
+    -------
+    ndarray
     """
     f = np.asarray(focal_length_m, float)
     n = np.asarray(f_number, float)

@@ -86,7 +86,17 @@ class PlaneMirror:
 def unfold_points(points_m: ArrayLike, mirrors: list[PlaneMirror]) -> np.ndarray:
     """Virtual position of real points seen through ``mirrors`` (ordered from the camera).
 
-    Returns R₁(R₂(…R_k(p))) — the point the camera sees directly along the unfolded ray.
+    Parameters
+    ----------
+    points_m : (..., 3) array_like
+        Real positions.
+    mirrors : list of PlaneMirror
+        The mirrors the camera sees the points through, first the one nearest the camera.
+
+    Returns
+    -------
+    (..., 3) ndarray
+        R₁(R₂(…R_k(p))), the point the camera sees directly along the unfolded ray.
     """
     p = np.asarray(points_m, dtype=float)
     for m in reversed(mirrors):
@@ -130,8 +140,22 @@ def trace_through(
 ) -> TraceResult:
     """Follow the real folded ray from the camera to a marker through ``mirrors``.
 
-    The ray is the straight line to the virtual marker; each mirror is met where that
-    line, reflected by the mirrors already passed, crosses its plane.
+    The ray is the straight line to the virtual marker; each mirror is met where that line,
+    reflected by the mirrors already passed, crosses its plane.
+
+    Parameters
+    ----------
+    camera_m : (3,) array_like
+        Lens centre.
+    point_m : (3,) array_like
+        The real marker.
+    mirrors : list of PlaneMirror
+        In order from the camera.
+
+    Returns
+    -------
+    TraceResult
+        The hit points, whether each lies inside its mirror's aperture, and the optical path.
     """
     cam = np.asarray(camera_m, dtype=float)
     target = np.asarray(point_m, dtype=float)

@@ -104,9 +104,24 @@ class Plan:
 
 
 def plan(scene: Scene, *, f_numbers: tuple[float, ...] = F_NUMBERS) -> Plan:
-    """Choose focus and F-number for ``scene``'s camera and markers; predict per marker.
+    """Choose focus and F-number for a scene's camera and markers; predict per marker.
 
-    Raises nothing: when no F-number works, ``problems`` says which constraint fails.
+    The focus gives equal blur at the nearest and furthest marker; the F-number is the
+    brightest of ``f_numbers`` that keeps both within the permissible blur [Eq. (3.4)].
+
+    Parameters
+    ----------
+    scene : Scene
+        Camera position, lens focal length, sensor and markers.
+    f_numbers : tuple of float
+        The lens's stops, brightest first.
+
+    Returns
+    -------
+    Plan
+        Focus, F-number, depth of field, per-marker predictions (diameter, blur, scaling
+        factors, peak DN, resolution) and ``problems``; raises nothing: when no F-number
+        works, ``problems`` says which constraint fails.
     """
     lay = scene_layout(scene)
     paths = [m.optical_path_m for m in lay.markers]

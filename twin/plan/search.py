@@ -121,7 +121,27 @@ def search_layout(
     offsets: bool = True,
     f_numbers: tuple[float, ...] = F_NUMBERS,
 ) -> Search:
-    """Try every focal length × camera position; return the best measurable set-up."""
+    """Try every focal length × camera position; return the best measurable set-up.
+
+    Parameters
+    ----------
+    scene : Scene
+        The layout (look-at kept for every camera position).
+    focal_lengths_m : tuple of float, optional
+        Candidate focal lengths (default the scene's).
+    cameras_m : tuple of (x, y, z), optional
+        Candidate camera positions (default the scene's).
+    offsets : bool
+        Propose lateral jig offsets where images overlap [Eq. (3.6)].
+    f_numbers : tuple of float
+        The lens's stops.
+
+    Returns
+    -------
+    Search
+        The candidate with the finest mean resolution among those without problems (else
+        the one with fewest), its scene, and every candidate tried.
+    """
     fls = focal_lengths_m or (scene.lens.focal_length_m,)
     cams = cameras_m or (tuple(scene.camera.position_m),)
     tried = []

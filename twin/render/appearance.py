@@ -85,7 +85,30 @@ def render_crop(
     seed: int,
     camera: CameraModel | None = None,
 ) -> np.ndarray:
-    """Radiance image of ``marker`` (at virtual position ``virtual_m``) in ``crop``."""
+    """Radiance image of one marker in one crop of the sensor (Mitsuba, thin lens).
+
+    Parameters
+    ----------
+    mi : module
+        Mitsuba with its variant set (:func:`twin.backend.load_mitsuba`).
+    scene : Scene
+        Camera, lens, sensor and light.
+    marker : Marker
+        The marker rendered.
+    virtual_m : (3,) ndarray
+        Its position, already unfolded through any mirrors.
+    crop : CropSpec
+        The part of the full sensor rendered.
+    spp, seed : int
+        Samples per pixel and sampler seed.
+    camera : CameraModel, optional
+        A displaced camera (sway); default the scene's.
+
+    Returns
+    -------
+    (height, width) ndarray of float32
+        Radiance per pixel (relative units; the sensor model turns it into DN).
+    """
     d = marker_scene_dict(
         mi,
         scene,
@@ -113,8 +136,24 @@ def render_appearances(
 ) -> list[MarkerAppearance]:
     """Render every marker once at rest (the fast path's physical input).
 
-    ``margin_px`` is the room around each image for its motion (see
-    :func:`motion_margin_px`); the fast path refuses a frame where a marker leaves it.
+    Parameters
+    ----------
+    mi : module
+        Mitsuba with its variant set.
+    scene : Scene
+        The set-up.
+    spp, seed : int
+        Samples per pixel and seed.
+    margin_px : int
+        Room around each image for its motion (see :func:`motion_margin_px`); the fast path
+        refuses a frame where a marker leaves it.
+    progress : callable, optional
+        ``progress(done, total)`` per marker.
+
+    Returns
+    -------
+    list of MarkerAppearance
+        In the scene's marker order.
     """
     cam = camera_model(scene)
     out = []

@@ -22,7 +22,25 @@ def frame_renderer(
     progress: Callable[[int, int], None] | None = None,
 ) -> FrameRenderer:
     """Render every marker once (crops sized to the record's motion) and return the fast
-    path's frame renderer for ``gt``."""
+    path's frame renderer for a record.
+
+    Parameters
+    ----------
+    mi : module
+        Mitsuba with its variant set.
+    scene : Scene
+        The set-up.
+    gt : GroundTruth
+        The record whose motion sizes the crops.
+    spp, seed : int
+        Samples per pixel and seed.
+    progress : callable, optional
+        ``progress(done, total)`` per marker.
+
+    Returns
+    -------
+    FrameRenderer
+    """
     apps = render_appearances(
         mi,
         scene,
@@ -42,8 +60,25 @@ def staged_renderer(
     seed: int = 0,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> tuple[ModuleType, FrameRenderer]:
-    """Mitsuba (``llvm_ad_mono``) and the frame renderer of ``gt``, reporting the
-    appearance renders as the ``"appearances"`` stage of ``progress``."""
+    """Mitsuba (``llvm_ad_mono``) and the frame renderer of a record.
+
+    Parameters
+    ----------
+    scene : Scene
+        The set-up.
+    gt : GroundTruth
+        The record.
+    spp, seed : int
+        Samples per pixel and seed.
+    progress : callable, optional
+        ``progress(stage, done, total)``; the renders are its ``"appearances"`` stage.
+
+    Returns
+    -------
+    mi : module
+        Mitsuba, variant set.
+    renderer : FrameRenderer
+    """
     mi = load_mitsuba("llvm_ad_mono")
     renderer = frame_renderer(
         mi,

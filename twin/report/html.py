@@ -65,7 +65,26 @@ def _table(rows: list[dict]) -> str:
 def write_report(
     out_dir: Path, summary: dict, images: list[Path], *, sample_frame: Path, rois: list[Roi]
 ) -> Path:
-    """report.html with the sample frame (ROIs drawn), scores, modes and every plot."""
+    """Write a self-contained ``report.html`` (images inlined) for a run.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The run folder.
+    summary : dict
+        ``summary.json``'s content (:meth:`twin.report.summary.RunSummary.to_dict`).
+    images : list of Path
+        Plots to include (missing ones are skipped).
+    sample_frame : Path
+        A frame to show with the ROIs drawn.
+    rois : list of Roi
+        The tracking ROIs.
+
+    Returns
+    -------
+    Path
+        The report, written atomically.
+    """
     parts = [
         f"<h1>{html.escape(summary['scene'])}</h1>",
         f"<p>{summary['frames']} frames at {summary['frame_rate_hz']:g} fps.</p>",

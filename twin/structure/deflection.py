@@ -24,7 +24,22 @@ DEFLECTION_LIMITS = {
 
 
 def deflection_limit_m(span_m: float, construction: str, load_type: str) -> float:
-    """Allowed deflection span/N of Table 4.1."""
+    """Allowed deflection span/N of thesis Table 4.1.
+
+    Parameters
+    ----------
+    span_m : float
+        Span length.
+    construction : str
+        Table 4.1's construction row (e.g. ``"steel, aluminium or concrete"``).
+    load_type : str
+        Its load column (``"vehicular"`` span/800, ``"compound"`` span/1000, …).
+
+    Returns
+    -------
+    float
+        The limit in metres.
+    """
     return span_m / DEFLECTION_LIMITS[(construction, load_type)]
 
 
@@ -50,10 +65,28 @@ def crossing_deflection(
     span_m: float,
     rate_hz: float = 200.0,
 ) -> Crossing:
-    """Peak downward deflection at ``node`` while ``vehicle`` crosses the span and leaves.
+    """Peak downward deflection at a node while a vehicle crosses the span and leaves.
 
-    The record runs from the front axle's entry until 2 s after the last axle has left, so
-    the free vibration after the crossing is included.
+    Parameters
+    ----------
+    model, basis : FEModel, ModalBasis
+        The structure and its modes.
+    vehicle : VehicleClass
+        Axle loads and spacings.
+    speed_m_s, lane_x_m : float
+        Constant speed and lateral wheel line.
+    node : int
+        Where the deflection is read.
+    span_start_z_m, span_m : float
+        The span along z.
+    rate_hz : float
+        Sample rate of the modal solution.
+
+    Returns
+    -------
+    Crossing
+        The record runs from the front axle's entry until 2 s after the last axle has left,
+        so the free vibration after the crossing is included.
     """
     travel = (span_m + max(vehicle.axle_offsets_m)) / speed_m_s + 2.0
     t = np.arange(0.0, travel, 1.0 / rate_hz)

@@ -22,10 +22,23 @@ def attachment_node(model: FEModel, marker: Marker) -> int:
 
 
 def marker_shapes(model: FEModel, shapes: np.ndarray, markers: tuple[Marker, ...]) -> np.ndarray:
-    """Mode shapes of the marker centres, (markers, 3, modes).
+    """Mode shapes of the marker centres.
 
     A marker at offset r from its node moves by u + θ × r = u − [r]× θ, u and θ the node's
     translation and rotation. Fiducial markers (on abutments/pedestals) do not move.
+
+    Parameters
+    ----------
+    model : FEModel
+        The structure.
+    shapes : (n_dof, modes) ndarray
+        Mode shapes over all DOFs.
+    markers : tuple of Marker
+        The scene's markers (node, attachment point).
+
+    Returns
+    -------
+    (markers, 3, modes) ndarray
     """
     out = np.zeros((len(markers), 3, shapes.shape[1]))
     xyz = model.coords

@@ -103,10 +103,27 @@ def classify_modes(model: FEModel, shapes: np.ndarray, m_diag: np.ndarray) -> tu
 
 
 def modal_analysis(model: FEModel, n_modes: int = 20, damping_ratio: float = 0.02) -> ModalBasis:
-    """Lowest ``n_modes`` modes of ``model`` (generalised eigenproblem K φ = ω² M φ).
+    """Lowest modes of a model: the generalised eigenproblem K φ = ω² M φ.
 
-    Small models are solved densely (LAPACK); larger ones with the sparse shift-invert
-    Lanczos solver (ARPACK, σ = 0). Shapes are mass-normalised over the free DOFs.
+    Parameters
+    ----------
+    model : FEModel
+        Nodes, members, masses, supports, springs.
+    n_modes : int
+        How many modes.
+    damping_ratio : float
+        Modal damping assigned to every mode.
+
+    Returns
+    -------
+    ModalBasis
+        Frequencies, mass-normalised shapes over the free DOFs and their kinds. Small
+        models are solved densely (LAPACK); larger ones with the sparse shift-invert Lanczos
+        solver (ARPACK, σ = 0).
+
+    References
+    ----------
+    .. [1] R. B. Lehoucq, D. C. Sorensen and C. Yang, ARPACK Users' Guide, SIAM, 1998.
     """
     k_mat, m_mat = model.assemble()
     free = model.free_dofs(k_mat)

@@ -57,7 +57,20 @@ def binary_moments(rois: np.ndarray, threshold_dn: float) -> Moments:
 
 
 def weighted_centroid(rois: np.ndarray, background: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Intensity-weighted centroid Σ x (I − b)⁺ / Σ (I − b)⁺ over the last two axes."""
+    """Intensity-weighted centroid Σ x (I − b)⁺ / Σ (I − b)⁺ over the last two axes.
+
+    Parameters
+    ----------
+    rois : (..., H, W) ndarray
+        Grey values.
+    background : float
+        Level b subtracted (and clipped at 0) first.
+
+    Returns
+    -------
+    x, y : (...) ndarray
+        Column and row of the centroid in ROI pixels (NaN where nothing is above b).
+    """
     img = np.clip(np.asarray(rois, dtype=np.float64) - background, 0.0, None)
     h, w = img.shape[-2:]
     total = img.sum(axis=(-2, -1))
@@ -70,8 +83,25 @@ def weighted_centroid(rois: np.ndarray, background: float = 0.0) -> tuple[np.nda
 def quality_flags(
     rois: np.ndarray, threshold_dn: float, moments: Moments, *, saturation: int = 255
 ) -> np.ndarray:
-    """Reason flags per ROI: lost (nothing above θ), saturated, or bright pixels on the ROI
-    border (the marker clipped by its ROI or merging with a neighbour)."""
+    """Reason flags per ROI: lost, saturated, or bright pixels on the ROI border.
+
+    Parameters
+    ----------
+    rois : (..., H, W) ndarray
+        Grey values.
+    threshold_dn : float
+        Binarisation level θ.
+    moments : Moments
+        The binarised moments of the same ROIs (M00 = 0 is lost).
+    saturation : int
+        The level at which a pixel stops responding (255 at 8 bits).
+
+    Returns
+    -------
+    (...) ndarray of int
+        Bit mask of LOST, SATURATED and AT_EDGE (the marker clipped by its ROI or merging
+        with a neighbour).
+    """
     b = np.asarray(rois) > threshold_dn
     flags = np.zeros(moments.m00.shape, dtype=np.int64)
     flags |= np.where(moments.m00 == 0, LOST, 0)

@@ -64,10 +64,20 @@ def displacements_m(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pixel and world displacements of every marker from its rest position.
 
-    With ``fiducial`` (a marker id on an abutment) its image motion is subtracted from
-    every marker's before conversion — camera ego-motion compensation, Eq. (4.1).
-    ``scaling`` is ``"projection"`` (exact inverse Jacobian per marker) or ``"lut"``
-    (the thesis's look-up table s(D), Eq. (3.12)).
+    Parameters
+    ----------
+    tracks : Tracks
+        Centroids.
+    scene : Scene
+        For each marker's projection (scaling factors).
+    rest_frames : slice
+        Frames averaged for the rest position.
+    fiducial : int, optional
+        A marker id on an abutment: its image motion is subtracted from every marker's
+        before conversion — camera ego-motion compensation, Eq. (4.1).
+    scaling : {"projection", "lut"}
+        The exact inverse Jacobian per marker, or the thesis's look-up table s(D),
+        Eq. (3.12).
 
     Returns
     -------

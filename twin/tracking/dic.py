@@ -60,12 +60,31 @@ def dic_displacements(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Displacement (dx, dy) in px of every facet in every frame against the reference.
 
+    Parameters
+    ----------
+    reference : (H, W) ndarray
+        The reference frame.
+    frames : iterable of (H, W) ndarray
+        Frames to correlate.
+    facets : list of Facet
+        Square patches of the reference.
+    search_px : int
+        Integer search range ± around the facet's reference position.
+    min_correlation : float
+        Least ZNCC peak accepted.
+
     Returns
     -------
     d_px : (T, F, 2) ndarray
         NaN where the correlation peak is below ``min_correlation`` (occlusion, lost).
     score : (T, F) ndarray
         The peak ZNCC value.
+
+    References
+    ----------
+    .. [1] B. Pan, K. Qian, H. Xie and A. Asundi, "Two-dimensional digital image correlation
+       for in-plane displacement and strain measurement: a review", Meas. Sci. Technol. 20,
+       062001, 2009.
     """
     ref = np.asarray(reference, np.float32)
     h, w = ref.shape
@@ -113,8 +132,29 @@ def _zn(a: np.ndarray) -> np.ndarray:
 def refine_translation(
     image: np.ndarray, template: np.ndarray, x: float, y: float, *, iterations: int = 8
 ) -> np.ndarray:
-    """Sub-pixel top-left corner of ``template`` in ``image`` near (x, y): inverse-
-    compositional Gauss–Newton on the zero-normalised facet (translation only)."""
+    """Sub-pixel position of ``template`` in ``image`` by inverse-compositional Gauss–Newton.
+
+    Parameters
+    ----------
+    image : (H, W) ndarray
+        The frame searched.
+    template : (h, w) ndarray
+        The reference facet.
+    x, y : float
+        Start: the top-left corner from the integer/parabolic correlation peak.
+    iterations : int
+        Largest number of Gauss–Newton steps.
+
+    Returns
+    -------
+    (2,) ndarray
+        Top-left corner (x, y), with the facet's mean and contrast normalised as ZNCC does.
+
+    References
+    ----------
+    .. [1] S. Baker and I. Matthews, "Lucas-Kanade 20 years on: a unifying framework",
+       Int. J. Comput. Vis. 56(3), 221–255, 2004.
+    """
     t = _zn(np.asarray(template, np.float64))
     gy, gx = np.gradient(t)
     jac = np.stack([gx.ravel(), gy.ravel()], axis=1)
@@ -145,9 +185,24 @@ def track_dic(
     margin_px: int = 12,
     facet_scale: float = 0.8,
 ) -> Tracks:
-    """DIC: a facet of ``facet_scale`` × (ROI − 2·margin) centred in each ROI, searched
-    ±margin/2 px, forward against the first frame; positions are the facet centres in frame
-    pixels (NaN when the correlation is lost)."""
+    """Track every ROI by DIC against the first frame.
+
+    Parameters
+    ----------
+    frames : iterable of (int, ndarray)
+        Frame index and frame.
+    rois : list of Roi
+        One region per target.
+    margin_px : int
+        The facet is ``facet_scale`` × (ROI − 2·margin), searched ±margin/2 px.
+    facet_scale : float
+        Facet size as a fraction of the ROI's inner square.
+
+    Returns
+    -------
+    Tracks
+        Facet centres in frame pixels (NaN and flagged LOST when the correlation is lost).
+    """
     frames = iter(frames)
     k0, ref = next(frames)
     facets = []

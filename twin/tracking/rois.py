@@ -34,8 +34,22 @@ class Roi:
 
 
 def rois_from_scene(scene: Scene, *, size_px: int | None = None, margin_px: int = 12) -> list[Roi]:
-    """One square ROI per marker around its predicted image (``twin.optics`` layout),
-    in frame coordinates; size = apparent diameter [Eq. (3.5)] + 2·margin unless given."""
+    """One square ROI per marker around its predicted image.
+
+    Parameters
+    ----------
+    scene : Scene
+        The layout (``twin.optics`` predicts each image).
+    size_px : int, optional
+        Side of every ROI (default: the apparent diameter [Eq. (3.5)] + 2·margin).
+    margin_px : int
+        Room around the image.
+
+    Returns
+    -------
+    list of Roi
+        In frame coordinates (the sensor's ROI crop), scene marker order.
+    """
     u0, v0, w, h = scene.sensor.roi_box
     out = []
     for m in scene_layout(scene).markers:

@@ -87,9 +87,21 @@ def generate_traffic(
 ) -> tuple[list[Vehicle], list[Pedestrian]]:
     """Vehicles (scene models, ready to load the structure) and pedestrians of a stream.
 
-    Arrivals are Poisson per direction; a vehicle that would close within ``min_gap_s``
-    of the one ahead (same lane) is held back to that gap, so no two overlap. The entry
-    time is when the front axle reaches the span.
+    Arrivals are Poisson per direction; a vehicle that would close within ``min_gap_s`` of
+    the one ahead (same lane) is held back to that gap, so no two overlap.
+
+    Parameters
+    ----------
+    spec : TrafficSpec
+        Rates, mix, speeds, seed.
+    span_start_z_m, span_length_m : float
+        Where the span is along z.
+
+    Returns
+    -------
+    vehicles : list of Vehicle
+        Entry time = when the front axle reaches the span.
+    pedestrians : list of Pedestrian
     """
     rng = np.random.default_rng(spec.seed)
     names = list(spec.mix)
@@ -132,8 +144,21 @@ def vehicle_length_m(v: Vehicle) -> float:
 
 
 def with_traffic(scene: Scene, spec: TrafficSpec, *, tail_s: float = 15.0):
-    """``scene`` loaded by a generated stream on its span (record ``tail_s`` longer than
-    the arrivals, so the last vehicles leave); returns (scene, vehicles, pedestrians)."""
+    """A scene loaded by a generated stream on its span.
+
+    Parameters
+    ----------
+    scene : Scene
+        A scene with a structure.
+    spec : TrafficSpec
+        The stream.
+    tail_s : float
+        The record runs this much longer than the arrivals, so the last vehicles leave.
+
+    Returns
+    -------
+    scene, vehicles, pedestrians
+    """
     from twin.scene.models import Load
 
     st = scene.structure

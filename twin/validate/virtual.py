@@ -42,11 +42,32 @@ def measure_positions(
     full: bool = False,
     crop_px: int | None = None,
 ) -> VirtualTrack:
-    """Render ``marker`` displaced by each row of ``displacements_m`` (real-world metres),
-    expose it with the scene's sensor (seeded noise) and track it.
+    """Render a marker displaced by known amounts, expose it with the sensor model and track
+    it: the measured positions for a known motion.
 
-    ``full=True`` re-renders every position (Mitsuba); otherwise the rest appearance is
-    shifted by the exact sub-pixel image motion (the fast path's method).
+    Parameters
+    ----------
+    mi : module
+        Mitsuba with its variant set.
+    scene : Scene
+        Camera, lens, sensor.
+    marker : Marker
+        The marker moved.
+    displacements_m : (K, 3) ndarray
+        Real-world displacements, one row per frame.
+    spp, seed : int
+        Samples per pixel; seed of the Monte Carlo and the noise.
+    threshold_dn : float
+        Binarisation level θ.
+    full : bool
+        Re-render every position (Mitsuba) instead of shifting the rest appearance by the
+        exact sub-pixel image motion (the fast path's method).
+    crop_px : int, optional
+        Crop size (default from the predicted diameter).
+
+    Returns
+    -------
+    VirtualTrack
     """
     cam = camera_model(scene)
     sensor = SensorResponse.from_scene(scene)
