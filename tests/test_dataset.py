@@ -210,3 +210,24 @@ def test_stored_version_1_example_reads(scene):
     )
     assert len(ds.frames) == 6 and ds.frames[0].shape == (1000, 128)
     assert ds.frames.frame_numbers.tolist() == list(range(118, 124))
+
+
+def test_overwrite_removes_only_the_datasets_own_files(tmp_path, cli):
+    """``--overwrite`` never deletes a folder that is not a dataset, and on a dataset it
+    removes the files the dataset wrote, keeping the user's."""
+    busy = tmp_path / "busy"
+    (busy / "notes").mkdir(parents=True)
+    (busy / "notes" / "keep.txt").write_text("mine")
+    r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(busy), "--overwrite")
+    assert r.code == 2 and "not a twin dataset" in r.err
+    assert (busy / "notes" / "keep.txt").read_text() == "mine"
+    out = tmp_path / "ds"
+    args = ("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(out), "--spp", "8")
+    assert cli(*args, "--frames", "118:120").code == 0
+    (out / "my_notes.txt").write_text("mine")
+    assert cli(*args, "--frames", "118:119").code == 2  # other settings: refused
+    assert cli(*args, "--frames", "118:119", "--overwrite").code == 0
+    assert (out / "my_notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in (out / "frames").iterdir()) == ["frame_000118.png"]
+    r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(out / "my_notes.txt"))
+    assert r.code == 2 and "is a file" in r.err

@@ -14,6 +14,7 @@ import numpy as np
 
 from twin.optics.view import camera_model
 from twin.render.appearance import centered_crop, render_crop, virtual_position
+from twin.render.mitsuba_scene import CropSpec
 from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Marker, Scene
 from twin.tracking.centroid import binary_moments, weighted_centroid
@@ -28,6 +29,23 @@ class VirtualTrack:
     true_px: np.ndarray  # (N, 2) projection of the marker centre
     diameter_px: np.ndarray  # (N,) Eq. (3.8)
     peak_dn: np.ndarray  # (N,)
+
+
+def _measure(
+    frame: np.ndarray, threshold_dn: float, dark_level_dn: float, crop: CropSpec
+) -> tuple[float, ...]:
+    """Binarised and weighted centroids (sensor px), diameter and peak of one frame."""
+    mom = binary_moments(frame[None], threshold_dn)
+    bx, by = mom.centroid
+    wx, wy = weighted_centroid(frame[None].astype(float), dark_level_dn + 0.5)
+    return (
+        bx[0] + crop.u0,
+        by[0] + crop.v0,
+        wx[0] + crop.u0,
+        wy[0] + crop.v0,
+        mom.equivalent_diameter[0],
+        frame.max(),
+    )
 
 
 def measure_positions(
@@ -101,19 +119,7 @@ def measure_positions(
             )
         img = img + np.float32(scene.illumination.background_radiance)
         frame = sensor.expose(img, scene.camera.exposure_s, rng)
-        mom = binary_moments(frame[None], threshold_dn)
-        bx, by = mom.centroid
-        wx, wy = weighted_centroid(frame[None].astype(float), sensor.dark_level_dn + 0.5)
-        rows.append(
-            (
-                bx[0] + crop.u0,
-                by[0] + crop.v0,
-                wx[0] + crop.u0,
-                wy[0] + crop.v0,
-                mom.equivalent_diameter[0],
-                frame.max(),
-            )
-        )
+        rows.append(_measure(frame, threshold_dn, sensor.dark_level_dn, crop))
     r = np.array(rows, float)
     return VirtualTrack(r[:, :2], r[:, 2:4], truth, r[:, 4], r[:, 5])
 
