@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from twin.errors import BackendError
+from twin.errors import BackendError, TwinError
 
 #: Oldest libLLVM major version that Dr.Jit 1.5 runs correctly with (15 crashes).
 MIN_LLVM_MAJOR = 16
@@ -122,3 +122,32 @@ def load_mitsuba(variant: str = "llvm_ad_mono") -> ModuleType:
     except (ImportError, RuntimeError, ValueError, AttributeError) as exc:
         raise BackendError(f"Mitsuba variant {variant!r} cannot start: {exc}") from exc
     return mi
+
+
+#: Share of this machine's memory one job may plan to use.
+MEMORY_SHARE = 0.5
+
+
+def memory_limit_bytes() -> int:
+    """The memory one job may plan for: ``MEMORY_SHARE`` of the machine's physical RAM."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not POSIX: assume 8 GiB
+        total = 8 << 30
+    return int(MEMORY_SHARE * total)
+
+
+def require_memory(need_bytes: float, field: str, what: str, fix: str) -> None:
+    """Refuse up front, in one line naming ``field``, work that would not fit in memory.
+
+    Raises
+    ------
+    TwinError
+        ``field: what needs about X GiB (this machine allows Y GiB): fix``.
+    """
+    limit = memory_limit_bytes()
+    if need_bytes > limit:
+        raise TwinError(
+            f"{field}: {what} needs about {need_bytes / 2**30:,.1f} GiB "
+            f"(this machine allows {limit / 2**30:,.1f} GiB): {fix}"
+        )

@@ -133,5 +133,10 @@ def main(argv: list[str] | None = None) -> None:
     try:
         app(args=argv, prog_name="twin")
     except TwinError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        from rich.markup import escape
+
+        # escaped: "[structure]" in a message is text, not console markup
+        err_console.print(
+            f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
+        )
         sys.exit(exc.exit_code)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from twin.cli.common import console, print_json
@@ -144,6 +145,6 @@ def _print_verdict(found: Search) -> None:
             f"(jig_offset_m = {[round(v, 4) for v in row['jig_offset_m']]}) to clear its neighbour"
         )
     for prob in found.best.problems:
-        console.print(f"[bold red]problem:[/] {prob}", soft_wrap=True)
+        console.print(f"[bold red]problem:[/] {escape(prob)}", soft_wrap=True)
     if not found.best.problems:
         console.print("every marker is measurable with these settings")

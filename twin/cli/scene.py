@@ -17,9 +17,17 @@ app = typer.Typer(help="Scene files (TOML).", no_args_is_help=True)
 def check_command(
     scenes: Annotated[list[Path], typer.Argument(help="Scene files to validate.")],
 ) -> None:
-    """Validate scene files; the first bad one gives a one-line error and exit code 2."""
+    """Validate scene files: every field, every cross-reference (mirrors, nodes, sensors,
+    tap nodes) and the structural model's size. The first bad file gives a one-line error
+    listing all its problems, and exit code 2."""
+    from twin.cli.common import about_scene
+    from twin.structure.build import build_model
+
     for path in scenes:
         sc = load_scene(path)
+        if sc.structure is not None:
+            with about_scene(path):
+                build_model(sc)  # node references and the FE model's size
         console.print(f"{path}: ok ({sc.name}; {len(sc.markers)} markers)")
 
 

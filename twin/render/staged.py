@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from types import ModuleType
 
-from twin.backend import load_mitsuba
+from twin.backend import load_mitsuba, require_memory
 from twin.render.appearance import motion_margin_px, render_appearances
 from twin.render.frames import FrameRenderer
 from twin.scene.models import Scene
@@ -79,6 +79,12 @@ def staged_renderer(
         Mitsuba, variant set.
     renderer : FrameRenderer
     """
+    _, _, w, h = scene.sensor.roi_box
+    # a float32 radiance frame, its exposure buffers and the integer read-out, twice over
+    # (the writer holds the previous frame while the next one is made)
+    require_memory(
+        2 * w * h * (4 * 3 + 2), "sensor.roi", f"one {w} × {h} px frame", "read out a smaller ROI"
+    )
     mi = load_mitsuba("llvm_ad_mono")
     renderer = frame_renderer(
         mi,

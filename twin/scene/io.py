@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import difflib
+import json
 import os
 import tomllib
 from pathlib import Path
 
 import tomli_w
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from twin.errors import SceneError
 from twin.fileio import atomic_text
@@ -27,32 +29,78 @@ def _loc_to_path(loc: tuple) -> str:
     return out
 
 
-def format_validation_error(source: str, exc: ValidationError) -> SceneError:
-    """The first error of a pydantic ``ValidationError`` as a :class:`SceneError`."""
-    errs = exc.errors(include_url=False)
-    first = errs[0]
-    # Errors from our model validators carry "field: reason" in the message.
-    msg = str(first["msg"]).removeprefix("Value error, ")
-    path = _loc_to_path(tuple(p for p in first["loc"] if not str(p).startswith("function-")))
-    if ": " in msg and first["type"] == "value_error":
+def _known_keys(model: type[BaseModel], loc: tuple) -> list[str]:
+    """The field names of the model that ``loc`` (the unknown key's path) sits in."""
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        info = model.model_fields.get(str(part))
+        if info is None:
+            return []
+        nested = [
+            a
+            for a in (info.annotation, *getattr(info.annotation, "__args__", ()))
+            if isinstance(a, type) and issubclass(a, BaseModel)
+        ]
+        nested += [
+            b
+            for a in getattr(info.annotation, "__args__", ())
+            for b in getattr(a, "__args__", ())
+            if isinstance(b, type) and issubclass(b, BaseModel)
+        ]
+        if not nested:
+            return []
+        model = nested[0]
+    return list(model.model_fields)
+
+
+def _one(err: dict) -> tuple[int, str, str]:
+    """(order, field path, reason) of one pydantic error; unknown keys sort first."""
+    msg = str(err["msg"]).removeprefix("Value error, ")
+    loc = tuple(p for p in err["loc"] if not str(p).startswith("function-"))
+    path = _loc_to_path(loc)
+    # errors from our model validators carry "field: reason" in the message
+    if ": " in msg and err["type"] == "value_error":
         sub, msg = msg.split(": ", 1)
         path = f"{path}.{sub}" if path else sub
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key"
-    elif first["type"] == "missing":
-        msg = "required field is missing"
-    else:
-        given = first.get("input")
-        if first["type"] != "value_error" and not isinstance(given, dict | list):
-            msg = f"{msg} (got {given!r})"
-    more = f" (+{len(errs) - 1} more)" if len(errs) > 1 else ""
-    return SceneError(source, path, msg + more)
+    if err["type"] == "extra_forbidden":
+        close = difflib.get_close_matches(str(loc[-1]), _known_keys(Scene, loc), n=1)
+        return 0, path, "unknown key" + (f" (did you mean {close[0]!r}?)" if close else "")
+    if err["type"] == "missing":
+        return 1, path, "required field is missing"
+    given = err.get("input")
+    if err["type"] != "value_error" and not isinstance(given, dict | list):
+        msg = f"{msg} (got {given!r})"
+    return 1, path, msg
+
+
+def format_validation_error(source: str, exc: ValidationError) -> SceneError:
+    """Every error of a pydantic ``ValidationError`` in one :class:`SceneError` line:
+    unknown keys first (with the closest known key), then the rest, joined by "; "."""
+    rows = sorted((_one(e) for e in exc.errors(include_url=False)), key=lambda r: r[0])
+    seen: list[tuple[str, str]] = []
+    for _, path, msg in rows:
+        if (path, msg) not in seen:
+            seen.append((path, msg))
+    first, *rest = seen
+    reason = first[1] + "".join(f"; {p}: {m}" for p, m in rest)
+    return SceneError(source, first[0], reason)
 
 
 def scene_from_dict(data: dict, *, source: str = "<scene>") -> Scene:
-    """Validate a plain mapping as a :class:`Scene`."""
+    """Validate a plain mapping (a parsed TOML file) as a :class:`Scene`.
+
+    Validation is strict, as a JSON document: a string is not a number, a boolean is not
+    a number, NaN and inf are refused, arrays must have the right length.
+    """
     try:
-        return Scene.model_validate(data)
+        text = json.dumps(data, allow_nan=True)
+    except (TypeError, ValueError) as exc:  # TOML dates and times have no meaning here
+        raise SceneError(
+            source, "", f"holds a value that is not a number or text ({exc})"
+        ) from None
+    try:
+        return Scene.model_validate_json(text, strict=True)
     except ValidationError as exc:
         raise format_validation_error(source, exc) from None
 
@@ -62,6 +110,8 @@ def resolve_scene_path(name: str | os.PathLike[str]) -> Path:
     p = Path(name)
     if p.is_file():
         return p
+    if p.is_dir():
+        raise SceneError(str(p), "", "is a folder, not a scene file")
     shipped = SCENES_DIR / (p.name if p.suffix == ".toml" else f"{p.name}.toml")
     if not p.parent.parts and shipped.is_file():
         return shipped

@@ -11,16 +11,28 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from twin.data.vehicles import VEHICLE_CLASSES
 
+
+def _non_zero(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    if not float(np.linalg.norm(v)) > 1e-12:
+        raise ValueError("a direction must not be the zero vector")
+    return v
+
+
+#: A point (finite: the models refuse NaN and inf everywhere).
 Vec3 = tuple[float, float, float]
+#: A direction: finite and not zero.
+Dir3 = Annotated[tuple[float, float, float], AfterValidator(_non_zero)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # NaN and inf are refused in every float; TOML files are validated strictly (no
+    # bool → float or "0.41" → 0.41 coercion) by twin.scene.io.scene_from_dict.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Camera(_Model):
@@ -28,7 +40,7 @@ class Camera(_Model):
 
     position_m: Vec3 = Field(description="Lens centre in world coordinates.")
     look_at_m: Vec3 = Field(description="A point on the optical axis.")
-    up: Vec3 = Field(default=(0.0, 1.0, 0.0), description="World direction shown as image up.")
+    up: Dir3 = Field(default=(0.0, 1.0, 0.0), description="World direction shown as image up.")
     frame_rate_hz: PositiveFloat = Field(default=240.0, description="Frames per second.")
     exposure_s: PositiveFloat = Field(default=0.002, description="Exposure time per frame.")
     sway_amplitude_rad: tuple[float, float] = Field(
@@ -41,6 +53,12 @@ class Camera(_Model):
 
     @model_validator(mode="after")
     def _exposure_fits(self) -> Camera:
+        view = np.subtract(self.look_at_m, self.position_m)
+        if not np.linalg.norm(view) > 1e-9:
+            raise ValueError("look_at_m: coincides with position_m (no viewing direction)")
+        cross = np.linalg.norm(np.cross(view / np.linalg.norm(view), self.up))
+        if not cross > 1e-9 * np.linalg.norm(self.up):
+            raise ValueError("up: parallel to the viewing direction (look_at_m − position_m)")
         if self.exposure_s > 1.0 / self.frame_rate_hz:
             raise ValueError(
                 f"exposure_s: {self.exposure_s} s is longer than one frame "
@@ -158,7 +176,7 @@ class Mirror(_Model):
         default="plate_mirror", description="Front-surface plate mirror or plate beam splitter."
     )
     center_m: Vec3 = Field(description="Centre of the reflecting surface (world).")
-    normal: Vec3 = Field(description="Surface normal (any length).")
+    normal: Dir3 = Field(description="Surface normal (any length, not zero).")
     size_m: tuple[PositiveFloat, PositiveFloat] = Field(
         description="Width (horizontal) and height of the rectangle."
     )
@@ -297,6 +315,13 @@ class Structure(_Model):
 
     @model_validator(mode="after")
     def _custom_complete(self) -> Structure:
+        if self.kind == "warren_truss" and self.deck_plates:
+            if self.deck_plates not in (2, 4, 6, 8):
+                raise ValueError(f"deck_plates: {self.deck_plates} is not 0, 2, 4, 6 or 8")
+            if (self.panels or 8) != 8:
+                raise ValueError(
+                    f"deck_plates: the plates fit the 8-panel truss only (panels = {self.panels})"
+                )
         if self.kind == "custom":
             if not self.nodes or not self.members:
                 raise ValueError("members: a custom structure needs nodes and members")
@@ -341,7 +366,7 @@ class ContactSensor(_Model):
         "sensor (§2.4.3.1: Keyence LK-G405)."
     )
     node: str = Field(description="Structure node it is fixed to (or aims at).")
-    axis: Vec3 = Field(default=(0.0, 1.0, 0.0), description="Measuring direction.")
+    axis: Dir3 = Field(default=(0.0, 1.0, 0.0), description="Measuring direction.")
     rate_hz: PositiveFloat = Field(
         default=480.0, description="Sample rate: an integer multiple or divisor of the frame rate."
     )
@@ -361,7 +386,7 @@ class Load(_Model):
     tap_force_n: float = Field(default=20.0, description="Peak tap force per node.")
     tap_duration_s: PositiveFloat = Field(default=0.005, description="Half-sine pulse length.")
     tap_nodes: tuple[str, ...] = Field(default=(), description="Tapped nodes.")
-    tap_direction: Vec3 = Field(default=(0.0, -1.0, 0.0), description="Tap force direction.")
+    tap_direction: Dir3 = Field(default=(0.0, -1.0, 0.0), description="Tap force direction.")
     ambient_rms_n: Annotated[float, Field(ge=0.0)] = Field(
         default=0.5, description="RMS of the white-noise force on each loaded node."
     )
@@ -369,7 +394,9 @@ class Load(_Model):
         default="lower_", description="Ambient forces act on nodes whose name starts so."
     )
     vehicles: tuple[Vehicle, ...] = Field(default=(), description="Vehicles (traffic).")
-    seed: int = Field(default=0, description="Random seed of every stochastic part.")
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = Field(
+        default=0, description="Random seed of every stochastic part (0 … 2³² − 1)."
+    )
 
 
 class Scene(_Model):
@@ -414,6 +441,24 @@ class Scene(_Model):
             for j, name in enumerate(mk.view):
                 if name not in names:
                     raise ValueError(f"markers[{i}].view[{j}]: no mirror named {name!r}")
+        sensors = [c.name for c in self.contact_sensors]
+        for i, name in enumerate(sensors):
+            if name in sensors[:i]:
+                raise ValueError(f"contact_sensors[{i}].name: duplicate sensor name {name!r}")
+        fps = self.camera.frame_rate_hz
+        for i, c in enumerate(self.contact_sensors):
+            ratio = c.rate_hz / fps
+            if not (abs(ratio - round(ratio)) < 1e-9 or abs(1 / ratio - round(1 / ratio)) < 1e-9):
+                raise ValueError(
+                    f"contact_sensors[{i}].rate_hz: {c.rate_hz:g} Hz is neither a multiple nor "
+                    f"a divisor of the {fps:g} fps frame rate"
+                )
+        load = self.load
+        if load is not None and load.kind == "tap" and load.tap_time_s >= load.duration_s:
+            raise ValueError(
+                f"load.tap_time_s: {load.tap_time_s:g} s is at or after the end of the "
+                f"{load.duration_s:g} s record: the structure would never move"
+            )
         self._check_in_front()
         return self
 

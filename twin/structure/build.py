@@ -48,11 +48,72 @@ def _custom(st: Structure) -> FEModel:
     return model
 
 
+#: The largest FE model (degrees of freedom) solved on this 2-core, 24 GiB machine; the
+#: shipped scenes have 1,000–5,000.
+MAX_DOFS = 300_000
+
+
+def estimated_dofs(st: Structure) -> int:
+    """Degrees of freedom the generator (or the user's tables) will produce, before
+    anything is built: six per node."""
+    if st.kind == "warren_truss":
+        panels = st.panels or 8
+        nodes = 4 * panels + 2 * (4 * panels) * max(1, st.segments - 1)
+    elif st.kind == "plate_girder":
+        nodes = st.girders * (10 * st.segments + 1) * 2
+    else:
+        nodes = len(st.nodes) + sum(m.segments - 1 for m in st.members)
+    return 6 * nodes
+
+
+def reference_problems(scene: Scene, model: FEModel) -> list[str]:
+    """Every node name the scene refers to that the structural model lacks."""
+    names = model.node_names
+    out = [
+        f"markers[{i}].node: no node named {m.node!r} in the structure"
+        for i, m in enumerate(scene.markers)
+        if m.node is not None and not m.fiducial and m.node not in names
+    ]
+    out += [
+        f"contact_sensors[{i}].node: no node named {c.node!r} in the structure"
+        for i, c in enumerate(scene.contact_sensors)
+        if c.node not in names
+    ]
+    if scene.load is not None:
+        out += [
+            f"load.tap_nodes[{j}]: no node named {n!r} in the structure"
+            for j, n in enumerate(scene.load.tap_nodes)
+            if n not in names
+        ]
+    return out
+
+
 def build_model(scene: Scene) -> FEModel:
-    """The FE model of ``scene.structure`` (a thesis generator or the user's tables)."""
+    """The FE model of ``scene.structure`` (a thesis generator or the user's tables).
+
+    Raises
+    ------
+    TwinError
+        Without a structure, when the model would be too large for this machine (before
+        it is built), or naming every node reference the model lacks.
+    """
     st = scene.structure
     if st is None:
-        raise TwinError(f"scene {scene.name!r}: structure: the scene has no [structure] section")
+        raise TwinError("structure: the scene has no [structure] section")
+    dofs = estimated_dofs(st)
+    if dofs > MAX_DOFS:
+        raise TwinError(
+            f"structure.segments: the FE model would have about {dofs:,} degrees of freedom "
+            f"(this machine solves up to {MAX_DOFS:,}): use fewer segments"
+        )
+    model = _build(st)
+    problems = reference_problems(scene, model)
+    if problems:
+        raise TwinError("; ".join(problems))
+    return model
+
+
+def _build(st: Structure) -> FEModel:
     if st.kind == "warren_truss":
         return warren_truss(
             length_m=st.length_m,

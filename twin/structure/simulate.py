@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from twin.backend import require_memory
 from twin.data.vehicles import VEHICLE_CLASSES
 from twin.errors import TwinError
 from twin.scene.models import Scene
@@ -138,6 +139,17 @@ def modal_forces(
     return out
 
 
+def record_bytes(scene: Scene) -> float:
+    """Memory the simulation of ``scene``'s record needs, estimated before anything is
+    built: modal force, coordinate and velocity at every internal step, and the markers'
+    displacements at every frame (float64)."""
+    load = scene.load
+    frames = (load.duration_s if load is not None else 1.0) * scene.camera.frame_rate_hz
+    steps = frames * internal_oversampling(scene)
+    modes = scene.structure.modes if scene.structure is not None else 0
+    return 8.0 * (4 * steps * modes + 2 * frames * len(scene.markers) * 3 + 2 * steps)
+
+
 def simulate(
     scene: Scene,
     *,
@@ -155,6 +167,12 @@ def simulate(
     """
     if scene.structure is None:
         raise TwinError("structure: the scene has no [structure] section to simulate")
+    require_memory(
+        record_bytes(scene),
+        "load.duration_s",
+        "the record",
+        "shorten it (or lower the frame rate)",
+    )
     model = build_model(scene)
     basis = scene_modes(scene, model)
     load = scene.load

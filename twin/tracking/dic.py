@@ -111,7 +111,9 @@ def dic_displacements(
                 f.y0 - search_px : f.y0 + f.size + search_px,
                 f.x0 - search_px : f.x0 + f.size + search_px,
             ]
-            corr = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
+            if not float(tpl.std()) > 0:  # a featureless facet correlates with nothing
+                continue
+            corr = np.nan_to_num(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED), nan=-1.0)
             x, y, v = subpixel_peak(corr)
             score[j] = v
             if v >= min_correlation:
@@ -158,7 +160,12 @@ def refine_translation(
     t = _zn(np.asarray(template, np.float64))
     gy, gx = np.gradient(t)
     jac = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    hess_inv = np.linalg.inv(jac.T @ jac)
+    hess = jac.T @ jac
+    if not np.isfinite(hess).all() or np.linalg.cond(hess) > 1e12:
+        # no texture in one direction at least (blank, saturated or a pure edge):
+        # the translation is not determined, so no position (the caller flags it lost)
+        return np.array([np.nan, np.nan])
+    hess_inv = np.linalg.inv(hess)
     size = template.shape[::-1]
     p = np.array([x, y], float)
     for _ in range(iterations):
@@ -204,7 +211,10 @@ def track_dic(
         Facet centres in frame pixels (NaN and flagged LOST when the correlation is lost).
     """
     frames = iter(frames)
-    k0, ref = next(frames)
+    first = next(frames, None)
+    if first is None:
+        raise TwinError("no frames to track")
+    k0, ref = first
     facets = []
     for r in rois:
         size = max(8, round(facet_scale * (min(r.width, r.height) - 2 * margin_px)))

@@ -1,0 +1,210 @@
+"""Hostile input: every bad scene, option or frame gives one clean line and exit 2 (or a
+correct result), never a traceback, a hang or a silently wrong answer."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+
+import numpy as np
+import pytest
+import tomli_w
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from twin.scene.io import SCENES_DIR
+
+BASE = tomllib.loads((SCENES_DIR / "dual_side_truss.toml").read_text())
+
+
+def mutated(path: tuple, value) -> dict:
+    d = copy.deepcopy(BASE)
+    node = d
+    for key in path[:-1]:
+        node = node[key]
+    if value is DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return d
+
+
+DELETE = object()
+
+CASES = [
+    (("lens", "focal_length_m"), True, "lens.focal_length_m: Input should be a valid number"),
+    (("lens", "focal_length_m"), "0.41", "lens.focal_length_m: Input should be a valid number"),
+    (("sensor", "resolution_px"), ["2048", "2048"], "sensor.resolution_px[0]: Input should"),
+    (("camera", "position_m"), [float("nan"), 1.0, -1.0], "camera.position_m[0]: Input should"),
+    (("mirrors", 0, "normal"), [0.0, 0.0, 0.0], "mirrors[0].normal: a direction must not"),
+    (("load", "tap_direction"), [0.0, 0.0, 0.0], "load.tap_direction: a direction must not"),
+    (("load", "tap_force_n"), float("nan"), "load.tap_force_n: Input should be a finite"),
+    (("load", "duration_s"), float("inf"), "load.duration_s: Input should be a finite"),
+    (("load", "seed"), -1, "load.seed: Input should be greater than or equal to 0"),
+    (("load", "tap_time_s"), 30.0, "load.tap_time_s: 30 s is at or after the end"),
+    (("structure", "panels"), 10, "structure.deck_plates: the plates fit the 8-panel truss"),
+    (("lens", "focal_lenght_m"), 0.41, "unknown key (did you mean 'focal_length_m'?)"),
+    (("camera", "look_at_m"), BASE["camera"]["position_m"], "camera.look_at_m: coincides"),
+    (("markers", 3, "node"), "nowhere", "markers[3].node: no node named 'nowhere'"),
+    (("load", "tap_nodes"), ["upper_right_4", "no_such"], "load.tap_nodes[1]: no node named"),
+]
+
+
+@pytest.mark.parametrize(("path", "value", "message"), CASES, ids=[c[2][:40] for c in CASES])
+def test_bad_scene_gives_one_clean_line(cli, tmp_path, path, value, message):
+    f = tmp_path / "bad.toml"
+    f.write_text(tomli_w.dumps(mutated(path, value)))
+    res = cli("scene", "check", str(f))
+    assert res.code == 2, res.out
+    assert message in res.err and "Traceback" not in res.err
+    assert res.err.strip().count("\n") == 0  # one line
+
+
+def test_every_problem_is_listed_at_once(cli, tmp_path):
+    d = mutated(("lens", "focal_lenght_m"), 0.41)
+    d["camera"]["fram_rate_hz"] = 240.0
+    d["sensor"]["pixel_pitch_m"] = "5.5e-6"
+    f = tmp_path / "bad.toml"
+    f.write_text(tomli_w.dumps(d))
+    err = cli("scene", "check", str(f)).err
+    assert err.index("fram_rate_hz: unknown key") < err.index("pixel_pitch_m")  # unknown first
+    assert "focal_lenght_m: unknown key (did you mean 'focal_length_m'?)" in err
+
+
+def test_duplicate_sensor_names_are_refused(cli, tmp_path):
+    d = copy.deepcopy(BASE)
+    d["contact_sensors"] = [{"name": "a", "kind": "laser", "node": "lower_right_4"}] * 2
+    f = tmp_path / "bad.toml"
+    f.write_text(tomli_w.dumps(d))
+    res = cli("scene", "check", str(f))
+    assert res.code == 2 and "contact_sensors[1].name: duplicate sensor name 'a'" in res.err
+
+
+def test_missing_structure_section_is_named(cli, tmp_path):
+    d = copy.deepcopy(BASE)
+    del d["structure"]
+    f = tmp_path / "nostructure.toml"
+    f.write_text(tomli_w.dumps(d))
+    res = cli("modes", str(f))
+    assert res.code == 2 and "[structure]" in res.err  # not eaten as console markup
+
+
+def test_folder_as_scene_is_named(cli, tmp_path):
+    res = cli("scene", "check", str(tmp_path))
+    assert res.code == 2 and "is a folder, not a scene file" in res.err
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "field"),
+    [
+        (("load", "duration_s"), 1e6, "load.duration_s: the record needs about"),
+        (("structure", "segments"), 100_000, "structure.segments: the FE model would have"),
+    ],
+)
+def test_work_too_large_for_this_machine_is_refused_up_front(cli, tmp_path, path, value, field):
+    f = tmp_path / "big.toml"
+    f.write_text(tomli_w.dumps(mutated(path, value)))
+    res = cli("simulate", str(f), "--out", str(tmp_path / "out"))
+    assert res.code == 2 and field in res.err and "Traceback" not in res.err
+    assert "GiB" in res.err or "degrees of freedom" in res.err
+
+
+def test_a_sensor_too_large_for_memory_is_refused_before_rendering(cli, tmp_path):
+    d = copy.deepcopy(BASE)
+    d["sensor"]["resolution_px"] = [100_000, 100_000]
+    d["sensor"].pop("roi", None)
+    d["load"]["duration_s"] = 1.0
+    f = tmp_path / "big.toml"
+    f.write_text(tomli_w.dumps(d))
+    res = cli("render", str(f), "--out", str(tmp_path / "out"), "--frames", "0:1")
+    assert res.code == 2 and "sensor.roi: one 100000 × 100000 px frame needs about" in res.err
+
+
+@pytest.mark.parametrize("spp", ["0", "100000000"])
+def test_render_settings_out_of_range(cli, tmp_path, spp):
+    res = cli("render", "cc_truss", "--out", str(tmp_path / "o"), "--spp", spp)
+    assert res.code == 2 and res.err.startswith("error: --spp:")
+    res = cli("render", "cc_truss", "--out", str(tmp_path / "o"), "--seed", "-1")
+    assert res.code == 2 and res.err.startswith("error: --seed:")
+
+
+@pytest.mark.parametrize(
+    "frame",
+    [
+        np.zeros((100, 100), np.uint8),
+        np.full((100, 100), 255, np.uint8),
+        np.tile(np.r_[np.zeros(50), np.full(50, 200)].astype(np.uint8), (100, 1)),
+    ],
+    ids=["black", "white", "edge"],
+)
+@pytest.mark.parametrize("n", [1, 3])
+def test_dic_on_degenerate_references_flags_instead_of_raising(frame, n):
+    from twin.tracking.centroid import LOST
+    from twin.tracking.dic import track_dic
+    from twin.tracking.rois import Roi
+
+    tr = track_dic([(k, frame) for k in range(n)], [Roi(1, 10, 10, 60, 60)])
+    assert tr.x_px.shape == (n, 1) and np.isnan(tr.x_px).all()
+    assert (tr.flags == LOST).all()
+
+
+# -- fuzz: mutations of the scene schema --------------------------------------------------
+
+VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**9), 10**9),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), max_size=4),
+    st.just([0.0, 0.0, 0.0]),
+    st.just(DELETE),
+)
+
+
+def _leaves(d, prefix=()):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield from _leaves(v, (*prefix, k))
+    elif isinstance(d, list) and d and isinstance(d[0], dict):
+        for i, v in enumerate(d):
+            yield from _leaves(v, (*prefix, i))
+    else:
+        yield prefix
+
+
+LEAVES = sorted(_leaves(BASE), key=str)
+FUZZ = {"inputs": 0, "clean_errors": 0, "accepted": 0}
+
+
+@settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(path=st.sampled_from(LEAVES), value=VALUES)
+def test_fuzzed_scenes_give_a_clean_error_or_a_valid_scene(cli, tmp_path, path, value):
+    """Seeded, bounded: 60 single-field mutations of the dual-side truss (types, NaN/inf,
+    zero vectors, extremes, missing fields) through ``twin scene check``."""
+    f = tmp_path / "fuzz.toml"
+    try:
+        f.write_text(tomli_w.dumps(mutated(path, value)))
+    except (TypeError, ValueError):  # not representable in TOML (None): nothing to test
+        return
+    res = cli("scene", "check", str(f))
+    FUZZ["inputs"] += 1
+    assert "Traceback" not in res.err + res.out
+    if res.code == 0:
+        FUZZ["accepted"] += 1
+        assert res.out.strip().endswith("markers)")
+    else:
+        FUZZ["clean_errors"] += 1
+        assert res.code == 2 and res.err.startswith("error: ") and res.err.count("\n") == 1
+
+
+def test_fuzz_exercised_both_outcomes():
+    """Runs after the fuzz test (file order): both outcomes occurred."""
+    print(f"fuzz: {FUZZ}")
+    if FUZZ["inputs"]:  # the fuzz test ran in this session
+        assert FUZZ["inputs"] >= 40 and FUZZ["clean_errors"] > 0 and FUZZ["accepted"] > 0
