@@ -45,8 +45,12 @@ CASES = [
     (("structure", "panels"), 10, "structure.deck_plates: the plates fit the 8-panel truss"),
     (("lens", "focal_lenght_m"), 0.41, "unknown key (did you mean 'focal_length_m'?)"),
     (("camera", "look_at_m"), BASE["camera"]["position_m"], "camera.look_at_m: coincides"),
-    (("markers", 3, "node"), "nowhere", "markers[3].node: no node named 'nowhere'"),
-    (("load", "tap_nodes"), ["upper_right_4", "no_such"], "load.tap_nodes[1]: no node named"),
+    (("markers", 3, "node"), "nowhere", "markers[3].node: the structure has no node 'nowhere'"),
+    (
+        ("load", "tap_nodes"),
+        ["upper_right_4", "no_such"],
+        "load.tap_nodes[1]: the structure has no node",
+    ),
 ]
 
 
@@ -208,3 +212,55 @@ def test_fuzz_exercised_both_outcomes():
     print(f"fuzz: {FUZZ}")
     if FUZZ["inputs"]:  # the fuzz test ran in this session
         assert FUZZ["inputs"] >= 40 and FUZZ["clean_errors"] > 0 and FUZZ["accepted"] > 0
+
+
+# -- output folders owned by the command that writes them -----------------------------
+
+
+def test_rerendering_fewer_frames_leaves_no_stale_frame(cli, tmp_path):
+    out = tmp_path / "r"
+    args = ("render", "cc_truss", "--out", str(out), "--spp", "4", "--workers", "1")
+    assert cli(*args, "--frames", "0:4").code == 0
+    assert cli("track", str(out)).code == 0  # tracks.csv joins the render's record
+    (out / "notes.txt").write_text("mine")  # a user's file
+    assert cli(*args, "--frames", "0:2", "--seed", "3").code == 0
+    assert sorted(p.name for p in (out / "frames").iterdir()) == [
+        "frame_000000.png",
+        "frame_000001.png",
+    ]
+    assert not (out / "tracks.csv").exists()  # stale against the new frames: removed
+    assert (out / "notes.txt").read_text() == "mine"  # never touched
+
+
+def test_folders_of_other_commands_and_scenes_are_refused(cli, tmp_path):
+    out = tmp_path / "gt"
+    assert cli("simulate", "cc_truss", "--out", str(out)).code == 0
+    res = cli("render", "cc_truss", "--out", str(out), "--frames", "0:1", "--spp", "4")
+    assert res.code == 2 and "holds the output of `twin simulate`" in res.err
+    res = cli("simulate", "led_truss", "--out", str(out))
+    assert res.code == 2 and "holds the output of another scene ('" in res.err
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "x.csv").write_text("1")
+    res = cli("simulate", "cc_truss", "--out", str(foreign))
+    assert res.code == 2 and "holds files twin did not write" in res.err
+    assert (foreign / "x.csv").read_text() == "1"
+    res = cli("simulate", "cc_truss", "--out", str(foreign / "x.csv"))
+    assert res.code == 2 and "is a file, not a folder" in res.err
+
+
+def test_an_interrupted_run_is_cleaned_before_the_rerun(tmp_path):
+    """A run killed after writing some files (the record says incomplete) is rerun into a
+    folder holding exactly a fresh run's files, not the killed run's leftovers."""
+    from twin.jobs.folder import claim_folder, finish_folder
+    from twin.scene import load_scene
+
+    sc = load_scene("cc_truss")
+    out = claim_folder(tmp_path / "run", "run", sc)
+    (out / "frames").mkdir()
+    (out / "frames" / "frame_000000.png").write_bytes(b"x")
+    (out / "analysis_error.txt").write_text("stale")  # then the process is killed
+    out = claim_folder(tmp_path / "run", "run", sc)
+    assert sorted(p.name for p in out.rglob("*")) == [".twin-folder.json"]
+    (out / "summary.json").write_text("{}")
+    assert finish_folder(out) == ["summary.json"]

@@ -94,6 +94,9 @@ def test_custom_structure_from_tables(cli, tmp_path):
         "members": [{"n1": "a", "n2": "b", "section": "bar", "material": "steel", "segments": 20}],
     }
     base.pop("load")
+    base.pop("contact_sensors", None)  # they name truss nodes, which this beam lacks
+    for m in base["markers"]:
+        m.pop("node", None)  # each marker then hangs on the beam node nearest it
     sc = scene_from_dict(base)
     basis = scene_modes(sc, build_model(sc), n_modes=4)
     sec = rectangle(0.05, 0.05)
@@ -123,7 +126,7 @@ def test_modes_and_simulate_commands(cli, tmp_path):
     res = cli("simulate", "led_truss", "--out", str(tmp_path / "gt"))
     assert res.code == 0, res.err
     files = sorted(p.name for p in (tmp_path / "gt").iterdir())
-    assert files == ["ground_truth.npz", "markers.csv", "modes.json"]
+    assert files == [".twin-folder.json", "ground_truth.npz", "markers.csv", "modes.json"]
     data = np.load(tmp_path / "gt" / "ground_truth.npz")
     assert data["marker_displacement_m"].shape == (1800, 16, 3)
     assert cli("simulate", "dual_side_truss").code == 2  # --out is required

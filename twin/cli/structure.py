@@ -62,12 +62,16 @@ def simulate_command(
     progress = Progress(
         TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console
     )
+    from twin.jobs.folder import claim_folder, finish_folder
+
     with about_scene(scene), progress as bar:
         task = bar.add_task("structure: modal superposition", total=4)
         gt, _, basis = simulate(
             sc, progress=lambda done, total: bar.update(task, completed=done, total=total)
         )
+        claim_folder(out, "simulate", sc)  # after the checks: a refused scene writes nothing
         files = save_ground_truth(gt, out)
+        finish_folder(out)
     peak = abs(gt.marker_displacement_m).max(axis=(0, 1)) * 1e3
     console.print(
         f"{len(gt.times_s)} frames × {len(gt.marker_ids)} markers, {len(basis.kinds)} modes "

@@ -19,6 +19,7 @@ import numpy as np
 from twin.analysis.identify import IdentifiedMode, compare_with_fe, identify_modes
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
+from twin.jobs.folder import claim_folder, finish_folder
 from twin.jobs.track import write_tracks
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.plan.checks import measurability_problems, require_measurable
@@ -209,7 +210,7 @@ def run_scene(
     params = params or RenderParams()
     if not force:
         require_measurable(scene)  # before anything is rendered or written
-    out = Path(out_dir)
+    out = claim_folder(out_dir, "run", scene)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     step = _quiet(progress)
     layout = scene_layout(scene)
@@ -251,6 +252,7 @@ def run_scene(
         traffic=traffic,
     )
     _write_outputs(out, summary, layout, rois, views, analysis)
+    finish_folder(out)
     return summary
 
 

@@ -11,6 +11,7 @@ from types import ModuleType
 
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
+from twin.jobs.folder import claim_folder, finish_folder
 from twin.render.appearance import photometric_factor
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
@@ -103,11 +104,11 @@ def render_run(
         The metadata written to ``render.json``.
     """
     params = params or RenderParams()
-    out = Path(out_dir)
+    gt, _, _ = simulate(scene)
+    indices = parse_frames(params.frames, len(gt.times_s))  # before anything is written
+    out = claim_folder(out_dir, "render", scene)
     frame_dir = out / "frames"
     frame_dir.mkdir(parents=True, exist_ok=True)
-    gt, _, _ = simulate(scene)
-    indices = parse_frames(params.frames, len(gt.times_s))
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
     mi, renderer = staged_renderer(scene, gt, spp=params.spp, seed=params.seed, progress=progress)
@@ -122,6 +123,7 @@ def render_run(
         scene, renderer, indices, mode=params.mode, spp=params.spp, seed=params.seed
     )
     atomic_text(out / "render.json", json.dumps(meta, indent=2))
+    finish_folder(out)
     return meta
 
 

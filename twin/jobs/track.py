@@ -13,6 +13,7 @@ import numpy as np
 
 from twin.errors import TwinError
 from twin.fileio import atomic_text, atomic_write
+from twin.jobs.folder import add_to_folder
 from twin.scene.io import load_scene
 from twin.scene.models import Scene
 from twin.structure.truth import load_ground_truth
@@ -57,8 +58,9 @@ def write_tracks(
     """
     if path.suffix.lower() == ".parquet":
         _write_parquet(path, tracks, frame_rate_hz, d_px, d_m)
-        return
-    atomic_write(path, lambda tmp: _write_csv(tmp, tracks, frame_rate_hz, d_px, d_m))
+    else:
+        atomic_write(path, lambda tmp: _write_csv(tmp, tracks, frame_rate_hz, d_px, d_m))
+    add_to_folder(path.parent, [path])  # a run folder's record: its rerun removes it
 
 
 def _write_csv(
@@ -197,4 +199,5 @@ def score_run(
     }
     atomic_text(run / "score.json", json.dumps(result, indent=2))
     plot_tracked_vs_true(run / "score.png", tracks, d_m, gt, scene, rows)
+    add_to_folder(run, [run / "score.json", run / "score.png"])
     return result

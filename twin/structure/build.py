@@ -70,18 +70,18 @@ def reference_problems(scene: Scene, model: FEModel) -> list[str]:
     """Every node name the scene refers to that the structural model lacks."""
     names = model.node_names
     out = [
-        f"markers[{i}].node: no node named {m.node!r} in the structure"
+        f"markers[{i}].node: the structure has no node {m.node!r}"
         for i, m in enumerate(scene.markers)
         if m.node is not None and not m.fiducial and m.node not in names
     ]
     out += [
-        f"contact_sensors[{i}].node: no node named {c.node!r} in the structure"
+        f"contact_sensors[{i}].node: the structure has no node {c.node!r}"
         for i, c in enumerate(scene.contact_sensors)
         if c.node not in names
     ]
     if scene.load is not None:
         out += [
-            f"load.tap_nodes[{j}]: no node named {n!r} in the structure"
+            f"load.tap_nodes[{j}]: the structure has no node {n!r}"
             for j, n in enumerate(scene.load.tap_nodes)
             if n not in names
         ]
