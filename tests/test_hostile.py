@@ -4,6 +4,7 @@ correct result), never a traceback, a hang or a silently wrong answer."""
 from __future__ import annotations
 
 import copy
+import json
 import tomllib
 
 import numpy as np
@@ -264,3 +265,27 @@ def test_an_interrupted_run_is_cleaned_before_the_rerun(tmp_path):
     assert sorted(p.name for p in out.rglob("*")) == [".twin-folder.json"]
     (out / "summary.json").write_text("{}")
     assert finish_folder(out) == ["summary.json"]
+
+
+def test_tracking_inputs_that_do_not_fit_together(cli, tmp_path):
+    import cv2
+
+    frames = tmp_path / "fr"
+    frames.mkdir()
+    cv2.imwrite(str(frames / "f_000.png"), np.zeros((40, 40), np.uint8))
+    cv2.imwrite(str(frames / "f_001.png"), np.full((40, 40), 300, np.uint16))
+    rois = tmp_path / "rois.json"
+    roi = {"marker_id": 1, "x0": 0, "y0": 0, "width": 10, "height": 10}
+    rois.write_text(json.dumps([roi, {**roi, "x0": 20}]))
+    res = cli("track", str(frames), "--rois", str(rois), "--out", str(tmp_path / "t.csv"))
+    assert res.code == 2 and "[1].marker_id: duplicate marker id 1" in res.err
+    rois.write_text(json.dumps([roi]))
+    res = cli("track", str(frames), "--rois", str(rois), "--out", str(tmp_path / "t.csv"))
+    assert res.code == 2 and "f_001.png: pixel type 16-bit, the others are 8-bit" in res.err
+    assert not (tmp_path / "t.csv").exists()
+
+
+def test_an_unusable_scheduler_address(cli, tmp_path):
+    sweep = SCENES_DIR.parent / "sweeps" / "optics_planning.toml"
+    res = cli("sweep", str(sweep), "--out", str(tmp_path / "s"), "--scheduler", "notaurl")
+    assert res.code == 2 and "--scheduler: cannot reach notaurl" in res.err

@@ -80,7 +80,7 @@ def track_command(
         else:
             tracks = track(chained(), roi_list, threshold_dn=threshold_dn, method=method)
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
-        d_px = uv - np.nanmean(uv[:1], axis=0)[None]
+        d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
         dest = out
         write_tracks(dest, tracks, None, d_px, None)
     lost = int((tracks.flags != 0).sum())

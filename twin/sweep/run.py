@@ -128,7 +128,7 @@ def _client(scheduler: str | None, workers: int):
     if scheduler:
         try:
             return Client(scheduler, timeout="5s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address
             raise TwinError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
     return local_cluster(workers)
 

@@ -104,5 +104,7 @@ def load_rois(
             raise TwinError(
                 f"{p}: [{i}]: ROI extends outside the {frame_shape[1]}×{frame_shape[0]} frame"
             )
+        if any(o.marker_id == roi.marker_id for o in out):
+            raise TwinError(f"{p}: [{i}].marker_id: duplicate marker id {roi.marker_id}")
         out.append(roi)
     return out

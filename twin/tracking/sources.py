@@ -14,17 +14,24 @@ from twin.errors import TwinError
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
 
 
-def _check(frame: np.ndarray | None, name: str, shape: tuple[int, int] | None) -> np.ndarray:
+def _check(frame: np.ndarray | None, name: str, first: np.ndarray | None) -> np.ndarray:
+    """The frame as grey, checked against the first frame's size and pixel type."""
     if frame is None:
         raise TwinError(f"{name}: not a readable image")
     if frame.ndim == 3:
         frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
     if frame.dtype not in (np.uint8, np.uint16):
         raise TwinError(f"{name}: pixel type {frame.dtype} (need 8- or 16-bit grey)")
-    if shape is not None and frame.shape != shape:
+    if first is not None and frame.shape != first.shape:
         raise TwinError(
             f"{name}: frame of {frame.shape[1]}×{frame.shape[0]} px, the others are "
-            f"{shape[1]}×{shape[0]}"
+            f"{first.shape[1]}×{first.shape[0]}"
+        )
+    if first is not None and frame.dtype != first.dtype:
+        bits = {np.dtype(np.uint8): 8, np.dtype(np.uint16): 16}
+        raise TwinError(
+            f"{name}: pixel type {bits[frame.dtype]}-bit, the others are "
+            f"{bits[first.dtype]}-bit (saturation and θ differ between them)"
         )
     return frame
 
@@ -64,11 +71,11 @@ def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarra
         files = sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
             raise TwinError(f"{p}: no PNG or TIFF frames")
-        shape = None
+        first = None
         for i, f in enumerate(files):
             digits = "".join(c for c in f.stem if c.isdigit())
-            frame = _check(cv2.imread(str(f), cv2.IMREAD_UNCHANGED), str(f), shape)
-            shape = frame.shape
+            frame = _check(cv2.imread(str(f), cv2.IMREAD_UNCHANGED), str(f), first)
+            first = frame if first is None else first
             yield (int(digits) if digits else i), frame
         return
     if not p.exists():
@@ -79,14 +86,14 @@ def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarra
     cap = cv2.VideoCapture(str(p))
     if not cap.isOpened():
         raise TwinError(f"{p}: not a readable video")
-    shape, k = None, 0
+    first, k = None, 0
     try:
         while True:
             ok, frame = cap.read()
             if not ok:
                 break
-            frame = _check(frame, f"{p} frame {k}", shape)
-            shape = frame.shape
+            frame = _check(frame, f"{p} frame {k}", first)
+            first = frame if first is None else first
             yield k, frame
             k += 1
     finally:
