@@ -37,8 +37,8 @@ CASES = [
     (("lens", "focal_length_m"), "0.41", "lens.focal_length_m: Input should be a valid number"),
     (("sensor", "resolution_px"), ["2048", "2048"], "sensor.resolution_px[0]: Input should"),
     (("camera", "position_m"), [float("nan"), 1.0, -1.0], "camera.position_m[0]: Input should"),
-    (("mirrors", 0, "normal"), [0.0, 0.0, 0.0], "mirrors[0].normal: a direction must not"),
-    (("load", "tap_direction"), [0.0, 0.0, 0.0], "load.tap_direction: a direction must not"),
+    (("mirrors", 0, "normal"), [0.0, 0.0, 0.0], "mirrors[0].normal: must not be the zero vector"),
+    (("load", "tap_direction"), [0.0, 0.0, 0.0], "load.tap_direction: must not be the zero"),
     (("load", "tap_force_n"), float("nan"), "load.tap_force_n: Input should be a finite"),
     (("load", "duration_s"), float("inf"), "load.duration_s: Input should be a finite"),
     (("load", "seed"), -1, "load.seed: Input should be greater than or equal to 0"),
@@ -289,3 +289,16 @@ def test_an_unusable_scheduler_address(cli, tmp_path):
     sweep = SCENES_DIR.parent / "sweeps" / "optics_planning.toml"
     res = cli("sweep", str(sweep), "--out", str(tmp_path / "s"), "--scheduler", "notaurl")
     assert res.code == 2 and "--scheduler: cannot reach notaurl" in res.err
+
+
+def test_verify_refuses_a_manifest_that_points_outside(cli, tmp_path):
+    ds = tmp_path / "ds"
+    ds.mkdir()
+    (ds / "a.txt").write_text("x")
+    entry = {"sha256": "0" * 64, "bytes": 1}
+    for rel in ("../x", "/etc/hostname"):
+        (ds / "manifest.json").write_text(json.dumps({"files": {rel: entry}}))
+        res = cli("dataset", "verify", str(ds))
+        assert res.code == 2 and "points outside the dataset" in res.err
+    res = cli("dataset", "verify", str(tmp_path / "nothing"))
+    assert res.code == 2 and "no such dataset folder" in res.err

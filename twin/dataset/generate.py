@@ -364,6 +364,8 @@ def generate_dataset(
     indices = parse_frames(params.frames, len(gt.times_s))  # before anything is written
     out.mkdir(parents=True, exist_ok=True)
     (out / MANIFEST).unlink(missing_ok=True)
+    for tmp in out.rglob(".*.tmp"):  # half-written files of a killed earlier generation
+        tmp.unlink(missing_ok=True)
     journal = Journal.read(out)
     resumed = bool(journal.entries)
     atomic_text(out / INFO, json.dumps(_dataset_info(scene, config, params.seed), indent=2))

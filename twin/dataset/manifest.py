@@ -87,14 +87,21 @@ def write_manifest(folder: Path, known: dict[str, tuple[str, int]]) -> dict:
 
 
 def read_manifest(folder: Path) -> dict:
+    """The manifest of a complete dataset; every entry must name a file inside it."""
+    if not folder.is_dir():
+        raise TwinError(f"{folder}: no such dataset folder")
     p = folder / MANIFEST
     if not p.exists():
         raise TwinError(f"{p}: missing — the dataset is incomplete (rerun the generation)")
     try:
         m = json.loads(p.read_text())
-        m["files"]
+        names = list(m["files"])
     except (ValueError, KeyError, TypeError):
         raise TwinError(f"{p}: not a twin dataset manifest") from None
+    root = folder.resolve()
+    for rel in names:
+        if Path(rel).is_absolute() or not (root / rel).resolve().is_relative_to(root):
+            raise TwinError(f"{p}: files: {rel!r} points outside the dataset (tampered manifest)")
     return m
 
 

@@ -173,6 +173,17 @@ def _optics(layout: SceneLayout, tracks: Tracks, rois: list[Roi]) -> OpticsSumma
     )
 
 
+def _structure(scene: Scene, out: Path, step: Progress) -> tuple:
+    """Simulate the record; write the ground truth and the scene (and frames/)."""
+    step("structure", 0, 1)
+    gt, model, basis = simulate(scene)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    save_ground_truth(gt, out)
+    save_scene(scene, out / "scene.toml")
+    step("structure", 1, 1)
+    return gt, model, basis
+
+
 def run_scene(
     scene: Scene,
     out_dir: str | os.PathLike[str],
@@ -211,14 +222,9 @@ def run_scene(
     if not force:
         require_measurable(scene)  # before anything is rendered or written
     out = claim_folder(out_dir, "run", scene)
-    (out / "frames").mkdir(parents=True, exist_ok=True)
     step = _quiet(progress)
     layout = scene_layout(scene)
-    step("structure", 0, 1)
-    gt, model, basis = simulate(scene)
-    save_ground_truth(gt, out)
-    save_scene(scene, out / "scene.toml")
-    step("structure", 1, 1)
+    gt, model, basis = _structure(scene, out, step)
     tracks, rois = _render_and_track(scene, gt, out, params, sample_every, step)
     fiducial = eq_4_1_fiducial(scene)
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)

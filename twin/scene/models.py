@@ -18,7 +18,7 @@ from twin.data.vehicles import VEHICLE_CLASSES
 
 def _non_zero(v: tuple[float, float, float]) -> tuple[float, float, float]:
     if not float(np.linalg.norm(v)) > 1e-12:
-        raise ValueError("a direction must not be the zero vector")
+        raise ValueError("must not be the zero vector (it is a direction)")
     return v
 
 
@@ -189,8 +189,6 @@ class Mirror(_Model):
 
     @model_validator(mode="after")
     def _physical(self) -> Mirror:
-        if np.linalg.norm(self.normal) == 0:
-            raise ValueError("normal: must not be the zero vector")
         if self.reflectance + self.transmittance > 1.0 + 1e-9:
             raise ValueError("reflectance + transmittance exceeds 1")
         return self
