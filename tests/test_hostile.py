@@ -302,3 +302,19 @@ def test_verify_refuses_a_manifest_that_points_outside(cli, tmp_path):
         assert res.code == 2 and "points outside the dataset" in res.err
     res = cli("dataset", "verify", str(tmp_path / "nothing"))
     assert res.code == 2 and "no such dataset folder" in res.err
+
+
+def test_a_record_shorter_than_the_analysis_windows(cli, tmp_path):
+    """0.2 s (48 frames): shorter than a spectrogram bin and than SSI's block rows. The
+    run still writes its summary, saying why no mode was identified."""
+    d = tomllib.loads((SCENES_DIR / "cc_truss.toml").read_text())
+    d["load"]["duration_s"], d["load"]["tap_time_s"] = 0.2, 0.05
+    f = tmp_path / "short.toml"
+    f.write_text(tomli_w.dumps(d))
+    out = tmp_path / "run"
+    res = cli("run", str(f), "--out", str(out), "--spp", "8", "--sample-every", "100")
+    assert res.code == 0, res.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["modes"] == [] and any("too few" in p for p in summary["problems"])
+    res = cli("analyze", str(out / "tracks.csv"), "--fs", "240")
+    assert res.code == 2 and "samples are too few for 40 block rows" in res.err

@@ -19,8 +19,10 @@ def displacement_spectrogram(
 
     Returns frequencies (Hz), bin centre times (s) and amplitude (same unit as ``x``)."""
     x = np.asarray(x, float)
-    x = np.where(np.isfinite(x), x, np.nanmean(x))
-    step = max(1, round(step_s * fs_hz))
+    if len(x) < bin_samples:
+        raise ValueError(f"{len(x)} samples are fewer than one {bin_samples}-sample bin")
+    x = np.where(np.isfinite(x), x, np.nanmean(x) if np.isfinite(x).any() else 0.0)
+    step = min(bin_samples, max(1, round(step_s * fs_hz)))
     f, t, sxx = spectrogram(
         x - x.mean(),
         fs=fs_hz,

@@ -11,6 +11,9 @@ from twin.analysis.spectra import amplitude_spectrum, pick_peaks
 from twin.analysis.ssi import Pole
 from twin.fileio import save_figure
 
+#: Samples per spectrogram bin (§4.3.4: 128 samples, 33 ms steps at 60 fps).
+SPECTROGRAM_BIN_SAMPLES = 128
+
 
 def save_plots(
     out_dir: Path,
@@ -76,7 +79,10 @@ def save_plots(
             )
         ax.set_ylabel(f"{m.frequency_hz:.2f} Hz")
         ax.axhline(0, color="0.5", lw=0.5)
-    axes[0, 0].legend(fontsize=7)
+    if modes:
+        axes[0, 0].legend(fontsize=7)
+    else:
+        axes[0, 0].text(0.5, 0.5, "no mode identified", ha="center", transform=axes[0, 0].transAxes)
     axes[-1, 0].set_xlabel("marker")
     files.append(out_dir / "mode_shapes.png")
     save_figure(fig, files[-1])
@@ -107,7 +113,9 @@ def save_field_plots(
     if not vert:
         return files, events
     j = max(vert, key=lambda k: np.nanstd(data[:, k]))
-    f, t, s = displacement_spectrogram(data[:, j], fs_hz)
+    if len(data) < SPECTROGRAM_BIN_SAMPLES:  # shorter than one bin: no spectrogram
+        return files, events
+    f, t, s = displacement_spectrogram(data[:, j], fs_hz, bin_samples=SPECTROGRAM_BIN_SAMPLES)
     fig = Figure(figsize=(9, 3.5))
     ax = fig.subplots()
     ax.pcolormesh(t, f, s, shading="auto")

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from twin.analysis.mac import mac
+from twin.errors import TwinError
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,10 @@ def block_toeplitz(y: np.ndarray, block_rows: int) -> np.ndarray:
     n, ch = y.shape
     b = block_rows
     if n <= 2 * b:
-        raise ValueError(f"{n} samples are too few for {b} block rows")
+        raise TwinError(
+            f"{n} samples are too few for {b} block rows (SSI needs more than {2 * b}): "
+            "a longer record or fewer --block-rows"
+        )
     cov = [y[i:].T @ y[: n - i] / (n - i) for i in range(2 * b)]
     t = np.empty((b * ch, b * ch))
     for r in range(b):
