@@ -289,6 +289,9 @@ def test_an_unusable_scheduler_address(cli, tmp_path):
     sweep = SCENES_DIR.parent / "sweeps" / "optics_planning.toml"
     res = cli("sweep", str(sweep), "--out", str(tmp_path / "s"), "--scheduler", "notaurl")
     assert res.code == 2 and "--scheduler: cannot reach notaurl" in res.err
+    (tmp_path / "f").write_text("x")
+    res = cli("sweep", str(sweep), "--out", str(tmp_path / "f"))
+    assert res.code == 2 and "is a file, not a folder" in res.err
 
 
 def test_verify_refuses_a_manifest_that_points_outside(cli, tmp_path):

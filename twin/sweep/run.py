@@ -166,6 +166,8 @@ class _Recorder:
 
 def _claim_folder(out: Path, spec: SweepSpec, base: Scene) -> None:
     """Refuse a folder holding another sweep; write the sweep's spec and base scene."""
+    if out.exists() and not out.is_dir():
+        raise TwinError(f"--out: {out} is a file, not a folder")
     (out / "cases").mkdir(parents=True, exist_ok=True)
     stamp = hashlib.sha256(spec.model_dump_json().encode()).hexdigest()
     old = out / "sweep.json"
