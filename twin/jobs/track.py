@@ -8,6 +8,7 @@ import json
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,20 +57,25 @@ def write_tracks(
     d_px, d_m : (T, M, 2) ndarray or None
         Displacements in pixels and metres (columns left empty without them).
     """
+    table = _Tidy(tracks, frame_rate_hz, d_px, d_m)
     if path.suffix.lower() == ".parquet":
-        _write_parquet(path, tracks, frame_rate_hz, d_px, d_m)
+        _write_parquet(path, table)
     else:
-        atomic_write(path, lambda tmp: _write_csv(tmp, tracks, frame_rate_hz, d_px, d_m))
+        atomic_write(path, lambda tmp: _write_csv(tmp, table))
     add_to_folder(path.parent, [path])  # a run folder's record: its rerun removes it
 
 
-def _write_csv(
-    tmp: str,
-    tracks: Tracks,
-    frame_rate_hz: float | None,
-    d_px: np.ndarray | None,
-    d_m: np.ndarray | None,
-) -> None:
+class _Tidy(NamedTuple):
+    """What one tracks table is made of."""
+
+    tracks: Tracks
+    frame_rate_hz: float | None
+    d_px: np.ndarray | None
+    d_m: np.ndarray | None
+
+
+def _write_csv(tmp: str, table: _Tidy) -> None:
+    tracks, frame_rate_hz, d_px, d_m = table
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["time_s", "frame", "marker", "axis", "position_px", "px", "mm", "flags"])
@@ -91,16 +97,11 @@ def _write_csv(
                     )
 
 
-def _write_parquet(
-    path: Path,
-    tracks: Tracks,
-    frame_rate_hz: float | None,
-    d_px: np.ndarray | None,
-    d_m: np.ndarray | None,
-) -> None:
+def _write_parquet(path: Path, tidy: _Tidy) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    tracks, frame_rate_hz, d_px, d_m = tidy
     t, m = tracks.x_px.shape
     frame = np.repeat(tracks.frame_index, m * 2)
     marker = np.tile(np.repeat(tracks.marker_ids, 2), t)
