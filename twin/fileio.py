@@ -49,17 +49,53 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
 
 
 def atomic_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically."""
+    """Write ``data`` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name (folder created when missing).
+    data : bytes
+        The whole content.
+
+    Returns
+    -------
+    Path
+    """
     return atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
 
 
 def atomic_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    """Write ``text`` (UTF-8) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name (folder created when missing).
+    text : str
+        The whole content.
+
+    Returns
+    -------
+    Path
+    """
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
-    """Hex SHA-256 of a file, read in chunks."""
+    """Hex SHA-256 of a file, read in chunks.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    chunk : int
+        Bytes read at a time.
+
+    Returns
+    -------
+    str
+    """
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while block := fh.read(chunk):
@@ -70,8 +106,21 @@ def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
 def write_csv_rows(
     path: str | os.PathLike[str], rows: list[dict], fieldnames: list[str] | None = None
 ) -> Path:
-    """Write dict rows as CSV atomically; ``fieldnames`` default to the first row's keys
-    (give them for a table that may be empty)."""
+    """Write dict rows as CSV atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+    rows : list of dict
+        One mapping per row.
+    fieldnames : list of str, optional
+        Columns (default: the first row's keys; give them for a table that may be empty).
+
+    Returns
+    -------
+    Path
+    """
     import csv
 
     cols = list(fieldnames) if fieldnames is not None else list(rows[0])
@@ -86,7 +135,21 @@ def write_csv_rows(
 
 
 def encode_frame(frame: np.ndarray, suffix: str, name: object) -> bytes:
-    """A frame as image-file bytes (``suffix`` ".png" or ".tiff"); ``name`` for the error."""
+    """A frame as image-file bytes.
+
+    Parameters
+    ----------
+    frame : ndarray
+        8- or 16-bit grey image.
+    suffix : {".png", ".tiff"}
+        The format.
+    name : object
+        Named in the error when OpenCV cannot encode the frame.
+
+    Returns
+    -------
+    bytes
+    """
     import cv2
 
     ok, buf = cv2.imencode(suffix, frame)
@@ -96,15 +159,40 @@ def encode_frame(frame: np.ndarray, suffix: str, name: object) -> bytes:
 
 
 def write_png(path: str | os.PathLike[str], frame: np.ndarray) -> Path:
-    """Write an image atomically as PNG (temporary file, then rename)."""
+    """Write an image atomically as PNG (temporary file, then rename).
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG file.
+    frame : ndarray
+        8- or 16-bit grey image.
+
+    Returns
+    -------
+    Path
+    """
     return atomic_bytes(path, encode_frame(frame, ".png", path))
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 110) -> Path:
     """Save a matplotlib figure atomically, in the format of ``path``'s suffix.
 
-    Works on a :class:`matplotlib.figure.Figure` made without pyplot, so no library
-    function changes the caller's backend.
+    Works on a :class:`matplotlib.figure.Figure` made without pyplot, so no library function
+    changes the caller's backend.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : path-like
+        File name; its suffix picks the format (PNG by default).
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
     """
     fmt = Path(path).suffix.lstrip(".") or "png"
     return atomic_write(

@@ -25,7 +25,20 @@ JOURNAL = ".journal"
 
 
 def frame_name(index: int, fmt: str) -> str:
-    """Relative path of frame ``index`` in format ``png`` or ``tiff16``."""
+    """Relative path of a frame file.
+
+    Parameters
+    ----------
+    index : int
+        Frame index.
+    fmt : {"png", "tiff16"}
+        The dataset's format.
+
+    Returns
+    -------
+    str
+        ``frames/frame_NNNNNN.png`` or ``.tiff``.
+    """
     ext = "png" if fmt == "png" else "tiff"
     return f"frames/frame_{index:06d}.{ext}"
 
@@ -74,7 +87,20 @@ def data_files(folder: Path) -> list[str]:
 
 
 def write_manifest(folder: Path, known: dict[str, tuple[str, int]]) -> dict:
-    """Checksum every file (reusing journalled digests) and write ``manifest.json``."""
+    """Checksum every file of a dataset and write ``manifest.json`` (atomically, last).
+
+    Parameters
+    ----------
+    folder : Path
+        The dataset.
+    known : dict
+        Relative path → (SHA-256, size) already journalled (not read again).
+
+    Returns
+    -------
+    dict
+        The manifest written.
+    """
     files = {}
     for rel in data_files(folder):
         size = (folder / rel).stat().st_size
@@ -121,6 +147,13 @@ class VerifyReport:
 
 def verify(folder: str | os.PathLike[str], progress=None) -> VerifyReport:
     """Check every file listed in the manifest against its size and SHA-256.
+
+    Parameters
+    ----------
+    folder : path-like
+        The dataset.
+    progress : callable, optional
+        ``progress("verify", done, total)``.
 
     Returns
     -------

@@ -31,7 +31,16 @@ def _interp_rows(t_new: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.nda
 
 
 def truth_arrays(gt: GroundTruth, scene: Scene, frames: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-frame ground truth of ``frames`` (frame indices) as plain arrays.
+    """Per-frame ground truth of the frames written, as plain arrays.
+
+    Parameters
+    ----------
+    gt : GroundTruth
+        The simulated record.
+    scene : Scene
+        For the exposure (mid-exposure times) and the projection.
+    frames : (F,) ndarray
+        Frame indices.
 
     Returns
     -------
@@ -64,8 +73,22 @@ def truth_arrays(gt: GroundTruth, scene: Scene, frames: np.ndarray) -> dict[str,
 
 
 def truth_dataset(gt: GroundTruth, scene: Scene, a: dict[str, np.ndarray]) -> xr.Dataset:
-    """The ground truth ``a`` (from :func:`truth_arrays`) as an :class:`xarray.Dataset`
-    (dims ``frame``, ``marker``, ``xyz``, ``uv``, ``mode``), SI units in ``units``."""
+    """The ground truth as an :class:`xarray.Dataset`.
+
+    Parameters
+    ----------
+    gt : GroundTruth
+        For the modes' frequencies, kinds and damping.
+    scene : Scene
+        For names and attributes.
+    a : dict
+        From :func:`truth_arrays`.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``frame``, ``marker``, ``xyz``, ``uv``, ``mode``; SI units in ``units``.
+    """
     import xarray as xr
 
     fixed = {
@@ -111,8 +134,19 @@ def truth_dataset(gt: GroundTruth, scene: Scene, a: dict[str, np.ndarray]) -> xr
 
 
 def truth_table(gt: GroundTruth, a: dict[str, np.ndarray]) -> pa.Table:
-    """The ground truth ``a`` (from :func:`truth_arrays`) as one flat table, a row per
-    frame and marker."""
+    """The ground truth as one flat table, a row per frame and marker.
+
+    Parameters
+    ----------
+    gt : GroundTruth
+        For the marker ids.
+    a : dict
+        From :func:`truth_arrays`.
+
+    Returns
+    -------
+    pyarrow.Table
+    """
     import pyarrow as pa
 
     f, m = a["position_m"].shape[:2]

@@ -75,8 +75,20 @@ def _one(err: dict) -> tuple[int, str, str]:
 
 
 def format_validation_error(source: str, exc: ValidationError) -> SceneError:
-    """Every error of a pydantic ``ValidationError`` in one :class:`SceneError` line:
-    unknown keys first (with the closest known key), then the rest, joined by "; "."""
+    """Every error of a pydantic ``ValidationError`` in one :class:`SceneError` line.
+
+    Parameters
+    ----------
+    source : str
+        The file (named first in the message).
+    exc : pydantic.ValidationError
+        The errors.
+
+    Returns
+    -------
+    SceneError
+        Unknown keys first (with the closest known key), then the rest, joined by "; ".
+    """
     rows = sorted((_one(e) for e in exc.errors(include_url=False)), key=lambda r: r[0])
     seen: list[tuple[str, str]] = []
     for _, path, msg in rows:
@@ -90,8 +102,24 @@ def format_validation_error(source: str, exc: ValidationError) -> SceneError:
 def scene_from_dict(data: dict, *, source: str = "<scene>") -> Scene:
     """Validate a plain mapping (a parsed TOML file) as a :class:`Scene`.
 
-    Validation is strict, as a JSON document: a string is not a number, a boolean is not
-    a number, NaN and inf are refused, arrays must have the right length.
+    Validation is strict, as a JSON document: a string is not a number, a boolean is not a
+    number, NaN and inf are refused, arrays must have the right length.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed file.
+    source : str
+        Named in errors.
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    SceneError
+        Listing every problem.
     """
     try:
         text = json.dumps(data, allow_nan=True)
@@ -142,7 +170,19 @@ def scene_to_toml(scene: Scene) -> str:
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> Path:
-    """Write a scene atomically (a temporary file renamed over the target)."""
+    """Write a scene atomically (a temporary file renamed over the target).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (defaults filled in, ``None`` fields left out).
+    path : path-like
+        The TOML file.
+
+    Returns
+    -------
+    Path
+    """
     p = Path(path)
     atomic_text(p, scene_to_toml(scene))
     return p

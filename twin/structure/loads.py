@@ -12,7 +12,19 @@ from twin.structure.model import FEModel
 
 
 def half_sine_pulse(times_s: np.ndarray, start_s: float, duration_s: float) -> np.ndarray:
-    """A unit half-sine pulse sin(π(t − t₀)/τ) on [t₀, t₀ + τ], zero elsewhere."""
+    """A unit half-sine pulse sin(π(t − t₀)/τ) on [t₀, t₀ + τ], zero elsewhere.
+
+    Parameters
+    ----------
+    times_s : ndarray
+        Sample times.
+    start_s, duration_s : float
+        t₀ and τ.
+
+    Returns
+    -------
+    ndarray
+    """
     t = np.asarray(times_s, float) - start_s
     return np.where((t >= 0) & (t <= duration_s), np.sin(np.pi * t / duration_s), 0.0)
 
@@ -20,9 +32,23 @@ def half_sine_pulse(times_s: np.ndarray, start_s: float, duration_s: float) -> n
 def nodal_modal_force(
     shapes: np.ndarray, nodes: list[int], direction: np.ndarray, history_n: np.ndarray
 ) -> np.ndarray:
-    """Modal force of the same force history applied at several nodes along ``direction``.
+    """Modal force of the same force history applied at several nodes along one direction.
 
-    Returns (T, n): history(t) · Σ_nodes φ(node)·d̂.
+    Parameters
+    ----------
+    shapes : (n_dof, n) ndarray
+        Mode shapes.
+    nodes : list of int
+        Loaded nodes.
+    direction : (3,) ndarray
+        Force direction (normalised here).
+    history_n : (T,) ndarray
+        Force per node over time (N).
+
+    Returns
+    -------
+    (T, n) ndarray
+        history(t) · Σ_nodes φ(node)·d̂.
     """
     d = np.asarray(direction, float)
     d = d / np.linalg.norm(d)
@@ -38,7 +64,25 @@ def ambient_modal_force(
     *,
     seed: int,
 ) -> np.ndarray:
-    """White Gaussian forces (vertical and lateral, independent per node) of RMS ``rms_n``."""
+    """Modal force of white Gaussian nodal forces (vertical and lateral, independent per node).
+
+    Parameters
+    ----------
+    shapes : (n_dof, n) ndarray
+        Mode shapes.
+    nodes : list of int
+        Loaded nodes.
+    times_s : (T,) ndarray
+        Sample times.
+    rms_n : float
+        RMS of each force component.
+    seed : int
+        Seed of the noise.
+
+    Returns
+    -------
+    (T, n) ndarray
+    """
     rng = np.random.default_rng(seed)
     t = len(times_s)
     out = np.zeros((t, shapes.shape[1]))

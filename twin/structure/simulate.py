@@ -64,7 +64,25 @@ def sensor_records(
     qdot: np.ndarray,
     p: np.ndarray,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Samples (times, values) of every contact sensor, with its noise (seeded)."""
+    """Samples of every virtual contact sensor, with its seeded noise.
+
+    Parameters
+    ----------
+    scene : Scene
+        The sensors (node, axis, rate, noise).
+    model, basis : FEModel, ModalBasis
+        The structure and its modes.
+    t : (T,) ndarray
+        Solver times.
+    q, qdot, p : (T, n) ndarray
+        Modal coordinates, velocities and forces (accelerations follow from the equation of
+        motion).
+
+    Returns
+    -------
+    dict
+        Sensor name → (times, values): m/s² for accelerometers, m for lasers.
+    """
     out = {}
     rng = np.random.default_rng(scene.load.seed if scene.load else 0)
     dt = t[1] - t[0] if len(t) > 1 else 1.0
@@ -88,7 +106,23 @@ def sensor_records(
 def modal_forces(
     scene: Scene, model: FEModel, basis: ModalBasis, times_s: np.ndarray
 ) -> np.ndarray:
-    """p(t) = Φᵀ F(t) of the scene's load case, (T, n)."""
+    """Modal forces p(t) = Φᵀ F(t) of the scene's load case (tap, ambient or vehicles).
+
+    Parameters
+    ----------
+    scene : Scene
+        The load case.
+    model : FEModel
+        Node positions (moving axle loads are spread over the deck's longitudinal lines).
+    basis : ModalBasis
+        Mode shapes.
+    times_s : (T,) ndarray
+        Solver times.
+
+    Returns
+    -------
+    (T, n) ndarray
+    """
     load = scene.load
     n = basis.shapes.shape[1]
     if load is None or load.kind == "none":
