@@ -81,12 +81,27 @@ def _kernel(narrow: bool = False):
 
 
 def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold_dn: float, saturation: int):
-    """Moments (n, M, 3) and (saturated, at edge) flags (n, M, 2) of a frame batch.
+    """Binarised moments and flags of a batch of frames, by a compiled kernel.
 
-    ``frames`` is (n, H, W) uint8/uint16, or a list of (H, W) frames of one type (passed
-    to the kernel as a Numba typed list: no stacking copy), ``rois`` (M, 4) int64 rows
-    (x0, y0, w, h); the work is split over frames × ROIs. Returns ``None`` when Numba is
-    not installed (callers fall back to NumPy).
+    Parameters
+    ----------
+    frames : (n, H, W) ndarray or list of (H, W) ndarray
+        uint8/uint16 frames of one type (a list is passed to the kernel as a Numba typed
+        list: no stacking copy).
+    rois : (M, 4) ndarray of int64
+        Rows (x0, y0, w, h); the work is split over frames × ROIs.
+    threshold_dn : float
+        Binarisation level θ [Eq. (3.7)].
+    saturation : int
+        Level counted as saturated.
+
+    Returns
+    -------
+    moments : (n, M, 3) ndarray
+        M00, M10, M01 [Eqs. (3.9)–(3.11)].
+    flags : (n, M, 2) ndarray
+        (saturated, at edge) counts; ``None`` instead of both when Numba is not installed
+        (callers fall back to NumPy).
     """
     rois = np.ascontiguousarray(rois, dtype=np.int64)
     if isinstance(frames, list):

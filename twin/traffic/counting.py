@@ -326,11 +326,25 @@ def count_vehicles(
     *,
     progress: Callable[[int], None] | None = None,
 ) -> list[CountedVehicle]:
-    """Count the vehicles in a frame sequence.
+    """Count the vehicles in a frame sequence (§4.3.3).
 
     The background starts as the per-pixel median of frames sampled over the first
     ``background_init_s`` seconds (the frames are kept and then counted), so a vehicle
     present at the start does not stay in it.
+
+    Parameters
+    ----------
+    frames : iterable of (int, ndarray)
+        Frame index and frame (grey or BGR).
+    config : CountingConfig
+        Lanes, detection lines, thresholds.
+    progress : callable, optional
+        Called with the number of frames counted so far.
+
+    Returns
+    -------
+    list of CountedVehicle
+        Per vehicle: id, direction, crossing time, speed and length.
     """
     it = iter(frames)
     head = []

@@ -30,6 +30,31 @@ def side_view_for(scene: Scene) -> tuple[SideView, tuple[float, float]]:
     return SideView(center_z_m=(z0 + z1) / 2, seed=scene.load.seed), (z0, z1)
 
 
+def _vehicle_effects(
+    scene: Scene,
+    out: Path,
+    counted: list,
+    times_s: np.ndarray,
+    marker_ids: list[int],
+    vertical_mm: np.ndarray,
+) -> tuple[list[dict], list[Path]]:
+    """Each counted vehicle's displacement effect [Eq. (4.2) between mid-span and a
+    support]: vehicle_effects.csv, large_vehicles.csv and the Fig. 4.12/4.13 plots."""
+    pair = span_markers(scene, marker_ids)
+    if pair is None:
+        diff = np.zeros(len(times_s))
+    else:
+        col = {m: j for j, m in enumerate(marker_ids)}
+        diff = differential_displacement(vertical_mm[:, col[pair[0]]], vertical_mm[:, col[pair[1]]])
+    effects = vehicle_effects(counted, times_s, vertical_mm, marker_ids, diff)
+    cols = list(effects[0]) if effects else ["time_s", "id", "direction", "length_m", "speed_km_h"]
+    write_csv_rows(out / "vehicle_effects.csv", effects, cols)
+    large = [e for e in effects if e["large"]]
+    write_csv_rows(out / "large_vehicles.csv", large, cols)
+    plots = plot_traffic(out, effects, scene.structure.length_m) if effects else []
+    return large, plots
+
+
 def traffic_stage(
     scene: Scene,
     out: Path,
@@ -40,12 +65,31 @@ def traffic_stage(
     write_video: bool = True,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict:
-    """Render and count the side view of the scene's traffic; join counts to the
-    displacement record (vertical mm of ``marker_ids``, fiducial already removed).
+    """Render and count the side view of the scene's traffic; join the counts to the
+    displacement record.
 
-    Writes ``side_view.avi`` (the deck band; MJPG), ``counting.json``, ``traffic.csv``,
-    ``vehicle_effects.csv``, ``large_vehicles.csv`` and the Fig. 4.12/4.13 plots; returns the
-    summary's ``traffic`` section.
+    Parameters
+    ----------
+    scene : Scene
+        A field scene with a traffic load.
+    out : Path
+        The run folder.
+    times_s : (T,) ndarray
+        Frame times of the displacement record.
+    marker_ids : list of int
+        The moving markers, in the columns' order.
+    vertical_mm : (T, M) ndarray
+        Their vertical displacement (fiducial already removed).
+    write_video : bool
+        Write ``side_view.avi`` (the deck band; MJPG).
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    dict
+        The summary's ``traffic`` section. Also writes ``counting.json``, ``traffic.csv``,
+        ``vehicle_effects.csv``, ``large_vehicles.csv`` and the Fig. 4.12/4.13 plots.
     """
     view, span = side_view_for(scene)
     vehicles = list(scene.load.vehicles)
@@ -80,18 +124,7 @@ def traffic_stage(
     write_counts(out / "traffic.csv", counted)
     truth = true_passes(view, vehicles, span, n / view.frame_rate_hz)
     score = score_counts(counted, truth)
-    pair = span_markers(scene, marker_ids)
-    if pair is None:
-        diff = np.zeros(len(times_s))
-    else:
-        col = {m: j for j, m in enumerate(marker_ids)}
-        diff = differential_displacement(vertical_mm[:, col[pair[0]]], vertical_mm[:, col[pair[1]]])
-    effects = vehicle_effects(counted, times_s, vertical_mm, marker_ids, diff)
-    cols = list(effects[0]) if effects else ["time_s", "id", "direction", "length_m", "speed_km_h"]
-    write_csv_rows(out / "vehicle_effects.csv", effects, cols)
-    large = [e for e in effects if e["large"]]
-    write_csv_rows(out / "large_vehicles.csv", large, cols)
-    plots = plot_traffic(out, effects, scene.structure.length_m) if effects else []
+    large, plots = _vehicle_effects(scene, out, counted, times_s, marker_ids, vertical_mm)
     peak = float(np.nanmax(np.abs(vertical_mm))) if vertical_mm.size else float("nan")
     return {
         "counted": count_rows(counted),

@@ -17,7 +17,24 @@ MATCH_S = 0.5
 def true_passes(
     view: SideView, vehicles: list[Vehicle], span: tuple[float, float], duration_s: float
 ) -> list[dict]:
-    """The vehicles that cross both detection lines within the record, with their times."""
+    """The vehicles that cross both detection lines within the record, with their times.
+
+    Parameters
+    ----------
+    view : SideView
+        The counting camera (detection lines, lanes).
+    vehicles : list of Vehicle
+        The generated stream.
+    span : (float, float)
+        The span's z range.
+    duration_s : float
+        Record length.
+
+    Returns
+    -------
+    list of dict
+        Per vehicle: direction, crossing time, true speed and length.
+    """
     lane_name = {ln.direction: ln.name for ln in view.lanes}
     rows = []
     for i, v in enumerate(vehicles):
@@ -38,7 +55,21 @@ def true_passes(
 
 
 def match_counts(counted: list[CountedVehicle], truth: list[dict]) -> list[tuple[int, int]]:
-    """(counted index, truth index) pairs: same direction, nearest in time within MATCH_S."""
+    """Pair counted vehicles with true ones: same direction, nearest in time within
+    ``MATCH_S``.
+
+    Parameters
+    ----------
+    counted : list of CountedVehicle
+        The counter's output.
+    truth : list of dict
+        From :func:`true_passes`.
+
+    Returns
+    -------
+    list of (int, int)
+        (counted index, truth index).
+    """
     pairs = sorted(
         (abs(c.time_s - t["time_s"]), ci, ti)
         for ci, c in enumerate(counted)
@@ -55,8 +86,21 @@ def match_counts(counted: list[CountedVehicle], truth: list[dict]) -> list[tuple
 
 
 def score_counts(counted: list[CountedVehicle], truth: list[dict]) -> dict:
-    """Per direction: true and counted numbers, precision, recall, and the length and
-    speed errors of the matched vehicles (mean and largest absolute)."""
+    """The counts scored against the truth.
+
+    Parameters
+    ----------
+    counted : list of CountedVehicle
+        The counter's output.
+    truth : list of dict
+        From :func:`true_passes`.
+
+    Returns
+    -------
+    dict
+        Per direction: true and counted numbers, precision, recall, and the length and
+        speed errors of the matched vehicles (mean and largest absolute).
+    """
     pairs = match_counts(counted, truth)
     out = {}
     for d in sorted({t["direction"] for t in truth} | {c.direction for c in counted}):
