@@ -48,6 +48,14 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
     return p
 
 
+def output_folder(path: str | os.PathLike[str]) -> Path:
+    """``--out`` as a folder path; a path naming a file is refused in one line."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise TwinError(f"--out: {p} is a file, not a folder")
+    return p
+
+
 def atomic_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically.
 

@@ -43,7 +43,7 @@ from twin.dataset.manifest import (
 )
 from twin.dataset.truth import truth_arrays, truth_dataset, truth_table
 from twin.errors import TwinError
-from twin.fileio import atomic_bytes, atomic_text, atomic_write, encode_frame
+from twin.fileio import atomic_bytes, atomic_text, atomic_write, encode_frame, output_folder
 from twin.jobs.render import parse_frames, render_metadata
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
@@ -111,8 +111,7 @@ def _remove_dataset(out: Path) -> None:
 
 def _prepare(out: Path, config: dict, overwrite: bool) -> bool:
     """Check DIR against the settings; returns True when the dataset is already complete."""
-    if out.exists() and not out.is_dir():
-        raise TwinError(f"{out}: is a file, not a folder")
+    output_folder(out)
     info = out / INFO
     if info.exists():
         try:

@@ -24,7 +24,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from twin.errors import TwinError
-from twin.fileio import atomic_text
+from twin.fileio import atomic_text, output_folder
 from twin.scene.io import scene_to_toml
 from twin.scene.models import Scene
 
@@ -76,9 +76,7 @@ def claim_folder(out_dir: str | os.PathLike[str], command: str, scene: Scene) ->
         When the folder is a file, or holds output of another command or scene, or files
         twin did not write.
     """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise TwinError(f"--out: {out} is a file, not a folder")
+    out = output_folder(out_dir)
     digest = scene_digest(scene)
     record = _read(out) if out.is_dir() else None
     if record is None:

@@ -274,11 +274,12 @@ def _write_outputs(
     from twin.report.figures import plot_error_vs_distance
     from twin.report.html import write_report
 
-    atomic_text(out / "summary.json", json.dumps(summary.to_dict(), indent=2, default=float))
+    data = summary.to_dict()
+    atomic_text(out / "summary.json", json.dumps(data, indent=2, default=float))
     error_plot = plot_error_vs_distance(out / "error_vs_distance.png", summary.markers, layout)
     write_report(
         out,
-        summary.to_dict(),
+        data,
         [*views, out / "score.png", error_plot, *analysis.plots, *analysis.field_plots],
         sample_frame=out / "frames" / "frame_000000.png",
         rois=rois,

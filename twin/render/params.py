@@ -53,8 +53,3 @@ class RenderParams(BaseModel):
             err = exc.errors(include_url=False)[0]
             name = str(err["loc"][0]) if err["loc"] else "options"
             raise TwinError(f"--{name}: {err['msg']} (got {err.get('input')!r})") from None
-
-    @property
-    def accurate(self) -> bool:
-        """Whether ``spp`` is high enough for accuracy figures (``ACCURATE_SPP``)."""
-        return self.spp >= ACCURATE_SPP

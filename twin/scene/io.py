@@ -13,7 +13,7 @@ from pydantic import BaseModel, ValidationError
 
 from twin.errors import SceneError
 from twin.fileio import atomic_text
-from twin.scene.models import Scene
+from twin.scene.models import Scene, models_in
 
 #: Folder of the scene files shipped with twin (the thesis set-ups).
 SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
@@ -37,17 +37,7 @@ def _known_keys(model: type[BaseModel], loc: tuple) -> list[str]:
         info = model.model_fields.get(str(part))
         if info is None:
             return []
-        nested = [
-            a
-            for a in (info.annotation, *getattr(info.annotation, "__args__", ()))
-            if isinstance(a, type) and issubclass(a, BaseModel)
-        ]
-        nested += [
-            b
-            for a in getattr(info.annotation, "__args__", ())
-            for b in getattr(a, "__args__", ())
-            if isinstance(b, type) and issubclass(b, BaseModel)
-        ]
+        nested = models_in(info.annotation)
         if not nested:
             return []
         model = nested[0]

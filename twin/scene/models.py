@@ -29,6 +29,16 @@ Dir3 = Annotated[tuple[float, float, float], AfterValidator(_non_zero)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 
 
+def sensor_rate_problem(rate_hz: float, frame_rate_hz: float) -> str | None:
+    """Why a contact sensor's rate cannot be sampled with the frames (None when it can):
+    it must be a whole multiple or a whole divisor of the frame rate."""
+    ratio = rate_hz / frame_rate_hz
+    if abs(ratio - round(ratio)) < 1e-9 or abs(1 / ratio - round(1 / ratio)) < 1e-9:
+        return None
+    fps = f"{frame_rate_hz:g} fps"
+    return f"{rate_hz:g} Hz is neither a multiple nor a divisor of the {fps} frame rate"
+
+
 class _Model(BaseModel):
     # NaN and inf are refused in every float; TOML files are validated strictly (no
     # bool → float or "0.41" → 0.41 coercion) by twin.scene.io.scene_from_dict.
@@ -443,14 +453,10 @@ class Scene(_Model):
         for i, name in enumerate(sensors):
             if name in sensors[:i]:
                 raise ValueError(f"contact_sensors[{i}].name: duplicate sensor name {name!r}")
-        fps = self.camera.frame_rate_hz
         for i, c in enumerate(self.contact_sensors):
-            ratio = c.rate_hz / fps
-            if not (abs(ratio - round(ratio)) < 1e-9 or abs(1 / ratio - round(1 / ratio)) < 1e-9):
-                raise ValueError(
-                    f"contact_sensors[{i}].rate_hz: {c.rate_hz:g} Hz is neither a multiple nor "
-                    f"a divisor of the {fps:g} fps frame rate"
-                )
+            problem = sensor_rate_problem(c.rate_hz, self.camera.frame_rate_hz)
+            if problem:
+                raise ValueError(f"contact_sensors[{i}].rate_hz: {problem}")
         load = self.load
         if load is not None and load.kind == "tap" and load.tap_time_s >= load.duration_s:
             raise ValueError(
@@ -500,12 +506,13 @@ def _type_name(ann: object) -> str:
     return getattr(ann, "__name__", str(ann))
 
 
-def _models_in(ann: object) -> list[type[BaseModel]]:
+def models_in(ann: object) -> list[type[BaseModel]]:
+    """The pydantic models inside a field annotation (``X``, ``tuple[X, ...]``, ``X | None``)."""
     if isinstance(ann, type) and issubclass(ann, BaseModel):
         return [ann]
     out: list[type[BaseModel]] = []
     for a in getattr(ann, "__args__", ()):
-        out += _models_in(a)
+        out += models_in(a)
     return out
 
 
@@ -514,7 +521,7 @@ def field_reference(model: type[BaseModel] = Scene, prefix: str = "") -> list[di
     rows: list[dict[str, str]] = []
     for name, info in model.model_fields.items():
         ann = info.annotation
-        nested = _models_in(ann)
+        nested = models_in(ann)
         is_list = getattr(ann, "__origin__", None) is tuple and bool(nested)
         path = f"{prefix}{name}" + ("[]" if is_list else "")
         if info.is_required():

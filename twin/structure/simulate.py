@@ -10,7 +10,7 @@ import numpy as np
 from twin.backend import require_memory
 from twin.data.vehicles import VEHICLE_CLASSES
 from twin.errors import TwinError
-from twin.scene.models import Scene
+from twin.scene.models import Scene, sensor_rate_problem
 from twin.structure.build import build_model, scene_modes
 from twin.structure.kinematics import marker_shapes
 from twin.structure.loads import (
@@ -39,19 +39,11 @@ def internal_oversampling(scene: Scene) -> int:
     if load is not None and load.kind == "tap":
         over = max(1, math.ceil(1.0 / fps / (load.tap_duration_s / 8)))
     for i, sen in enumerate(scene.contact_sensors):
-        ratio = sen.rate_hz / fps
-        if ratio >= 1:
-            if abs(ratio - round(ratio)) > 1e-9:
-                raise TwinError(
-                    f"contact_sensors[{i}].rate_hz: {sen.rate_hz:g} Hz is not a "
-                    f"whole multiple of the {fps:g} fps frame rate"
-                )
-            over = math.lcm(over, round(ratio))
-        elif abs(1 / ratio - round(1 / ratio)) > 1e-9:
-            raise TwinError(
-                f"contact_sensors[{i}].rate_hz: {sen.rate_hz:g} Hz does not divide "
-                f"the {fps:g} fps frame rate"
-            )
+        problem = sensor_rate_problem(sen.rate_hz, fps)  # scenes built in code skip validation
+        if problem:
+            raise TwinError(f"contact_sensors[{i}].rate_hz: {problem}")
+        if sen.rate_hz >= fps:
+            over = math.lcm(over, round(sen.rate_hz / fps))
     return over
 
 
@@ -86,9 +78,7 @@ def sensor_records(
     out = {}
     rng = np.random.default_rng(scene.load.seed if scene.load else 0)
     dt = t[1] - t[0] if len(t) > 1 else 1.0
-    for i, sen in enumerate(scene.contact_sensors):
-        if sen.node not in model.node_names:
-            raise TwinError(f"contact_sensors[{i}].node: the structure has no node {sen.node!r}")
+    for sen in scene.contact_sensors:
         n = model.node(sen.node)
         axis = np.asarray(sen.axis, float) / np.linalg.norm(sen.axis)
         gain = basis.shapes[6 * n : 6 * n + 3].T @ axis  # (modes,)
@@ -130,11 +120,7 @@ def modal_forces(
     if load.kind == "tap":
         if not load.tap_nodes:
             raise TwinError("load.tap_nodes: name the tapped nodes")
-        nodes = []
-        for i, name in enumerate(load.tap_nodes):
-            if name not in model.node_names:
-                raise TwinError(f"load.tap_nodes[{i}]: the structure has no node {name!r}")
-            nodes.append(model.node(name))
+        nodes = [model.node(name) for name in load.tap_nodes]  # checked by build_model
         pulse = load.tap_force_n * half_sine_pulse(times_s, load.tap_time_s, load.tap_duration_s)
         return nodal_modal_force(basis.shapes, nodes, np.array(load.tap_direction), pulse)
     if load.kind == "ambient":

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from twin.errors import TwinError
-from twin.fileio import atomic_text, atomic_write
+from twin.fileio import atomic_text, atomic_write, output_folder
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
 from twin.sweep.spec import SweepSpec, case_id
@@ -166,8 +166,7 @@ class _Recorder:
 
 def _claim_folder(out: Path, spec: SweepSpec, base: Scene) -> None:
     """Refuse a folder holding another sweep; write the sweep's spec and base scene."""
-    if out.exists() and not out.is_dir():
-        raise TwinError(f"--out: {out} is a file, not a folder")
+    output_folder(out)
     (out / "cases").mkdir(parents=True, exist_ok=True)
     stamp = hashlib.sha256(spec.model_dump_json().encode()).hexdigest()
     old = out / "sweep.json"
