@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.analysis.credible import assess_modes
 from twin.analysis.ssi import Pole, ssi_cov
 from twin.errors import TwinError
 from twin.scene.models import Scene
@@ -49,7 +50,11 @@ class IdentifiedMode:
     """One mode identified from measured displacements.
 
     ``shape`` maps marker id (as a string) → axis → component, normalised to a largest
-    magnitude of 1. The ``fe_*`` fields and ``mac`` are set by :func:`compare_with_fe`.
+    magnitude of 1. ``credible`` and ``reason`` come from
+    :func:`twin.analysis.credible.assess_modes`; ``frequency_std_hz`` and
+    ``damping_std`` are the spread of the cluster's poles (the identification's
+    uncertainty), ``mpc`` the modal phase collinearity. The ``fe_*`` fields and ``mac``
+    are set by :func:`compare_with_fe`.
     """
 
     frequency_hz: float
@@ -57,6 +62,11 @@ class IdentifiedMode:
     direction: str
     stable_poles: int
     shape: dict[str, dict[str, float]]
+    credible: bool = True
+    reason: str = ""
+    frequency_std_hz: float | None = None
+    damping_std: float | None = None
+    mpc: float | None = None
     fe_frequency_hz: float | None = None
     fe_kind: str | None = None
     mac: float | None = None
@@ -68,10 +78,21 @@ class IdentifiedMode:
 
 @dataclass(frozen=True)
 class Identification:
-    """What :func:`identify_modes` found: the modes and the stabilisation diagram."""
+    """What :func:`identify_modes` found: every mode (credible or not, by frequency) and
+    the stabilisation diagram."""
 
     modes: list[IdentifiedMode]
     poles: list[list[Pole]]
+
+    @property
+    def credible(self) -> list[IdentifiedMode]:
+        """The modes a user can believe (called "identified" everywhere)."""
+        return [m for m in self.modes if m.credible]
+
+    @property
+    def other(self) -> list[IdentifiedMode]:
+        """The rest ("other poles"), each with the reason it is not credible."""
+        return [m for m in self.modes if not m.credible]
 
 
 def _fill_gaps(data: np.ndarray) -> tuple[np.ndarray, list[int]]:
@@ -127,9 +148,10 @@ def identify_modes(
     y, keep = _fill_gaps(np.asarray(data, float)[round(start_s * fs_hz) :])
     scale = y.std(axis=0)
     modes, poles = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
+    verdicts = assess_modes(modes, fs_hz, _strength(y / scale, fs_hz, modes))
     chans = [channels[j] for j in keep]
     out = []
-    for m in modes:
+    for m, verdict in zip(modes, verdicts, strict=True):
         shape = m.shape * scale
         energy = {
             axis: float(sum(shape[i] ** 2 for i, c in enumerate(chans) if c[1] == axis))
@@ -145,9 +167,27 @@ def identify_modes(
                 direction=max(energy, key=energy.get),
                 stable_poles=m.poles,
                 shape=per_marker,
+                credible=verdict.credible,
+                reason=verdict.reason,
+                frequency_std_hz=m.frequency_std_hz,
+                damping_std=m.damping_std,
+                mpc=m.mpc,
             )
         )
     return Identification(out, poles)
+
+
+def _strength(y: np.ndarray, fs_hz: float, modes: list) -> list[float]:
+    """Mean amplitude spectrum of the (scaled) channels at each mode's frequency."""
+    from twin.analysis.spectra import amplitude_spectrum
+
+    f, a = amplitude_spectrum(y, fs_hz)
+    mean = a.mean(axis=1) if a.ndim == 2 else a
+    df = f[1] - f[0]
+    return [
+        float(mean[np.abs(f - m.frequency_hz) <= max(0.01 * m.frequency_hz, df)].max())
+        for m in modes
+    ]
 
 
 __all__ = ["Identification", "IdentifiedMode", "identify_modes", "read_tracks"]

@@ -8,8 +8,10 @@ orders in frequency, damping and MAC — are clustered into modes.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from itertools import pairwise
+from statistics import median
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
@@ -18,8 +20,9 @@ from twin.analysis.mac import mac
 from twin.errors import TwinError
 
 
-@dataclass(frozen=True)
-class Pole:
+class Pole(NamedTuple):
+    """One pole of the order-``order`` model (a tuple: thousands are made per record)."""
+
     order: int
     frequency_hz: float
     damping_ratio: float
@@ -29,16 +32,74 @@ class Pole:
 
 @dataclass(frozen=True)
 class Mode:
-    """An identified mode: median of its stable poles."""
+    """An identified mode: the median of a cluster of stable poles, with its spread.
+
+    ``mpc`` is the modal phase collinearity of the complex shape (1 for a real, normal
+    mode; Pappa, Elliott & Schenk 1993), ``mpd_deg`` its mean phase deviation from the
+    best straight line through the complex components. ``orders`` is how many model
+    orders were tried, so ``poles / orders`` is the fraction of them that found it.
+    """
 
     frequency_hz: float
     damping_ratio: float
     shape: np.ndarray  # real, normalised to unit maximum
     poles: int  # how many stable poles support it
+    frequency_std_hz: float = float("nan")
+    damping_std: float = float("nan")
+    mpc: float = float("nan")
+    mpd_deg: float = float("nan")
+    orders: int = 0
+
+
+def modal_phase_collinearity(shape: np.ndarray) -> tuple[float, float]:
+    """MPC and mean phase deviation (degrees) of a complex mode shape.
+
+    Parameters
+    ----------
+    shape : (n,) complex ndarray
+        Mode shape.
+
+    Returns
+    -------
+    mpc : float
+        ((λ₁ − λ₂)/(λ₁ + λ₂))², λ the eigenvalues of the 2 × 2 covariance of the real and
+        imaginary parts: 1 when every component has the same phase (mod 180°).
+    mpd_deg : float
+        Magnitude-weighted mean angle between each component and the principal direction.
+
+    References
+    ----------
+    .. [1] R. S. Pappa, K. B. Elliott and A. Schenk, "Consistent-mode indicator for the
+       eigensystem realization algorithm", J. Guid. Control Dyn. 16(5), 852–858, 1993.
+    .. [2] E. Reynders, J. Houbrechts and G. De Roeck, "Fully automated (operational)
+       modal analysis", Mech. Syst. Signal Process. 29, 228–250, 2012 (MPD, §3).
+    """
+    z = np.asarray(shape, complex).ravel()
+    xy = np.stack([z.real, z.imag])
+    cov = xy @ xy.T
+    lam, vec = np.linalg.eigh(cov)
+    total = lam.sum()
+    if total <= 0:
+        return 0.0, 90.0
+    mpc = float(((lam[1] - lam[0]) / total) ** 2)
+    direction = vec[:, 1]
+    mag = np.abs(z)
+    cosang = np.abs(direction @ xy) / np.where(mag > 0, mag, 1.0)
+    mpd = float(np.degrees(np.sum(mag * np.arccos(np.clip(cosang, 0.0, 1.0))) / mag.sum()))
+    return mpc, mpd
+
+
+def output_covariances(y: np.ndarray, lags: int) -> np.ndarray:
+    """Unbiased output covariances R_i = Σ_k y_{k+i} y_kᵀ / (N − i), i = 0 … lags − 1, as a
+    (lags, l, l) array."""
+    y = np.asarray(y, float)
+    n = y.shape[0]
+    return np.stack([y[i:].T @ y[: n - i] / (n - i) for i in range(lags)])
 
 
 def block_toeplitz(y: np.ndarray, block_rows: int) -> np.ndarray:
-    """The (b·l × b·l) block Toeplitz matrix of output covariances R_1 … R_{2b−1}."""
+    """The (b·l × b·l) block Toeplitz matrix of output covariances R_1 … R_{2b−1}:
+    block (r, c) is R_{b + r − c}."""
     y = np.asarray(y, float)
     y = y - y.mean(axis=0)
     n, ch = y.shape
@@ -48,40 +109,62 @@ def block_toeplitz(y: np.ndarray, block_rows: int) -> np.ndarray:
             f"{n} samples are too few for {b} block rows (SSI needs more than {2 * b}): "
             "a longer record or fewer --block-rows"
         )
-    cov = [y[i:].T @ y[: n - i] / (n - i) for i in range(2 * b)]
-    t = np.empty((b * ch, b * ch))
-    for r in range(b):
-        for c in range(b):
-            t[r * ch : (r + 1) * ch, c * ch : (c + 1) * ch] = cov[b + r - c]
-    return t
+    cov = output_covariances(y, 2 * b)
+    lag = b + np.arange(b)[:, None] - np.arange(b)[None, :]
+    return cov[lag].transpose(0, 2, 1, 3).reshape(b * ch, b * ch)
 
 
-def leading_singular(
-    t: np.ndarray, k: int, *, oversample: int = 20, power: int = 2
-) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` leading left singular vectors and values of ``t`` by a randomised range
-    finder with ``power`` subspace iterations (Halko, Martinsson & Tropp 2011; LU
-    normalisation between iterations, QR at the end), seeded so results are
-    reproducible; the exact SVD when ``t`` is small."""
-    n = min(t.shape)
-    if k + oversample >= n:
-        u, s, _ = np.linalg.svd(t, full_matrices=False)
-        return u[:, :k], s[:k]
-    rng = np.random.default_rng(12345)
-    q = t @ rng.standard_normal((t.shape[1], k + oversample))
-    for _ in range(power):  # LU keeps the subspace well scaled at a quarter of QR's cost
-        q = sla.lu(t.T @ sla.lu(q, permute_l=True)[0], permute_l=True)[0]
-        q = t @ q
-    q, _ = np.linalg.qr(q)
-    ub, s, _ = np.linalg.svd(q.T @ t, full_matrices=False)
-    return (q @ ub)[:, :k], s[:k]
+def leading_singular(t: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` leading left singular vectors and values of ``t``, to working accuracy.
+
+    The top ``k`` eigenvectors of the Gram matrix t·tᵀ in single precision (LAPACK
+    ``syevr`` on that subset only: a third of a full SVD's time), then one Rayleigh–Ritz
+    step in double precision on t itself (an SVD of Qᵀt for Q the orthonormalised
+    eigenvectors), which gives the singular values and vectors in double precision. On an
+    18-channel record whose noise is 3× its signal the vectors agree with a full SVD to
+    under 0.01° of principal angle at every order up to 60 (tests/test_credible.py),
+    where a randomised range finder with two power iterations drifted by 88° at order 40.
+
+    Parameters
+    ----------
+    t : (m, n) ndarray
+        The block Toeplitz matrix.
+    k : int
+        How many singular triplets.
+
+    Returns
+    -------
+    u : (m, k) ndarray
+        Left singular vectors, by decreasing singular value.
+    s : (k,) ndarray
+        Singular values.
+    """
+    m = t.shape[0]
+    k = min(k, m, t.shape[1])
+    t32 = t.astype(np.float32)
+    _, v = sla.eigh(
+        t32 @ t32.T,
+        subset_by_index=[m - k, m - 1],
+        driver="evr",
+        overwrite_a=True,
+        check_finite=False,
+    )
+    q, _ = np.linalg.qr(t @ (t.T @ v.astype(float)))
+    # SVD of the k × n matrix qᵀt through its QR: qᵀt = Rᵀ Q₂ᵀ, so its left singular
+    # vectors are those of the small k × k Rᵀ
+    _, r = np.linalg.qr((q.T @ t).T)
+    ub, s, _ = np.linalg.svd(r.T)
+    return q @ ub, s
+
+
+#: Threads for the per-order eigenproblems.
+EIG_THREADS = 2
 
 
 def single_threaded_blas():
     """Context manager limiting BLAS/LAPACK to one thread. SSI's matrices are small
-    (720 × 80 products, 80-column QR): on this 2-core machine OpenBLAS's threads cost
-    more than they give — ssi_cov takes 37 ms single-threaded against 89 ms with 2
-    threads (benchmarks/bench_ssi.py)."""
+    (720 × 720 Gram, 60 × 60 eigenproblems): on this 2-core machine OpenBLAS's threads
+    cost more than they give (benchmarks/bench_ssi.py)."""
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(1, user_api="blas")
@@ -92,7 +175,7 @@ def ssi_poles(
 ) -> list[list[Pole]]:
     """Poles at every model order 2, 4, … ``max_order`` (BLAS on one thread).
 
-    One (randomised) SVD serves all orders, and so does one QR of the shifted
+    One SVD serves all orders, and so does one QR of the shifted
     observability matrix: with U_up = QR, the first n columns of O_up = U_up S^½ are
     Q_n R_n S_n^½, so A_n = S_n^-½ R_n⁻¹ (QᵀO_down)_{n×n} costs one n×n triangular solve.
     """
@@ -107,16 +190,29 @@ def _ssi_poles(
     ch = y.shape[1]
     t = block_toeplitz(y, block_rows)
     u, s = leading_singular(t, max_order)
+    # orders beyond the numerical rank of the covariances (channels that repeat each
+    # other, a record of fewer modes than states) carry no information
+    max_order = min(max_order, int((s > s[0] * 1e-12).sum()) if s[0] > 0 else 0)
+    if max_order < order_step:
+        raise TwinError("the record carries no signal to identify (its covariances vanish)")
     root = np.sqrt(s)
     q, r = np.linalg.qr(u[:-ch])
     # R is upper triangular, so the leading n×n block of R⁻¹ is (R_n)⁻¹
     r_inv = sla.solve_triangular(r, np.eye(r.shape[0]))
     m = q.T @ (u[ch:] * root)  # Qᵀ O_down; its leading n×n block is Q_nᵀ O_down,n
-    out = []
-    for order in range(order_step, max_order + 1, order_step):
-        c = u[:ch, :order] * root[:order]
+    orders = list(range(order_step, max_order + 1, order_step))
+
+    def eig(order: int) -> tuple[np.ndarray, np.ndarray]:
         a = (r_inv[:order, :order] @ m[:order, :order]) / root[:order, None]
-        lam, vec = np.linalg.eig(a)
+        return np.linalg.eig(a)
+
+    # LAPACK releases the GIL: two threads share the 30 small eigenproblems (BLAS itself
+    # stays on one thread), 14 → 9 ms here
+    with ThreadPoolExecutor(EIG_THREADS) as pool:
+        eigs = list(pool.map(eig, orders))
+    out = []
+    for order, (lam, vec) in zip(orders, eigs, strict=True):
+        c = u[:ch, :order] * root[:order]
         sc = np.log(lam.astype(complex)) * fs_hz
         freq = np.abs(sc) / (2 * np.pi)
         zeta = -sc.real / np.abs(sc)
@@ -128,6 +224,17 @@ def _ssi_poles(
         ]
         out.append(sorted(poles, key=lambda p: p.frequency_hz))
     return out
+
+
+def _pole_arrays(poles: list[Pole]) -> tuple[np.ndarray, ...]:
+    """Frequencies, damping ratios, shapes and squared shape norms of one order's poles."""
+    if not poles:
+        e = np.empty(0)
+        return e, e, np.empty((0, 0), complex), e
+    f = np.array([p.frequency_hz for p in poles])
+    z = np.array([p.damping_ratio for p in poles])
+    sh = np.stack([p.shape for p in poles])
+    return f, z, sh, np.einsum("ij,ij->i", sh.conj(), sh).real
 
 
 def stabilise(
@@ -155,70 +262,124 @@ def stabilise(
     .. [1] B. Peeters and G. De Roeck, Mech. Syst. Signal Process. 13(6), 855–878, 1999
        (the stabilisation diagram, §4).
     """
+    arrays = [_pole_arrays(ps) for ps in poles_by_order]
     out = [poles_by_order[0]]
-    for prev, cur in pairwise(poles_by_order):
-        marked = []
-        for p in cur:
-            ok = any(
-                abs(p.frequency_hz - q.frequency_hz) <= df * p.frequency_hz
-                and abs(p.damping_ratio - q.damping_ratio) <= dz * p.damping_ratio
-                and mac(p.shape, q.shape) >= 1 - dmac
-                for q in prev
-            )
-            marked.append(Pole(p.order, p.frequency_hz, p.damping_ratio, p.shape, ok))
-        out.append(marked)
+    for (f0, z0, b, nb), (f1, z1, a, na), cur in zip(
+        arrays[:-1], arrays[1:], poles_by_order[1:], strict=True
+    ):
+        if not len(f0) or not len(f1):
+            out.append(list(cur))
+            continue
+        macs = np.abs(a.conj() @ b.T) ** 2 / np.maximum(np.outer(na, nb), 1e-300)
+        close = (np.abs(f1[:, None] - f0) <= df * f1[:, None]) & (
+            np.abs(z1[:, None] - z0) <= dz * z1[:, None]
+        )
+        ok = (close & (macs >= 1 - dmac)).any(axis=1)
+        out.append([p._replace(stable=bool(k)) for p, k in zip(cur, ok, strict=True)])
     return out
 
 
 def cluster_modes(
-    poles_by_order: list[list[Pole]], *, tolerance: float = 0.01, min_poles: int = 5
+    poles_by_order: list[list[Pole]],
+    *,
+    tolerance: float = 0.01,
+    min_mac: float = 0.8,
+    min_poles: int = 5,
 ) -> list[Mode]:
-    """Group stable poles whose frequencies lie within ``tolerance`` of each other.
+    """Group stable poles that agree in frequency *and* shape into modes.
+
+    Poles are taken by frequency; each joins the cluster whose median frequency lies
+    within ``tolerance`` and whose reference shape has the highest MAC (at least
+    ``min_mac``) with it, else starts a cluster of its own. Two modes close in frequency
+    but different in shape (a vertical and a lateral bending mode) stay apart.
 
     Parameters
     ----------
     poles_by_order : list of list of Pole
         The stabilisation diagram.
     tolerance : float
-        Relative frequency gap that starts a new cluster.
+        Largest relative frequency difference to a cluster's median.
+    min_mac : float
+        Smallest MAC between a pole and the cluster's first pole.
     min_poles : int
         Fewest stable poles a cluster needs.
 
     Returns
     -------
     list of Mode
-        Median frequency, damping and shape of each cluster, by frequency.
+        Median frequency and damping, spread, mean phase-aligned shape, MPC and MPD of
+        each cluster, by frequency.
     """
     stable = sorted(
         (p for ps in poles_by_order for p in ps if p.stable), key=lambda p: p.frequency_hz
     )
     groups: list[list[Pole]] = []
+    centres: list[float] = []  # running mean frequency of each group
     for p in stable:
-        if groups and p.frequency_hz - groups[-1][-1].frequency_hz <= tolerance * p.frequency_hz:
-            groups[-1].append(p)
-        else:
+        best, best_mac = None, min_mac
+        for g in range(max(len(groups) - 8, 0), len(groups)):
+            if abs(p.frequency_hz / centres[g] - 1) <= tolerance:
+                m = mac(p.shape, groups[g][0].shape)
+                if m >= best_mac:
+                    best, best_mac = g, m
+        if best is None:
             groups.append([p])
-    modes = []
-    for g in groups:
-        if len(g) < min_poles:
-            continue
-        ref = g[len(g) // 2].shape
-        shapes = []
-        for p in g:  # align phases before averaging
-            ph = np.vdot(ref, p.shape)
-            shapes.append(p.shape * np.conj(ph) / abs(ph) if ph != 0 else p.shape)
-        shape = np.mean(shapes, axis=0)
-        real = np.real(shape * np.exp(-1j * np.angle(shape[np.argmax(np.abs(shape))])))
-        real = real / np.abs(real).max()
-        modes.append(
-            Mode(
-                float(np.median([p.frequency_hz for p in g])),
-                float(np.median([p.damping_ratio for p in g])),
-                real,
-                len(g),
-            )
-        )
-    return modes
+            centres.append(p.frequency_hz)
+        else:
+            groups[best].append(p)
+            centres[best] += (p.frequency_hz - centres[best]) / len(groups[best])
+    groups = _merge_split(groups, 2 * tolerance, 0.9)
+    orders = len(poles_by_order)
+    return sorted(
+        (_summarise(g, orders) for g in groups if len(g) >= min_poles),
+        key=lambda m: m.frequency_hz,
+    )
+
+
+def _merge_split(groups: list[list[Pole]], tolerance: float, min_mac: float) -> list[list[Pole]]:
+    """Join clusters of one mode that the order-by-order scatter split in two: medians
+    within ``tolerance`` and shapes with MAC ≥ ``min_mac``."""
+    out: list[tuple[float, list[Pole]]] = []
+    keyed = sorted(
+        ((median(p.frequency_hz for p in g), g) for g in groups if len(g) > 1), key=lambda t: t[0]
+    )
+    for f, g in keyed:
+        for fh, h in out[-3:]:
+            if (
+                abs(f / fh - 1) <= tolerance
+                and mac(g[len(g) // 2].shape, h[len(h) // 2].shape) >= min_mac
+            ):
+                h.extend(g)
+                break
+        else:
+            out.append((f, list(g)))
+    return [g for _, g in out]
+
+
+def _summarise(group: list[Pole], orders: int) -> Mode:
+    """Median, spread and phase-aligned mean shape of one cluster of poles."""
+    ref = group[len(group) // 2].shape
+    shapes = []
+    for p in group:  # align phases before averaging
+        ph = np.vdot(ref, p.shape)
+        shapes.append(p.shape * np.conj(ph) / abs(ph) if ph != 0 else p.shape)
+    shape = np.mean(shapes, axis=0)
+    mpc, mpd = modal_phase_collinearity(shape)
+    real = np.real(shape * np.exp(-1j * np.angle(shape[np.argmax(np.abs(shape))])))
+    real = real / np.abs(real).max()
+    freqs = np.array([p.frequency_hz for p in group])
+    zetas = np.array([p.damping_ratio for p in group])
+    return Mode(
+        frequency_hz=float(np.median(freqs)),
+        damping_ratio=float(np.median(zetas)),
+        shape=real,
+        poles=len(group),
+        frequency_std_hz=float(freqs.std(ddof=1)) if len(group) > 1 else 0.0,
+        damping_std=float(zetas.std(ddof=1)) if len(group) > 1 else 0.0,
+        mpc=mpc,
+        mpd_deg=mpd,
+        orders=orders,
+    )
 
 
 def ssi_cov(

@@ -74,6 +74,7 @@ def plan_command(
         out["camera_m"] = list(found.best.camera_m)
         out["candidates"] = rows
         print_json(out)
+        _exit_on_problems(found)
         return
     if len(rows) > 1:
         _print_candidates(rows)
@@ -87,6 +88,13 @@ def plan_command(
     _print_verdict(found)
     if write is not None:
         console.print(f"wrote the chosen set-up to {write}")
+    _exit_on_problems(found)
+
+
+def _exit_on_problems(found: Search) -> None:
+    """Exit status 1 while a problem remains (the set-up would not measure every marker)."""
+    if found.best.problems:
+        raise typer.Exit(1)
 
 
 def _candidate_rows(found: Search) -> list[dict]:
@@ -122,17 +130,20 @@ def _print_candidates(rows: list[dict]) -> None:
 
 def _print_predictions(name: str, p: Plan) -> None:
     table = Table(title=f"{name}: predictions")
-    for col in ("id", "path m", "blur px", "φ px", "SF lat", "SF vert", "peak DN", "resolution mm"):
+    cols = ("id", "path m", "blur px", "φ px", "φ(θ) px", "SF lat", "SF vert", "peak DN")
+    for col in (*cols, "resolution mm"):
         table.add_column(col, justify="right")
     for r in p.markers:
+        phi_theta = r["binarised_diameter_px"]
         table.add_row(
             str(r["id"]),
             f"{r['optical_path_m']:.3f}",
             f"{r['blur_px']:.1f}",
             f"{r['apparent_diameter_px']:.1f}",
+            "-" if phi_theta is None else f"{phi_theta:.1f}",
             f"{r['sf_lateral_mm_per_px']:.4f}",
             f"{r['sf_vertical_mm_per_px']:.4f}",
-            f"{r['peak_dn']:.0f}",
+            f"{r['peak_dn']:.0f}" + (" sat" if r["saturated"] else ""),
             f"{r['resolution_mm']:.4f}",
         )
     console.print(table)

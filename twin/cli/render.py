@@ -47,3 +47,11 @@ def render_command(
         f"wrote {meta['frames'][1] - meta['frames'][0]} frames ({mode}, {spp} spp) to "
         f"{out / 'frames'}; expected marker peaks {min(peaks):.0f}–{max(peaks):.0f} DN"
     )
+    hot = [m["id"] for m in meta["markers"] if m["saturated"]]
+    if hot:
+        console.print(
+            f"[bold red]warning:[/] markers {hot} reach the sensor's {meta['saturation_dn']}-DN "
+            "saturation level: the tracker will reject their samples (stop down, shorten "
+            "the exposure or lower the light; `twin plan` names the setting)",
+            soft_wrap=True,
+        )

@@ -38,7 +38,7 @@ from twin.tracking.rois import Roi, overlapping, rois_from_scene
 from twin.tracking.track import track_scene_frames
 from twin.tracking.tracks import AXES, Tracks
 from twin.validate.plots import plot_tracked_vs_true
-from twin.validate.score import score_tracks
+from twin.validate.score import score_tracks, unscored_problems
 
 Progress = Callable[[str, int, int], None]
 log = logging.getLogger(__name__)
@@ -229,7 +229,7 @@ def run_scene(
     fiducial = eq_4_1_fiducial(scene)
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
-    scores = score_tracks(tracks, d_m, gt, scene)
+    scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial)
     plot_tracked_vs_true(out / "score.png", tracks, d_m, gt, scene, scores)
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
@@ -238,7 +238,7 @@ def run_scene(
     traffic = _traffic(scene, gt, d_m, out, step)
     if traffic is not None:
         analysis.field_plots += [out / name for name in traffic["plots"]]
-    problems = measurability_problems(scene) + analysis.notes
+    problems = measurability_problems(scene) + unscored_problems(scores) + analysis.notes
     summary = RunSummary(
         scene=scene.name,
         frames=len(gt.times_s),

@@ -12,12 +12,13 @@ from types import ModuleType
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
 from twin.jobs.folder import claim_folder, finish_folder
-from twin.render.appearance import photometric_factor
+from twin.plan.brightness import peak_saturates
+from twin.render.appearance import MarkerAppearance, photometric_factor
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
 from twin.render.staged import staged_renderer
 from twin.scene.io import save_scene
-from twin.scene.models import Scene
+from twin.scene.models import Marker, Scene
 from twin.structure.simulate import simulate
 from twin.structure.truth import GroundTruth, save_ground_truth
 
@@ -171,7 +172,7 @@ def render_metadata(
     -------
     dict
         Settings, ROI, and per marker the crop, rest image position, photometric factor
-        and expected peak DN.
+        and expected peak DN (``saturated`` when its noise reaches ``saturation_dn``).
     """
     return {
         "scene": scene.name,
@@ -182,16 +183,24 @@ def render_metadata(
         "frame_rate_hz": scene.camera.frame_rate_hz,
         "roi_px": list(scene.sensor.roi_box),
         "frame_files": frame_files,
+        "saturation_dn": renderer.sensor.saturation_dn,
         "markers": [
-            {
-                "id": a.marker_id,
-                "crop_px": [a.crop.u0, a.crop.v0, a.crop.width, a.crop.height],
-                "rest_uv_px": list(a.rest_uv_px),
-                "photometric_factor": photometric_factor(scene, m),
-                "peak_mean_dn": float(
-                    renderer.sensor.mean_dn(a.image, scene.camera.exposure_s).max()
-                ),
-            }
+            _marker_meta(scene, renderer, a, m)
             for a, m in zip(renderer.appearances, scene.markers, strict=True)
         ],
+    }
+
+
+def _marker_meta(
+    scene: Scene, renderer: FrameRenderer, app: MarkerAppearance, marker: Marker
+) -> dict:
+    """Crop, rest position, photometric factor, expected peak and saturation of a marker."""
+    peak = float(renderer.sensor.mean_dn(app.image, scene.camera.exposure_s).max())
+    return {
+        "id": app.marker_id,
+        "crop_px": [app.crop.u0, app.crop.v0, app.crop.width, app.crop.height],
+        "rest_uv_px": list(app.rest_uv_px),
+        "photometric_factor": photometric_factor(scene, marker),
+        "peak_mean_dn": peak,
+        "saturated": peak_saturates(peak, renderer.sensor),
     }

@@ -7,11 +7,14 @@ import numpy as np
 from twin.errors import TwinError
 from twin.optics.dof import blur_diameter
 from twin.optics.layout import scene_layout
+from twin.plan.brightness import F_NUMBERS, marker_brightness, saturation_problem
 from twin.scene.models import Scene
 
 
 def measurability_problems(scene: Scene) -> list[str]:
-    """One sentence per problem, each naming the marker(s) and a fix."""
+    """One sentence per problem, each naming the marker(s) and a fix: outside the ROI,
+    outside the depth of field, overlapping images [Eq. (3.6)], missed mirrors, saturated
+    images (:mod:`twin.plan.brightness`)."""
     lay = scene_layout(scene)
     lens, pitch = scene.lens, scene.sensor.pixel_pitch_m
     problems = []
@@ -59,6 +62,9 @@ def measurability_problems(scene: Scene) -> list[str]:
             f"markers {missed} are not seen through their mirrors: the rays miss "
             "a mirror's aperture; move or enlarge the mirror"
         )
+    hot = saturation_problem(scene, marker_brightness(scene, layout=lay), F_NUMBERS)
+    if hot:
+        problems.append(hot)
     return problems
 
 

@@ -20,11 +20,10 @@ import numpy as np
 
 from twin.optics.dof import blur_diameter, depth_of_field
 from twin.optics.layout import scene_layout
+from twin.plan.brightness import F_NUMBERS, desaturating_f_number, marker_brightness
 from twin.plan.checks import measurability_problems
-from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Scene
 
-F_NUMBERS = (2.8, 4.0, 5.6, 8.0, 11.0, 16.0, 22.0, 32.0, 45.0, 64.0)
 CENTROID_SCATTER_PX = 0.03
 #: Extra pixel-locking of a sharp edge, decaying with the blur over ``LOCKING_BLUR_PX``.
 SHARP_LOCKING_PX = 0.045
@@ -147,6 +146,13 @@ def plan(scene: Scene, *, f_numbers: tuple[float, ...] = F_NUMBERS) -> Plan:
         f_num = max(f_numbers)
     new_lens = lens.model_copy(update={"focus_distance_m": focus, "f_number": f_num})
     proposed = scene.model_copy(update={"lens": new_lens})
+    if any(b.saturated for b in marker_brightness(proposed)):
+        # stopping down only sharpens: the first stop that desaturates keeps the blur
+        darker = desaturating_f_number(proposed, f_numbers)
+        if darker is not None:
+            f_num = darker
+            new_lens = new_lens.model_copy(update={"f_number": f_num})
+            proposed = scene.model_copy(update={"lens": new_lens})
     near, far, _ = depth_of_field(lens.focal_length_m, f_num, focus, blur_m)
     rows = predictions(proposed)
     problems += [p for p in measurability_problems(proposed) if "blurred" not in p]
@@ -154,15 +160,14 @@ def plan(scene: Scene, *, f_numbers: tuple[float, ...] = F_NUMBERS) -> Plan:
 
 
 def predictions(scene: Scene) -> list[dict]:
-    """Per marker for the scene as it is: blur, apparent diameter, scaling factors, peak
-    brightness (DN) and the displacement resolution the twin expects (mm)."""
-    from twin.render.appearance import photometric_factor
-
-    sensor = SensorResponse.from_scene(scene)
+    """Per marker for the scene as it is: blur, apparent diameter [Eq. (3.5)] and the
+    binarised diameter at θ = 10 DN, scaling factors, peak brightness (DN) and whether it
+    saturates, and the displacement resolution the twin expects (mm)."""
+    lay = scene_layout(scene)
     rows = []
-    for m, mk in zip(scene_layout(scene).markers, scene.markers, strict=True):
+    bright = marker_brightness(scene, layout=lay)
+    for m, mk, b in zip(lay.markers, scene.markers, bright, strict=True):
         sf = max(m.sf_lateral_mm_per_px, m.sf_vertical_mm_per_px)
-        plateau = scene.illumination.radiance * photometric_factor(scene, mk)
         rows.append(
             {
                 "id": m.id,
@@ -171,7 +176,9 @@ def predictions(scene: Scene) -> list[dict]:
                 "apparent_diameter_px": m.apparent_diameter_px,
                 "sf_lateral_mm_per_px": m.sf_lateral_mm_per_px,
                 "sf_vertical_mm_per_px": m.sf_vertical_mm_per_px,
-                "peak_dn": float(sensor.mean_dn(plateau, scene.camera.exposure_s)),
+                "binarised_diameter_px": b.binarised_diameter_px,
+                "peak_dn": b.peak_dn,
+                "saturated": b.saturated,
                 "resolution_mm": sf
                 * (DIC_SCATTER_PX if mk.kind == "printed" else centroid_scatter_px(m.blur_px)),
             }

@@ -17,11 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.optics.layout import scene_layout
+from twin.plan.brightness import MIN_PEAK_DN
 from twin.plan.planner import F_NUMBERS, Plan, plan
 from twin.scene.models import Scene
-
-#: Dimmest plateau that binarised tracking at θ = 10 DN still reads robustly.
-MIN_PEAK_DN = 30.0
 
 
 def with_plan(scene: Scene, p: Plan) -> Scene:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.scene.models import Scene
+from twin.scene.models import Scene, saturation_level_dn
 
 
 @dataclass(frozen=True)
@@ -14,8 +14,9 @@ class SensorResponse:
     """How a pixel turns scene radiance into a digital number.
 
     mean e⁻ = radiance · electrons_per_radiance_s · exposure; then Poisson shot noise,
-    Gaussian read noise, clipping at the full well, gain = (2^bits − 1) / full well DN/e⁻,
-    the dark (black) level, rounding and saturation.
+    Gaussian read noise, clipping at the full well, the conversion gain (default
+    (2^bits − 1) / full well DN/e⁻), the dark (black) level, rounding and clipping at the
+    full scale. :attr:`saturation_dn` is where the pixel stops responding.
     """
 
     electrons_per_radiance_s: float
@@ -23,13 +24,16 @@ class SensorResponse:
     read_noise_e: float
     dark_level_dn: float
     bits: int = 8
+    gain: float | None = None  # DN/e⁻; None: the full well spans the full scale
 
     @classmethod
     def from_scene(cls, scene: Scene) -> SensorResponse:
         """The scene's sensor behind its lens: image irradiance ∝ radiance / F²."""
         s = scene.sensor
         per_s = s.electrons_per_radiance_s / scene.lens.f_number**2
-        return cls(per_s, s.full_well_e, s.read_noise_e, s.dark_level_dn, s.bit_depth)
+        return cls(
+            per_s, s.full_well_e, s.read_noise_e, s.dark_level_dn, s.bit_depth, s.gain_dn_per_e
+        )
 
     @property
     def max_dn(self) -> int:
@@ -37,12 +41,21 @@ class SensorResponse:
 
     @property
     def gain_dn_per_e(self) -> float:
-        return self.max_dn / self.full_well_e
+        return self.gain or self.max_dn / self.full_well_e
+
+    @property
+    def saturation_dn(self) -> int:
+        """The level where the pixel stops responding (full well or full scale, whichever
+        comes first; :func:`twin.scene.models.saturation_level_dn`)."""
+        return saturation_level_dn(
+            self.full_well_e, self.gain_dn_per_e, self.dark_level_dn, self.bits
+        )
 
     def mean_dn(self, radiance: np.ndarray, exposure_s: float) -> np.ndarray:
-        """Noise-free expected value in DN (before rounding), for calibration and checks."""
+        """Noise-free expected value in DN (before rounding), for calibration and checks;
+        at most :attr:`saturation_dn`."""
         e = np.minimum(radiance * self.electrons_per_radiance_s * exposure_s, self.full_well_e)
-        return np.minimum(e * self.gain_dn_per_e + self.dark_level_dn, self.max_dn)
+        return np.minimum(e * self.gain_dn_per_e + self.dark_level_dn, self.saturation_dn)
 
     @property
     def dtype(self) -> type:
@@ -58,7 +71,7 @@ class SensorResponse:
         e = lam + np.sqrt(lam + np.float32(self.read_noise_e**2)) * z
         np.minimum(e, np.float32(self.full_well_e), out=e)  # read noise may go below 0 e⁻
         dn = np.rint(e * np.float32(self.gain_dn_per_e) + np.float32(self.dark_level_dn))
-        return np.clip(dn, 0, self.max_dn).astype(self.dtype)
+        return np.clip(dn, 0, self.saturation_dn).astype(self.dtype)
 
     def level_distribution(self, mean_e: float) -> np.ndarray:
         """Probability of each DN for a pixel with ``mean_e`` expected electrons (exact:

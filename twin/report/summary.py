@@ -67,7 +67,10 @@ class RunSummary:
         "bias_mm",
         "noise_mm",
         "rmse_px",
+        "frames",
         "flagged",
+        "role",
+        "reason",
     )
     #: The per-mode fields ``summary.json`` keeps.
     MODE_FIELDS = (

@@ -112,6 +112,32 @@ class Roi(_Model):
     )
 
 
+def saturation_level_dn(
+    full_well_e: float, gain_dn_per_e: float, dark_level_dn: float, bits: int
+) -> int:
+    """The highest level a pixel reaches: the full well's read-out (rounded, black level
+    included) or the full scale 2^bits − 1, whichever is lower.
+
+    Parameters
+    ----------
+    full_well_e : float
+        Full-well capacity, e⁻.
+    gain_dn_per_e : float
+        Conversion gain.
+    dark_level_dn : float
+        Black level.
+    bits : int
+        Bits per pixel.
+
+    Returns
+    -------
+    int
+        The saturation level in DN: a pixel at or above it carries no information.
+    """
+    full_scale = 2**bits - 1
+    return int(min(np.rint(full_well_e * gain_dn_per_e + dark_level_dn), full_scale))
+
+
 class Sensor(_Model):
     """Image sensor: geometry and the 8-bit read-out."""
 
@@ -127,6 +153,12 @@ class Sensor(_Model):
     )
     dark_level_dn: Annotated[float, Field(ge=0.0)] = Field(
         default=2.0, description="Black level added to every pixel, DN."
+    )
+    gain_dn_per_e: PositiveFloat | None = Field(
+        default=None,
+        description="Conversion gain, DN per e⁻; default: the full well spans the full scale "
+        "(2^bits − 1) / full_well_e. A higher gain saturates at full scale before the full "
+        "well, a lower one at the full well below full scale.",
     )
     electrons_per_radiance_s: PositiveFloat = Field(
         default=1.239e10,
@@ -147,6 +179,25 @@ class Sensor(_Model):
                         f"{self.resolution_px[k]} px sensor"
                     )
         return self
+
+    @property
+    def max_dn(self) -> int:
+        """Full scale of the read-out, 2^bits − 1."""
+        return 2**self.bit_depth - 1
+
+    @property
+    def conversion_gain_dn_per_e(self) -> float:
+        """DN per photo-electron (the default spans the full well over the full scale)."""
+        return self.gain_dn_per_e or self.max_dn / self.full_well_e
+
+    @property
+    def saturation_dn(self) -> int:
+        """The level where a pixel stops responding: the full well's level or the full
+        scale, whichever comes first. The one definition of "saturated" the sensor model,
+        the planner, the renderer's note and the tracker share."""
+        return saturation_level_dn(
+            self.full_well_e, self.conversion_gain_dn_per_e, self.dark_level_dn, self.bit_depth
+        )
 
     @property
     def roi_box(self) -> tuple[int, int, int, int]:

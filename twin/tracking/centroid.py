@@ -115,3 +115,14 @@ def quality_flags(
 def flag_names(flags: int) -> str:
     """'lost|saturated' etc. for a flag value ('' when good)."""
     return "|".join(name for bit, name in FLAG_NAMES.items() if flags & bit)
+
+
+def flag_summary(flags: np.ndarray) -> str:
+    """How many of the samples each flag hit, worst first: "saturated in 2,400 of 2,400
+    frames, at_roi_edge in 12 of 2,400 frames" ('' when no sample is flagged)."""
+    flags = np.asarray(flags).ravel()
+    n = flags.size
+    counts = [(int((flags & bit != 0).sum()), name) for bit, name in FLAG_NAMES.items()]
+    return ", ".join(
+        f"{name} in {c:,} of {n:,} frames" for c, name in sorted(counts, reverse=True) if c
+    )

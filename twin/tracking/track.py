@@ -126,6 +126,7 @@ def track(
     threshold_dn: float = 10.0,
     method: str = "binary",
     chunk: int = 128,
+    saturation_dn: int | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> Tracks:
     """Binarised-moment [Eqs. (3.7)–(3.11)] or intensity-weighted centroids in every ROI.
@@ -142,6 +143,9 @@ def track(
         Binarised moments [Eqs. (3.8)–(3.11)] or grey-value-weighted centroid above θ.
     chunk : int
         Frames processed together.
+    saturation_dn : int, optional
+        Level at which a pixel is saturated (``Sensor.saturation_dn`` of the scene that
+        made the frames); default the full scale of the frames' type (255 or 65535).
     progress : callable, optional
         Called with the number of frames finished in each chunk.
 
@@ -163,7 +167,8 @@ def track(
     for buf in _chunks(frames, chunk):
         _check_fit(buf, rois, seen)
         imgs = [f for _, f in buf]
-        sat = 255 if imgs[0].dtype == np.uint8 else 65535
+        full_scale = 255 if imgs[0].dtype == np.uint8 else 65535
+        sat = full_scale if saturation_dn is None else min(int(saturation_dn), full_scale)
         res = _fast_moments(imgs, roi_table, threshold_dn, sat) if method == "binary" else None
         if res is None:
             res = _numpy_moments(imgs, rois, groups, threshold_dn, method, sat)
@@ -204,4 +209,11 @@ def track_scene_frames(
         from twin.tracking.dic import track_dic
 
         return track_dic(frames, rois)
-    return track(frames, rois, threshold_dn=threshold_dn, method=method, progress=progress)
+    return track(
+        frames,
+        rois,
+        threshold_dn=threshold_dn,
+        method=method,
+        saturation_dn=scene.sensor.saturation_dn,
+        progress=progress,
+    )

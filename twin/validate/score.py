@@ -8,6 +8,7 @@ import numpy as np
 
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
+from twin.tracking.centroid import flag_summary
 from twin.tracking.tracks import AXES, Tracks
 
 
@@ -28,7 +29,10 @@ class AxisScore:
     """Tracked against true displacement of one marker axis.
 
     The error figures are ``None`` when no frame has a valid sample (``frames == 0``):
-    there is no number without data.
+    there is no number without data; ``reason`` then says why ("saturated in 2,400 of
+    2,400 frames"). A fiducial whose motion is subtracted from the others [Eq. (4.1)] is
+    the reference: its error figures are ``None`` too (they would be 0 by construction)
+    and ``role`` is ``"reference"``.
     """
 
     marker: int
@@ -41,13 +45,27 @@ class AxisScore:
     noise_mm: float | None
     true_peak_mm: float | None
     rmse_px: float | None
+    reason: str | None = None
+    role: str = "measured"
+
+    @property
+    def measured(self) -> bool:
+        """Whether the axis has error figures."""
+        return self.rmse_mm is not None
 
     def to_dict(self) -> dict:
         """Plain mapping for JSON."""
         return asdict(self)
 
 
-def score_tracks(tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene) -> list[AxisScore]:
+def score_tracks(
+    tracks: Tracks,
+    d_m: np.ndarray,
+    gt: GroundTruth,
+    scene: Scene,
+    *,
+    reference: int | None = None,
+) -> list[AxisScore]:
     """Per marker and axis: RMSE, max |error|, bias (mean error) and noise (std).
 
     Parameters
@@ -60,6 +78,8 @@ def score_tracks(tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene)
         The record that produced the frames.
     scene : Scene
         For the exposure (truth at mid-exposure) and the image scale (errors in px).
+    reference : int, optional
+        The fiducial whose image motion was subtracted [Eq. (4.1)]: scored as the reference.
 
     Returns
     -------
@@ -82,8 +102,12 @@ def score_tracks(tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene)
         for a, axis in enumerate(AXES):
             err = d_m[:, j, a] - truth[:, g, a]
             good = np.isfinite(err)
+            if mid == reference:
+                rows.append(_reference_axis(int(mid), axis, len(err)))
+                continue
             e = err[good] * 1e3
             rmse = float(np.sqrt(np.mean(e**2))) if e.size else None
+            why = None if e.size else "no valid sample: " + flag_summary(tracks.flags[:, j])
             rows.append(
                 AxisScore(
                     marker=int(mid),
@@ -96,6 +120,37 @@ def score_tracks(tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene)
                     noise_mm=float(e.std()) if e.size else None,
                     true_peak_mm=float(np.abs(truth[:, g, a]).max() * 1e3) if e.size else None,
                     rmse_px=rmse * 1e-3 * float(px_per_m[j, a]) if e.size else None,
+                    reason=why,
                 )
             )
     return rows
+
+
+def _reference_axis(marker: int, axis: str, frames: int) -> AxisScore:
+    return AxisScore(
+        marker=marker,
+        axis=axis,
+        frames=frames,
+        flagged=0,
+        rmse_mm=None,
+        max_error_mm=None,
+        bias_mm=None,
+        noise_mm=None,
+        true_peak_mm=None,
+        rmse_px=None,
+        reason="reference: its image motion is subtracted from every marker [Eq. (4.1)]",
+        role="reference",
+    )
+
+
+def unscored_problems(scores: list[AxisScore]) -> list[str]:
+    """One sentence per marker with a measured axis left without data (the reason
+    included): what ``summary.json``'s ``problems`` lists instead of an RMSE."""
+    by_marker: dict[int, list[AxisScore]] = {}
+    for s in scores:
+        if s.role == "measured" and not s.measured:
+            by_marker.setdefault(s.marker, []).append(s)
+    return [
+        f"marker {mid} {' and '.join(s.axis for s in rows)}: {rows[0].reason}; no score"
+        for mid, rows in by_marker.items()
+    ]

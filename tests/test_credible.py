@@ -1,0 +1,101 @@
+"""Credible modes: the OMA criteria against a record whose modes are known.
+
+The record (twin.validate.oma): three modes (9.8, 15.6, 31.0 Hz), 18 channels, white
+noise three times the modal signal's spread, 10 s at 240 Hz; ten seeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twin.analysis.identify import identify_modes
+from twin.analysis.ssi import leading_singular, modal_phase_collinearity
+from twin.validate.oma import ambient_record, score_identification
+
+SEEDS = range(10)
+
+
+def _identify(seed: int):
+    rec = ambient_record(seed)
+    chans = [(i, "vertical") for i in range(rec.y.shape[1])]
+    found = identify_modes(rec.y, chans, rec.fs_hz)
+    return rec, found
+
+
+def _shape(mode, n):
+    return np.array([mode.shape[str(i)]["vertical"] for i in range(n)])
+
+
+@pytest.fixture(scope="module")
+def low_snr_runs():
+    return [_identify(seed) for seed in SEEDS]
+
+
+def test_credible_modes_at_low_snr(low_snr_runs):
+    found = spurious = spurious_all = 0
+    for rec, ident in low_snr_runs:
+        n = rec.y.shape[1]
+        cred = ident.credible
+        score = score_identification(
+            [m.frequency_hz for m in cred], [_shape(m, n) for m in cred], rec
+        )
+        every = score_identification(
+            [m.frequency_hz for m in ident.modes], [_shape(m, n) for m in ident.modes], rec
+        )
+        found += score.found
+        spurious += score.spurious
+        spurious_all += every.spurious
+        assert all(m.reason for m in ident.modes)
+    assert found >= 27  # of 30
+    assert spurious / len(SEEDS) <= 1.0
+    # the criteria do the work: without them there are many more spurious modes
+    assert spurious_all > 3 * max(spurious, 1)
+
+
+def test_found_modes_carry_uncertainty(low_snr_runs):
+    _, ident = low_snr_runs[0]
+    for m in ident.credible:
+        assert m.frequency_std_hz is not None and 0 <= m.frequency_std_hz < 0.01 * m.frequency_hz
+        assert 0.8 <= m.mpc <= 1.0
+        assert 0 < m.damping_ratio <= 0.1
+
+
+def test_exact_singular_vectors_match_a_full_svd():
+    from scipy.linalg import subspace_angles
+
+    from twin.analysis.ssi import block_toeplitz
+
+    rec = ambient_record(0)
+    t = block_toeplitz(rec.y / rec.y.std(axis=0), 40)
+    u, s, _ = np.linalg.svd(t)
+    uk, sk = leading_singular(t, 60)
+    assert np.allclose(sk, s[:60], rtol=1e-4)
+    for order in (10, 40, 60):
+        assert np.degrees(subspace_angles(u[:, :order], uk[:, :order]).max()) < 0.1
+
+
+def test_modal_phase_collinearity_of_known_shapes():
+    real = np.array([1.0, -0.5, 0.25, 0.8])
+    assert modal_phase_collinearity(real * np.exp(0.7j)) == pytest.approx((1.0, 0.0), abs=1e-9)
+    # components in quadrature of equal size: no collinearity, 45° mean deviation
+    quad = np.array([1.0, 1j, -1.0, -1j])
+    mpc, mpd = modal_phase_collinearity(quad)
+    assert mpc == pytest.approx(0.0, abs=1e-12)
+    assert mpd == pytest.approx(45.0, abs=1e-9)
+
+
+def test_harmonics_of_a_stronger_mode_are_artefacts():
+    from twin.analysis.credible import assess_modes
+    from twin.analysis.ssi import Mode
+
+    def mode(f):
+        return Mode(f, 0.01, np.ones(3), 28, 0.001 * f, 0.001, 0.99, 2.0, 30)
+
+    modes = [mode(9.8), mode(19.62), mode(29.4), mode(47.05)]
+    verdicts = assess_modes(modes, 240.0, [10.0, 1.0, 0.5, 0.3])
+    assert [v.credible for v in verdicts] == [True, False, False, True]
+    assert "2× the stronger 9.80 Hz" in verdicts[1].reason
+    assert verdicts[2].artefact
+    # a frame-rate sub-multiple (240 fps / 4 = 60 Hz)
+    assert assess_modes([mode(60.2)], 240.0, [1.0])[0].artefact

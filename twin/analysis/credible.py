@@ -1,0 +1,144 @@
+"""Which identified modes a user can believe: the criteria of automated OMA.
+
+A cluster of stable SSI poles is a *credible* mode when
+
+- its damping ratio is physical for a bridge (0 < ζ ≤ ``max_damping``): noise poles and
+  the tails of the spectrum come out with ζ of 0.1–0.5;
+- its shape is a normal mode: modal phase collinearity MPC ≥ ``min_mpc`` (a structural
+  mode with proportional damping has every component in phase or in anti-phase, noise
+  poles are complex, MPC 0–0.7);
+- enough model orders found it: at least ``min_order_fraction`` of the orders tried (a
+  physical mode appears from some order on and stays; a noise pole comes and goes);
+- its frequency is consistent across those orders (spread ≤ ``max_frequency_spread``);
+- it is not a measurement artefact: an integer multiple (2×–6×) of a stronger mode's
+  frequency — the harmonics that pixel locking of a moving binarised edge adds to a
+  large vibration — or a sub-multiple of the frame rate.
+
+The limits were set on a synthetic 18-channel ambient record with three known modes and
+noise three times their amplitude (tests/test_credible.py, 10 seeds): there every true
+mode passes (28 of 30 found within 3 % and MAC ≥ 0.9) and at most one spurious mode per
+run does (0 measured).
+
+References
+----------
+.. [1] E. Reynders, J. Houbrechts and G. De Roeck, "Fully automated (operational) modal
+   analysis", Mech. Syst. Signal Process. 29, 228–250, 2012.
+.. [2] R. S. Pappa, K. B. Elliott and A. Schenk, J. Guid. Control Dyn. 16(5), 852–858, 1993.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from twin.analysis.ssi import Mode
+
+
+@dataclass(frozen=True)
+class CredibilityLimits:
+    """The thresholds of :func:`assess_modes`."""
+
+    max_damping: float = 0.10
+    min_mpc: float = 0.8
+    min_order_fraction: float = 0.3
+    max_frequency_spread: float = 0.01
+    #: Relative tolerance of a harmonic or frame-rate coincidence.
+    harmonic_tolerance: float = 0.01
+    max_harmonic: int = 6
+    #: A harmonic must be weaker than its fundamental by this factor (spectral amplitude).
+    harmonic_weaker: float = 0.7
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether one mode is credible, and why (or why not)."""
+
+    credible: bool
+    reason: str
+    artefact: bool = False
+
+
+def _harmonic_of(
+    i: int, modes: list[Mode], strength: list[float], limits: CredibilityLimits
+) -> Mode | None:
+    """The stronger mode of which mode i is an integer multiple, if any."""
+    f = modes[i].frequency_hz
+    for j, base in enumerate(modes):
+        if j == i or base.frequency_hz >= f or strength[i] >= limits.harmonic_weaker * strength[j]:
+            continue
+        k = round(f / base.frequency_hz)
+        if 2 <= k <= limits.max_harmonic and abs(f / (k * base.frequency_hz) - 1) <= (
+            limits.harmonic_tolerance
+        ):
+            return base
+    return None
+
+
+def assess_modes(
+    modes: list[Mode],
+    fs_hz: float,
+    strength: list[float],
+    limits: CredibilityLimits | None = None,
+) -> list[Verdict]:
+    """The credibility of each SSI mode.
+
+    Parameters
+    ----------
+    modes : list of Mode
+        Clusters from :func:`twin.analysis.ssi.cluster_modes`.
+    fs_hz : float
+        Frame (sample) rate, for frame-rate artefacts.
+    strength : list of float
+        A measure of each mode's size in the record (the mean amplitude spectrum of the
+        channels at its frequency), to tell a harmonic from its fundamental.
+    limits : CredibilityLimits, optional
+        The thresholds (defaults above).
+
+    Returns
+    -------
+    list of Verdict
+        One per mode: ``credible`` and a ``reason`` in words; ``artefact`` for harmonics
+        and frame-rate coincidences.
+    """
+    lim = limits or CredibilityLimits()
+    return [_verdict(i, modes, fs_hz, strength, lim) for i in range(len(modes))]
+
+
+def _verdict(
+    i: int, modes: list[Mode], fs_hz: float, strength: list[float], lim: CredibilityLimits
+) -> Verdict:
+    """The first criterion mode i fails, or why it is credible."""
+    m = modes[i]
+    base = _harmonic_of(i, modes, strength, lim)
+    if base is not None:
+        k = round(m.frequency_hz / base.frequency_hz)
+        return Verdict(
+            False,
+            f"measurement artefact: {k}× the stronger {base.frequency_hz:.2f} Hz mode "
+            "(harmonic of the tracking, e.g. pixel locking)",
+            artefact=True,
+        )
+    sub = next(
+        (k for k in range(2, 9) if abs(m.frequency_hz / (fs_hz / k) - 1) <= lim.harmonic_tolerance),
+        None,
+    )
+    if sub is not None:
+        return Verdict(
+            False, f"measurement artefact: the frame rate / {sub} ({fs_hz / sub:.2f} Hz)", True
+        )
+    fraction = m.poles / m.orders if m.orders else 0.0
+    spread = m.frequency_std_hz / m.frequency_hz if m.frequency_hz > 0 else float("inf")
+    if not 0 < m.damping_ratio <= lim.max_damping:
+        return Verdict(False, f"damping ζ = {m.damping_ratio:.3f} beyond {lim.max_damping:g}")
+    if not m.mpc >= lim.min_mpc:
+        return Verdict(False, f"complex shape: MPC {m.mpc:.2f} below {lim.min_mpc:g}")
+    if fraction < lim.min_order_fraction:
+        return Verdict(
+            False,
+            f"found at {m.poles} of {m.orders} model orders (below {lim.min_order_fraction:.0%})",
+        )
+    if spread > lim.max_frequency_spread:
+        return Verdict(False, f"frequency scatters by {spread:.1%} across the model orders")
+    return Verdict(
+        True,
+        f"stable at {m.poles} of {m.orders} orders, ζ = {m.damping_ratio:.3f}, MPC {m.mpc:.2f}",
+    )
