@@ -60,17 +60,27 @@ class Verdict:
 def _harmonic_of(
     i: int, modes: list[Mode], strength: list[float], limits: CredibilityLimits
 ) -> Mode | None:
-    """The stronger mode of which mode i is an integer multiple, if any."""
-    f = modes[i].frequency_hz
+    """The stronger mode of which mode i is an integer multiple, if any.
+
+    A distortion product lies at k·f₀ exactly, so the test allows three times the two
+    clusters' frequency spreads (at least 0.2 %, at most ``harmonic_tolerance``): a
+    physical mode 1 % from a multiple, identified to 0.02 %, is not taken for one.
+    """
+    m = modes[i]
+    f = m.frequency_hz
     for j, base in enumerate(modes):
         if j == i or base.frequency_hz >= f or strength[i] >= limits.harmonic_weaker * strength[j]:
             continue
         k = round(f / base.frequency_hz)
-        if 2 <= k <= limits.max_harmonic and abs(f / (k * base.frequency_hz) - 1) <= (
-            limits.harmonic_tolerance
-        ):
+        spread = _spread(m) + k * _spread(base)
+        tol = min(limits.harmonic_tolerance * f, max(3 * spread, 0.002 * f))
+        if 2 <= k <= limits.max_harmonic and abs(f - k * base.frequency_hz) <= tol:
             return base
     return None
+
+
+def _spread(m: Mode) -> float:
+    return m.frequency_std_hz if m.frequency_std_hz == m.frequency_std_hz else 0.0
 
 
 def assess_modes(

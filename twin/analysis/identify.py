@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.analysis.credible import assess_modes
-from twin.analysis.ssi import Pole, ssi_cov
+from twin.analysis.ssi import Mode, Pole, modal_phase_collinearity, ssi_cov
 from twin.errors import TwinError
 from twin.scene.models import Scene
 
@@ -148,6 +148,10 @@ def identify_modes(
     y, keep = _fill_gaps(np.asarray(data, float)[round(start_s * fs_hz) :])
     scale = y.std(axis=0)
     modes, poles = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
+    # phase collinearity of the shape in the channels' own units: scaled to unit spread, a
+    # channel of pure noise (the lateral axis of a vertical mode) would weigh as much as
+    # the moving ones
+    modes = [_physical_mpc(m, scale) for m in modes]
     verdicts = assess_modes(modes, fs_hz, _strength(y / scale, fs_hz, modes))
     chans = [channels[j] for j in keep]
     out = []
@@ -175,6 +179,13 @@ def identify_modes(
             )
         )
     return Identification(out, poles)
+
+
+def _physical_mpc(mode: Mode, scale: np.ndarray) -> Mode:
+    if mode.complex_shape is None:
+        return mode
+    mpc, mpd = modal_phase_collinearity(mode.complex_shape * scale)
+    return replace(mode, mpc=mpc, mpd_deg=mpd)
 
 
 def _strength(y: np.ndarray, fs_hz: float, modes: list) -> list[float]:
@@ -278,25 +289,79 @@ def significant_torsion(
     return twist, names
 
 
+#: Seconds after the tap before the free decay is analysed (the forced part is left out).
+TAP_SETTLE_S = 0.05
+
+
+def analysis_start_s(scene: Scene | None) -> float:
+    """Where the analysed record starts: just after the tap of a tap test, else 0."""
+    load = scene.load if scene is not None else None
+    return (load.tap_time_s + TAP_SETTLE_S) if load and load.kind == "tap" else 0.0
+
+
+def moving_channels(
+    data: np.ndarray, channels: list[tuple[int, str]], scene: Scene
+) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """The channels of the scene's moving markers (fiducials, fixed by definition, out)."""
+    fixed = {m.id for m in scene.markers if m.fiducial}
+    keep = [j for j, c in enumerate(channels) if c[0] not in fixed]
+    return np.asarray(data)[:, keep], [channels[j] for j in keep]
+
+
+def _new_modes(
+    extra: list[IdentifiedMode], modes: list[IdentifiedMode], tolerance: float = 0.01
+) -> list[IdentifiedMode]:
+    """The modes of ``extra`` (the twist channels') that none of ``modes`` (the marker
+    channels') already holds: the same physical mode seen in both keeps one entry."""
+    return [
+        e
+        for e in extra
+        if not any(
+            abs(e.frequency_hz / m.frequency_hz - 1) <= tolerance and m.credible >= e.credible
+            for m in modes
+        )
+    ]
+
+
 def analyse_tracks(
     data: np.ndarray,
     channels: list[tuple[int, str]],
     fs_hz: float,
     *,
     scene: Scene | None = None,
-    start_s: float = 0.0,
+    start_s: float | None = None,
     block_rows: int = 40,
     max_order: int = 60,
 ) -> tuple[Identification, int]:
-    """Modes of a tracks table; with its scene, compared with the FE model and joined by
-    the torsion modes of a dual-side layout's twist channels.
+    """Modes of a tracks table; with its scene, from the moving markers only (fiducials
+    out), compared with the FE model and joined by the torsion modes of a dual-side
+    layout's twist channels. The one analysis ``twin run`` and ``twin analyze`` share.
+
+    Parameters
+    ----------
+    data : (samples, channels) ndarray
+        Displacements.
+    channels : list of (int, str)
+        Marker id and axis of each column.
+    fs_hz : float
+        Frame rate.
+    scene : Scene, optional
+        The scene of the tracks.
+    start_s : float, optional
+        Seconds skipped; default just after the scene's tap (:func:`analysis_start_s`).
+    block_rows, max_order : int
+        SSI-cov settings.
 
     Returns
     -------
     Identification, int
-        The modes (sorted by frequency) with the stabilisation diagram of the marker
-        channels, and the number of torsion channels analysed.
+        Every mode (sorted by frequency, each ``credible`` or not) with the stabilisation
+        diagram of the marker channels, and the number of torsion channels analysed.
     """
+    if start_s is None:
+        start_s = analysis_start_s(scene)
+    if scene is not None:
+        data, channels = moving_channels(data, channels, scene)
     opts = {"start_s": start_s, "block_rows": block_rows, "max_order": max_order}
     found = identify_modes(data, channels, fs_hz, **opts)
     if scene is None:
@@ -305,5 +370,5 @@ def analyse_tracks(
     twist, names = significant_torsion(data, channels, scene)
     if names:
         tor = identify_modes(twist, names, fs_hz, **opts).modes
-        modes += [replace(m, direction="torsion") for m in tor]
+        modes += [replace(m, direction="torsion") for m in _new_modes(tor, modes)]
     return Identification(sorted(modes, key=lambda m: m.frequency_hz), found.poles), len(names)

@@ -49,6 +49,7 @@ class Mode:
     mpc: float = float("nan")
     mpd_deg: float = float("nan")
     orders: int = 0
+    complex_shape: np.ndarray | None = None  # the phase-aligned mean, before taking Re
 
 
 def modal_phase_collinearity(shape: np.ndarray) -> tuple[float, float]:
@@ -379,6 +380,7 @@ def _summarise(group: list[Pole], orders: int) -> Mode:
         mpc=mpc,
         mpd_deg=mpd,
         orders=orders,
+        complex_shape=shape,
     )
 
 

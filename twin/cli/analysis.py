@@ -19,7 +19,13 @@ if TYPE_CHECKING:
 def analyze_command(
     tracks: Annotated[Path, typer.Argument(help="Tracks table (CSV or Parquet) from twin track.")],
     fs_hz: Annotated[float, typer.Option("--fs", help="Sample (frame) rate, Hz.")],
-    start: Annotated[float, typer.Option("--start", help="Skip this many seconds first.")] = 0.0,
+    start: Annotated[
+        float | None,
+        typer.Option(
+            "--start",
+            help="Skip this many seconds first (default: just after the scene's tap, else 0).",
+        ),
+    ] = None,
     block_rows: Annotated[int, typer.Option("--block-rows", help="SSI block rows.")] = 40,
     max_order: Annotated[int, typer.Option("--max-order", help="Largest model order.")] = 60,
     scene: Annotated[
@@ -37,7 +43,7 @@ def analyze_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ) -> None:
     """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles)."""
-    from twin.analysis.identify import analyse_tracks, read_tracks
+    from twin.analysis.identify import analyse_tracks, analysis_start_s, read_tracks
 
     require(fs_hz > 0, "--fs", f"must be > 0 (got {fs_hz:g})")
     require(block_rows >= 2, "--block-rows", f"must be >= 2 (got {block_rows})")
@@ -54,11 +60,14 @@ def analyze_command(
     if n_torsion and not as_json:
         console.print(f"{n_torsion} torsion channels from the two sides")
     if plots is not None:
-        _write_plots(plots, data, chans, fs_hz, start, found, sc, quiet=as_json)
+        begin = analysis_start_s(sc) if start is None else start
+        _write_plots(plots, data, chans, fs_hz, begin, found, sc, quiet=as_json)
     if as_json:
         print_json([m.to_dict() for m in found.modes])
         return
-    _print_modes(found.modes, f"{tracks}: {len(chans)} channels ({unit}), SSI-cov")
+    _print_modes(found.credible, f"{tracks}: {len(chans)} channels ({unit}), SSI-cov: identified")
+    if found.other:
+        _print_others(found.other)
 
 
 def _write_plots(
@@ -91,16 +100,34 @@ def _write_plots(
 
 def _print_modes(modes: list[IdentifiedMode], title: str) -> None:
     table = Table(title=title)
-    for col in ("mode", "frequency Hz", "damping", "direction", "stable poles", "FE Hz", "MAC"):
+    cols = ("mode", "frequency Hz", "± Hz", "damping", "MPC", "direction", "stable poles")
+    for col in (*cols, "FE Hz", "MAC"):
         table.add_column(col, justify="right")
     for i, m in enumerate(modes, 1):
         table.add_row(
             str(i),
             f"{m.frequency_hz:.3f}",
+            _num(m.frequency_std_hz, 3),
             f"{m.damping_ratio:.4f}",
+            _num(m.mpc, 2),
             m.direction,
             str(m.stable_poles),
-            f"{m.fe_frequency_hz:.3f}" if m.fe_frequency_hz is not None else "-",
-            f"{m.mac:.3f}" if m.mac is not None else "-",
+            _num(m.fe_frequency_hz, 3),
+            _num(m.mac, 3),
         )
     console.print(table)
+    if not modes:
+        console.print("no credible mode")
+
+
+def _print_others(modes: list[IdentifiedMode]) -> None:
+    table = Table(title="other poles (not credible)")
+    for col in ("frequency Hz", "damping", "direction", "why not"):
+        table.add_column(col, justify="right" if col != "why not" else "left")
+    for m in modes:
+        table.add_row(f"{m.frequency_hz:.3f}", f"{m.damping_ratio:.4f}", m.direction, m.reason)
+    console.print(table)
+
+
+def _num(value: float | None, places: int) -> str:
+    return "-" if value is None else f"{value:.{places}f}"

@@ -87,12 +87,7 @@ def run_command(
             summary = run_scene(
                 sc, out, params, sample_every=sample_every, progress=progress, force=force
             )
-        worst = summary.worst_rmse_mm()
-        worst_text = f"{worst:.4f} mm" if worst is not None else "none (no valid sample)"
-        console.print(
-            f"{summary.frames} frames; worst marker RMSE {worst_text}; "
-            f"{len(summary.modes)} modes identified; report: {out / 'report.html'}"
-        )
+        console.print(f"{summary.verdict()}; report: {out / 'report.html'}", soft_wrap=True)
         return
     layout = scene_layout(sc)
     if as_json:

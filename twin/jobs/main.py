@@ -16,7 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.analysis.identify import IdentifiedMode, compare_with_fe, identify_modes
+from twin.analysis.identify import (
+    IdentifiedMode,
+    analyse_tracks,
+    analysis_start_s,
+    moving_channels,
+)
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
 from twin.jobs.folder import claim_folder, finish_folder
@@ -43,8 +48,6 @@ from twin.validate.score import score_tracks, unscored_problems
 Progress = Callable[[str, int, int], None]
 log = logging.getLogger(__name__)
 
-#: Seconds after the tap before the free decay is analysed (the forced part is left out).
-TAP_SETTLE_S = 0.05
 #: FE modes listed in the summary beside the identified ones.
 FE_MODES_LISTED = 10
 
@@ -53,7 +56,7 @@ FE_MODES_LISTED = 10
 class _Analysis:
     """What the analysis stage produced."""
 
-    modes: list[IdentifiedMode]
+    modes: list[IdentifiedMode]  # every cluster, credible or not
     plots: list[Path]
     field_plots: list[Path]
     events: list[dict]
@@ -95,26 +98,30 @@ def _render_and_track(
 
 
 def _channels(scene: Scene, d_m: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
-    """Displacements in mm of every moving (non-fiducial) marker axis, and their names."""
-    moving = [i for i, m in enumerate(scene.markers) if not m.fiducial]
-    chans = [(scene.markers[i].id, ax) for i in moving for ax in AXES]
-    data = np.stack([d_m[:, i, a] for i in moving for a in range(2)], axis=1) * 1e3
-    return data, chans
+    """Displacements in mm of every moving (non-fiducial) marker axis with data (a few
+    lost samples allowed), and their names."""
+    data = d_m.reshape(len(d_m), -1) * 1e3  # (T, markers × 2), marker-major as AXES
+    chans = [(m.id, ax) for m in scene.markers for ax in AXES]
+    data, chans = moving_channels(data, chans, scene)
+    good = [j for j in range(data.shape[1]) if np.isfinite(data[:, j]).mean() > 0.9]
+    return data[:, good], [chans[j] for j in good]
 
 
 def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
-    """SSI-cov modes against the FE model, spectra, stabilisation, field plots."""
+    """SSI-cov modes against the FE model (:func:`analyse_tracks`, as ``twin analyze``),
+    spectra, stabilisation, field plots."""
     from twin.analysis.plots import save_field_plots, save_plots
 
     fs = scene.camera.frame_rate_hz
     data, chans = _channels(scene, d_m)
-    load = scene.load
-    start = (load.tap_time_s + TAP_SETTLE_S) if load and load.kind == "tap" else 0.0
+    if not chans:
+        return _Analysis([], [], [], [], ["no modal analysis: no marker axis has valid samples"])
+    start = analysis_start_s(scene)
     notes: list[str] = []
     error_file = out / "analysis_error.txt"
     try:
-        found = identify_modes(data, chans, fs, start_s=start)
-        modes, poles = compare_with_fe(found.modes, scene), found.poles
+        found, _ = analyse_tracks(data, chans, fs, scene=scene, start_s=start)
+        modes, poles = found.modes, found.poles
         error_file.unlink(missing_ok=True)
     except (TwinError, np.linalg.LinAlgError, ValueError) as exc:
         # an analysis that finds nothing must not lose the run: say why, go on
@@ -151,10 +158,15 @@ def _traffic(scene: Scene, gt: GroundTruth, d_m: np.ndarray, out: Path, step) ->
     return traffic_stage(scene, out, gt.times_s, ids, vertical, progress=step)
 
 
-def _optics(layout: SceneLayout, tracks: Tracks, rois: list[Roi]) -> OpticsSummary:
+def _optics(scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi]) -> OpticsSummary:
+    from twin.plan.brightness import marker_brightness
+
+    bright = marker_brightness(scene, layout=layout)
+
     def measured(j: int) -> float | None:
         col = tracks.diameter_px[:, j]
-        return float(np.nanmedian(col)) if np.isfinite(col).any() else None
+        ok = np.isfinite(col) & (tracks.flags[:, j] == 0)
+        return float(np.median(col[ok])) if ok.any() else None
 
     return OpticsSummary(
         depth_of_field_m=(layout.near_m, layout.far_m),
@@ -167,6 +179,10 @@ def _optics(layout: SceneLayout, tracks: Tracks, rois: list[Roi]) -> OpticsSumma
                 predicted_diameter_px=m.apparent_diameter_px,
                 measured_diameter_px=measured(j),
                 sf_vertical_mm_per_px=m.sf_vertical_mm_per_px,
+                blur_px=m.blur_px,
+                in_depth_of_field=m.in_depth_of_field,
+                binarised_diameter_px=bright[j].binarised_diameter_px,
+                peak_dn=bright[j].peak_dn,
             )
             for j, m in enumerate(layout.markers)
         ],
@@ -244,14 +260,15 @@ def run_scene(
         frames=len(gt.times_s),
         frame_rate_hz=scene.camera.frame_rate_hz,
         markers=scores,
-        modes=analysis.modes,
+        modes=[m for m in analysis.modes if m.credible],
+        other_poles=[m for m in analysis.modes if not m.credible],
         fe_modes=[
             FEMode(float(f), k)
             for f, k in zip(
                 basis.frequencies_hz[:FE_MODES_LISTED], basis.kinds[:FE_MODES_LISTED], strict=False
             )
         ],
-        optics=_optics(layout, tracks, rois),
+        optics=_optics(scene, layout, tracks, rois),
         deflection_events=analysis.events,
         eq_4_1_fiducial=fiducial,
         problems=problems + ([views_note] if views_note else []),

@@ -15,13 +15,23 @@ from twin.validate.score import AxisScore
 
 @dataclass(frozen=True)
 class MarkerOptics:
-    """Predicted against measured image of one marker."""
+    """Predicted against measured image of one marker.
+
+    ``predicted_diameter_px`` is Eq. (3.5)'s: the full support of the blurred disk (its
+    geometric image plus the blur circle). ``binarised_diameter_px`` is what the
+    binarisation at θ should see: the blurred disk's profile cut at θ / peak, smaller by
+    up to the blur circle's width when θ is a large fraction of the peak.
+    """
 
     id: int
     optical_path_m: float
     predicted_diameter_px: float
     measured_diameter_px: float | None
     sf_vertical_mm_per_px: float
+    blur_px: float = float("nan")
+    in_depth_of_field: bool = True
+    binarised_diameter_px: float | None = None
+    peak_dn: float | None = None
 
 
 @dataclass(frozen=True)
@@ -50,13 +60,14 @@ class RunSummary:
     frames: int
     frame_rate_hz: float
     markers: list[AxisScore]
-    modes: list[IdentifiedMode]
+    modes: list[IdentifiedMode]  # the credible ones: "identified"
     fe_modes: list[FEMode]
     optics: OpticsSummary
     deflection_events: list[dict]
     eq_4_1_fiducial: int | None
     problems: list[str] = field(default_factory=list)
     traffic: dict | None = None
+    other_poles: list[IdentifiedMode] = field(default_factory=list)  # not credible, why
 
     #: The per-marker score fields ``summary.json`` keeps.
     SCORE_FIELDS = (
@@ -75,12 +86,55 @@ class RunSummary:
     #: The per-mode fields ``summary.json`` keeps.
     MODE_FIELDS = (
         "frequency_hz",
+        "frequency_std_hz",
         "damping_ratio",
+        "damping_std",
         "direction",
+        "stable_poles",
+        "mpc",
+        "credible",
+        "reason",
         "fe_frequency_hz",
         "fe_kind",
         "mac",
     )
+
+    def worst(self, axis: str | None = None) -> AxisScore | None:
+        """The measured marker axis with the largest RMSE (of ``axis`` only, if given)."""
+        rows = [m for m in self.markers if m.measured and axis in (None, m.axis)]
+        return max(rows, key=lambda m: m.rmse_mm) if rows else None
+
+    def verdict(self) -> str:
+        """One line: what the layout measures, its worst marker, what is unmeasured, and
+        the credible modes."""
+        parts = [f"{self.frames} frames"]
+        reach = []
+        for axis in ("vertical", "lateral"):
+            w = self.worst(axis)
+            if w is not None:
+                reach.append(f"{axis} displacement to ≤ {_length(w.rmse_mm)} RMSE")
+        worst = self.worst()
+        if worst is None:
+            reason = next((m.reason for m in self.markers if m.reason and not m.measured), "")
+            parts.append(f"no displacement measured ({reason})" if reason else "no score")
+        else:
+            optics = {m.id: m for m in self.optics.markers}.get(worst.marker)
+            where = (
+                f", {optics.optical_path_m:.1f} m, blur {optics.blur_px:.0f} px"
+                if optics is not None
+                else ""
+            )
+            parts.append(", ".join(reach) + f"; worst: marker {worst.marker}, {worst.axis}{where}")
+        unmeasured = [m for m in self.markers if m.role == "measured" and not m.measured]
+        if unmeasured and worst is not None:
+            parts.append(f"{len(unmeasured)} marker axes unmeasured (see problems)")
+        freqs = ", ".join(f"{m.frequency_hz:.2f}" for m in self.modes)
+        parts.append(
+            f"{len(self.modes)} credible modes"
+            + (f" ({freqs} Hz)" if freqs else "")
+            + (f", {len(self.other_poles)} other poles" if self.other_poles else "")
+        )
+        return "; ".join(parts)
 
     def worst_rmse_mm(self) -> float | None:
         """The largest RMSE over the marker axes that have one (None when none has)."""
@@ -95,6 +149,7 @@ class RunSummary:
             "frame_rate_hz": self.frame_rate_hz,
             "markers": [{k: getattr(m, k) for k in self.SCORE_FIELDS} for m in self.markers],
             "modes": [{k: getattr(m, k) for k in self.MODE_FIELDS} for m in self.modes],
+            "other_poles": [{k: getattr(m, k) for k in self.MODE_FIELDS} for m in self.other_poles],
             "fe_modes": [asdict(m) for m in self.fe_modes],
             "optics": {
                 "depth_of_field_m": list(self.optics.depth_of_field_m),
@@ -109,3 +164,8 @@ class RunSummary:
         if self.traffic is not None:
             out["traffic"] = self.traffic
         return out
+
+
+def _length(mm: float) -> str:
+    """A length for reading: µm below 0.1 mm, else mm."""
+    return f"{mm * 1e3:.1f} µm" if mm < 0.1 else f"{mm:.3f} mm"
