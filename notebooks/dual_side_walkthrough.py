@@ -8,7 +8,7 @@
 
 # %%
 import json
-import tempfile
+import os
 from pathlib import Path
 
 import cv2
@@ -20,7 +20,8 @@ from twin.scene import load_scene
 
 scene = load_scene("dual_side_truss")
 scene = scene.model_copy(update={"load": scene.load.model_copy(update={"duration_s": 3.0})})
-out = Path(tempfile.mkdtemp(prefix="twin_walkthrough_"))
+# run as a script, the run folder (report.html, plots) is out/notebooks/dual_side_walkthrough/
+out = Path(os.environ.get("TWIN_NOTEBOOK_OUT", "out/notebooks")) / "dual_side_walkthrough"
 summary = run_scene(scene, out, RenderParams(spp=16), sample_every=120)
 print("wrote", sorted(p.name for p in out.iterdir()))
 
@@ -35,18 +36,23 @@ print(frame.shape, frame.dtype, "peak", frame.max(), "background", np.median(fra
 # ## How well the camera measured the truss
 
 # %%
-worst = max(summary.markers, key=lambda m: m.rmse_mm)
+print(summary.verdict())
+worst = summary.worst()
 print(f"worst RMSE {worst.rmse_mm:.4f} mm (marker {worst.marker}, {worst.axis})")
 assert worst.rmse_mm < 0.02
 
 # %% [markdown]
-# ## Modes identified from the tracked markers, beside the FE model
+# ## Credible modes identified from the tracked markers, beside the FE model
+#
+# Only the modes that pass the OMA criteria (damping, phase collinearity, stability over
+# the model orders, no harmonic of a stronger mode) are listed; the rest are
+# `summary.other_poles`, each with its reason.
 
 # %%
 for m in summary.modes:
-    if m.mac and m.mac > 0.9:
-        print(
-            f"{m.frequency_hz:.3f} Hz  ζ={m.damping_ratio:.4f}  "
-            f"FE {m.fe_frequency_hz:.3f} Hz ({m.fe_kind}), MAC {m.mac:.3f}"
-        )
+    fe = f"FE {m.fe_frequency_hz:.3f} Hz ({m.fe_kind})" if m.fe_frequency_hz else "no FE match"
+    mac = f", MAC {m.mac:.3f}" if m.mac is not None else ""
+    print(f"{m.frequency_hz:.3f} Hz  ζ={m.damping_ratio:.4f}  {fe}{mac}")
+for m in summary.other_poles:
+    print(f"not credible: {m.frequency_hz:.3f} Hz — {m.reason}")
 print(json.dumps(summary.optics.depth_of_field_m))

@@ -6,6 +6,9 @@
 # notebook: open it in Jupyter with jupytext, or run it as a script. A test executes it.
 
 # %%
+import os
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -54,6 +57,10 @@ ax.set_xlim(0, w)
 ax.set_ylim(h, 0)
 ax.set_aspect("equal")
 ax.set_title("predicted marker images")
+# run as a script, the figures go to out/notebooks/optics_quickstart/ (TWIN_NOTEBOOK_OUT)
+figures = Path(os.environ.get("TWIN_NOTEBOOK_OUT", "out/notebooks")) / "optics_quickstart"
+figures.mkdir(parents=True, exist_ok=True)
+fig.savefig(figures / "marker_images.png", dpi=100)
 fig
 
 # %% [markdown]

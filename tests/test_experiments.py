@@ -137,8 +137,13 @@ def test_experiment_against_the_thesis(name, tmp_path):
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "notebooks").glob("*.py")), ids=lambda p: p.stem)
-def test_notebook_runs(path):
+def test_notebook_runs(path, tmp_path, monkeypatch):
+    monkeypatch.setenv("TWIN_NOTEBOOK_OUT", str(tmp_path))
     runpy.run_path(str(path), run_name="__main__")
+    if path.stem == "optics_quickstart":
+        assert (tmp_path / "optics_quickstart" / "marker_images.png").stat().st_size > 1000
+    if path.stem == "dual_side_walkthrough":
+        assert (tmp_path / "dual_side_walkthrough" / "report.html").is_file()
 
 
 @pytest.mark.slow

@@ -62,9 +62,11 @@ def _harmonic_of(
 ) -> Mode | None:
     """The stronger mode of which mode i is an integer multiple, if any.
 
-    A distortion product lies at k·f₀ exactly, so the test allows three times the two
-    clusters' frequency spreads (at least 0.2 %, at most ``harmonic_tolerance``): a
-    physical mode 1 % from a multiple, identified to 0.02 %, is not taken for one.
+    A distortion product lies at k·f₀ exactly, so the test allows 0.2 % or three times
+    the spread of k·f₀ (the fundamental's cluster spread times k), whichever is larger, at
+    most ``harmonic_tolerance``: a physical mode 0.4 % from a multiple of a sharply
+    identified mode is not taken for its harmonic (the truss's 47.66 Hz torsion mode beside
+    3 × 15.94 Hz).
     """
     m = modes[i]
     f = m.frequency_hz
@@ -72,8 +74,7 @@ def _harmonic_of(
         if j == i or base.frequency_hz >= f or strength[i] >= limits.harmonic_weaker * strength[j]:
             continue
         k = round(f / base.frequency_hz)
-        spread = _spread(m) + k * _spread(base)
-        tol = min(limits.harmonic_tolerance * f, max(3 * spread, 0.002 * f))
+        tol = min(limits.harmonic_tolerance * f, max(3 * k * _spread(base), 0.002 * f))
         if 2 <= k <= limits.max_harmonic and abs(f - k * base.frequency_hz) <= tol:
             return base
     return None

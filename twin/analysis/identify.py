@@ -267,6 +267,45 @@ def compare_with_fe(modes: list[IdentifiedMode], scene: Scene) -> list[Identifie
     return out
 
 
+def compare_torsion_with_fe(modes: list[IdentifiedMode], scene: Scene) -> list[IdentifiedMode]:
+    """Torsion-channel modes with the FE mode whose twist at the same marker pairs
+    (:func:`torsion_channels` of the FE marker shapes) matches best, and that MAC."""
+    if not modes:
+        return modes
+    from twin.analysis.mac import mac
+    from twin.structure.build import build_model, scene_modes
+    from twin.structure.kinematics import marker_shapes
+
+    model = build_model(scene)
+    basis = scene_modes(scene, model)
+    fe = marker_shapes(model, basis.shapes, scene.markers)[:, 1, :]  # vertical, (markers, k)
+    chans = [(m.id, "vertical") for m in scene.markers]
+    twist, names = torsion_channels(fe.T, chans, scene)  # (modes, pairs)
+    col = {str(r): j for j, (r, _) in enumerate(names)}
+    out = []
+    for entry in modes:
+        keys = [k for k in entry.shape if k in col]
+        measured = np.array([entry.shape[k]["torsion"] for k in keys])
+        cols = [col[k] for k in keys]
+
+        macs = [mac(measured, twist[k, cols]) for k in range(len(basis.kinds))]
+        best = max(
+            range(len(basis.kinds)),
+            key=lambda k, f=entry.frequency_hz, macs=macs: (
+                macs[k] - abs(basis.frequencies_hz[k] / f - 1)
+            ),
+        )
+        out.append(
+            replace(
+                entry,
+                fe_frequency_hz=float(basis.frequencies_hz[best]),
+                fe_kind=basis.kinds[best],
+                mac=float(mac(measured, twist[best, cols])),
+            )
+        )
+    return out
+
+
 #: A twist below this fraction of the vertical motion's spread is measurement noise (a
 #: symmetric tap excites no torsion): no torsion channels are analysed then.
 TWIST_NOISE_FRACTION = 0.05
@@ -370,5 +409,6 @@ def analyse_tracks(
     twist, names = significant_torsion(data, channels, scene)
     if names:
         tor = identify_modes(twist, names, fs_hz, **opts).modes
-        modes += [replace(m, direction="torsion") for m in _new_modes(tor, modes)]
+        new = [replace(m, direction="torsion") for m in _new_modes(tor, modes)]
+        modes += compare_torsion_with_fe(new, scene)
     return Identification(sorted(modes, key=lambda m: m.frequency_hz), found.poles), len(names)

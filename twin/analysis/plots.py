@@ -22,8 +22,10 @@ def save_plots(
     fs_hz: float,
     modes: list[IdentifiedMode],
     poles: list[list[Pole]],
+    scene=None,
 ) -> list[Path]:
-    """Write spectra.png, stabilisation.png and mode_shapes.png into ``out_dir``."""
+    """Write spectra.png, stabilisation.png and mode_shapes.png (the credible modes; per
+    chord along the bridge when the ``scene`` is given) into ``out_dir``."""
     from matplotlib.figure import Figure
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -37,15 +39,12 @@ def save_plots(
         f, a = amplitude_spectrum(data[:, cols], fs_hz, zero_pad=2)
         mean = a.mean(axis=1) if a.ndim == 2 else a
         ax.semilogy(f, mean, lw=0.8)
-        for p in pick_peaks(f, mean, count=5, min_hz=0.5):
-            ax.annotate(
-                f"{p.frequency_hz:.2f} Hz\nζ={p.damping_ratio:.3f}",
-                (p.frequency_hz, p.amplitude),
-                fontsize=7,
-            )
+        _label_peaks(ax, pick_peaks(f, mean, count=5, min_hz=0.5), f[-1])
         ax.set_ylabel(f"{axis} amplitude")
     axes[-1].set_xlabel("frequency (Hz)")
-    axes[0].set_title("mean amplitude spectrum of all markers, with half-power damping")
+    axes[0].set_title(
+        "Amplitude spectrum (mean of the markers), peaks with their half-power damping"
+    )
     files.append(out_dir / "spectra.png")
     save_figure(fig, files[-1])
 
@@ -58,35 +57,74 @@ def save_plots(
         ax.plot([p.frequency_hz for p in un], [p.order for p in un], "x", color="0.7", ms=3)
         ax.plot([p.frequency_hz for p in st], [p.order for p in st], "o", color="C0", ms=3)
     for m in modes:
-        ax.axvline(m.frequency_hz, color="C3", lw=0.6)
+        if m.credible:
+            ax.axvline(m.frequency_hz, color="C3", lw=0.6)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("model order")
-    ax.set_title("SSI-cov stabilisation diagram (o stable, x unstable, | identified)")
+    ax.set_title(
+        "Stabilisation diagram: SSI-cov poles by model order "
+        "(dots stable, crosses not; red lines: credible modes)"
+    )
     files.append(out_dir / "stabilisation.png")
     save_figure(fig, files[-1])
 
-    fig = Figure(figsize=(8, 1.8 * max(1, len(modes))))
-    axes = fig.subplots(len(modes) or 1, 1, squeeze=False)
-    for ax, m in zip(axes[:, 0], modes, strict=False):
-        markers = sorted(m.shape, key=int)
-        for axis, style in (("lateral", "s-"), ("vertical", "o-")):
-            ax.plot(
-                [int(k) for k in markers],
-                [m.shape[k].get(axis, np.nan) for k in markers],
-                style,
-                ms=3,
-                label=axis,
-            )
-        ax.set_ylabel(f"{m.frequency_hz:.2f} Hz")
-        ax.axhline(0, color="0.5", lw=0.5)
-    if modes:
-        axes[0, 0].legend(fontsize=7)
-    else:
-        axes[0, 0].text(0.5, 0.5, "no mode identified", ha="center", transform=axes[0, 0].transAxes)
-    axes[-1, 0].set_xlabel("marker")
+    fig = _mode_shape_figure([m for m in modes if m.credible], scene)
     files.append(out_dir / "mode_shapes.png")
     save_figure(fig, files[-1])
     return files
+
+
+def _mode_shape_figure(modes: list[IdentifiedMode], scene):
+    """One panel per mode: each chord's (side's) lateral and vertical components against
+    the position along the bridge (marker ids when there is no scene)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 1.9 * max(1, len(modes))))
+    axes = fig.subplots(len(modes) or 1, 1, squeeze=False, sharex=True)
+    where = {m.id: (m.side, m.position_m[2]) for m in scene.markers} if scene else {}
+    for ax, m in zip(axes[:, 0], modes, strict=False):
+        groups: dict[str, list[str]] = {}
+        for k in m.shape:
+            groups.setdefault(where.get(int(k), ("all", 0.0))[0], []).append(k)
+        for side, keys in sorted(groups.items()):
+            keys = sorted(keys, key=lambda k: where.get(int(k), ("", int(k)))[1])
+            x = [where[int(k)][1] if where else int(k) for k in keys]
+            for axis, style in (("lateral", "s--"), ("vertical", "o-")):
+                ax.plot(
+                    x,
+                    [m.shape[k].get(axis, np.nan) for k in keys],
+                    style,
+                    ms=3,
+                    label=f"{side} chord, {axis}" if where else axis,
+                )
+        ax.set_ylabel(f"{m.frequency_hz:.2f} Hz", fontsize=8)
+        ax.axhline(0, color="0.5", lw=0.5)
+    if modes:
+        axes[0, 0].legend(fontsize=6, ncol=2, loc="upper right")
+        axes[0, 0].set_title(
+            "Shapes of the credible modes (normalised to a largest component of 1)"
+        )
+    else:
+        axes[0, 0].text(0.5, 0.5, "no credible mode", ha="center", transform=axes[0, 0].transAxes)
+    axes[-1, 0].set_xlabel("position along the bridge z (m)" if where else "marker")
+    return fig
+
+
+def _label_peaks(ax, peaks: list, f_max: float) -> None:
+    """Peak labels stacked upwards where they would overlap their left neighbour."""
+    gap = f_max / 14  # about one label's width
+    last_f, level = -np.inf, 0
+    for p in sorted(peaks, key=lambda p: p.frequency_hz):
+        level = level + 1 if p.frequency_hz - last_f < gap else 0
+        last_f = p.frequency_hz
+        ax.annotate(
+            f"{p.frequency_hz:.2f} Hz\nζ={p.damping_ratio:.3f}",
+            (p.frequency_hz, p.amplitude),
+            xytext=(3, 4 + 22 * level),
+            textcoords="offset points",
+            fontsize=7,
+            arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.5"} if level else None,
+        )
 
 
 def save_field_plots(

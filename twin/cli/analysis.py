@@ -84,7 +84,7 @@ def _write_plots(
     from twin.analysis.plots import save_field_plots, save_plots
 
     written = save_plots(
-        folder, data[round(start * fs_hz) :], chans, fs_hz, found.modes, found.poles
+        folder, data[round(start * fs_hz) :], chans, fs_hz, found.modes, found.poles, scene
     )
     more, events = save_field_plots(folder, data, chans, fs_hz, scene)
     if quiet:

@@ -128,7 +128,7 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
         modes, poles = [], []
         atomic_text(error_file, str(exc))
         notes.append(f"modal analysis failed: {exc}")
-    plots = save_plots(out, data[round(start * fs) :], chans, fs, modes, poles)
+    plots = save_plots(out, data[round(start * fs) :], chans, fs, modes, poles, scene)
     field_plots, events = save_field_plots(out, data, chans, fs, scene)
     return _Analysis(modes, plots, field_plots, events, notes)
 
@@ -247,6 +247,11 @@ def run_scene(
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial)
     plot_tracked_vs_true(out / "score.png", tracks, d_m, gt, scene, scores)
+    worst = max((s for s in scores if s.measured), key=lambda s: s.rmse_mm, default=None)
+    if worst is not None:
+        plot_tracked_vs_true(
+            out / "score_worst.png", tracks, d_m, gt, scene, scores, marker=worst.marker
+        )
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
     step("analysis", 1, 1)
@@ -296,8 +301,15 @@ def _write_outputs(
     error_plot = plot_error_vs_distance(out / "error_vs_distance.png", summary.markers, layout)
     write_report(
         out,
-        data,
-        [*views, out / "score.png", error_plot, *analysis.plots, *analysis.field_plots],
+        summary,
+        [
+            *views,
+            out / "score.png",
+            out / "score_worst.png",
+            error_plot,
+            *analysis.plots,
+            *analysis.field_plots,
+        ],
         sample_frame=out / "frames" / "frame_000000.png",
         rois=rois,
     )

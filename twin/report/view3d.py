@@ -14,6 +14,12 @@ from twin.structure.modes import ModalBasis
 
 
 def _pyvista():
+    import os
+
+    if not os.environ.get("DISPLAY"):
+        # no X server: ask VTK for its EGL window at once instead of trying X first and
+        # printing "bad X server connection" on every run
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     try:
         import pyvista as pv
     except ImportError as exc:  # pragma: no cover - pyvista is a dependency
