@@ -10,9 +10,11 @@ A cluster of stable SSI poles is a *credible* mode when
 - enough model orders found it: at least ``min_order_fraction`` of the orders tried (a
   physical mode appears from some order on and stays; a noise pole comes and goes);
 - its frequency is consistent across those orders (spread ≤ ``max_frequency_spread``);
-- it is not a measurement artefact: an integer multiple (2×–6×) of a stronger mode's
-  frequency — the harmonics that pixel locking of a moving binarised edge adds to a
-  large vibration — or a sub-multiple of the frame rate.
+- it is not a measurement artefact: an integer multiple (2×–5×) of a stronger plausible
+  mode's frequency — the harmonics that pixel locking of a moving binarised edge adds to
+  a large vibration — or a sub-multiple of the frame rate;
+- it is not a split of a better-supported mode within 0.5 % (the same mode's poles
+  divided between two shapes).
 
 The limits were set on a synthetic 18-channel ambient record with three known modes and
 noise three times their amplitude (tests/test_credible.py, 10 seeds): there every true
@@ -43,7 +45,9 @@ class CredibilityLimits:
     max_frequency_spread: float = 0.01
     #: Relative tolerance of a harmonic or frame-rate coincidence.
     harmonic_tolerance: float = 0.01
-    max_harmonic: int = 6
+    max_harmonic: int = 5
+    #: Two plausible clusters closer than this (relative) are one mode split in two.
+    split_tolerance: float = 0.005
     #: A harmonic must be weaker than its fundamental by this factor (spectral amplitude).
     harmonic_weaker: float = 0.7
 
@@ -58,25 +62,41 @@ class Verdict:
 
 
 def _harmonic_of(
-    i: int, modes: list[Mode], strength: list[float], limits: CredibilityLimits
+    i: int, modes: list[Mode], strength: list[float], bases: set[int], lim: CredibilityLimits
 ) -> Mode | None:
-    """The stronger mode of which mode i is an integer multiple, if any.
+    """The stronger, physically plausible mode of which mode i is an integer multiple.
 
     A distortion product lies at k·f₀ exactly, so the test allows 0.2 % or three times
     the spread of k·f₀ (the fundamental's cluster spread times k), whichever is larger, at
     most ``harmonic_tolerance``: a physical mode 0.4 % from a multiple of a sharply
     identified mode is not taken for its harmonic (the truss's 47.66 Hz torsion mode beside
-    3 × 15.94 Hz).
+    3 × 15.94 Hz). Only modes that pass the physical criteria count as fundamentals.
     """
-    m = modes[i]
-    f = m.frequency_hz
-    for j, base in enumerate(modes):
-        if j == i or base.frequency_hz >= f or strength[i] >= limits.harmonic_weaker * strength[j]:
+    f = modes[i].frequency_hz
+    for j in bases:
+        base = modes[j]
+        if j == i or base.frequency_hz >= f or strength[i] >= lim.harmonic_weaker * strength[j]:
             continue
         k = round(f / base.frequency_hz)
-        tol = min(limits.harmonic_tolerance * f, max(3 * k * _spread(base), 0.002 * f))
-        if 2 <= k <= limits.max_harmonic and abs(f - k * base.frequency_hz) <= tol:
+        tol = min(lim.harmonic_tolerance * f, max(3 * k * _spread(base), 0.002 * f))
+        if 2 <= k <= lim.max_harmonic and abs(f - k * base.frequency_hz) <= tol:
             return base
+    return None
+
+
+def _split_of(i: int, modes: list[Mode], bases: set[int], lim: CredibilityLimits) -> Mode | None:
+    """A better-supported plausible mode within ``split_tolerance`` of mode i: two clusters
+    that close are one mode's poles split between two shapes (a weak subset of channels),
+    closer than a 10 s record resolves two modes."""
+    m = modes[i]
+    for j in bases:
+        o = modes[j]
+        if (
+            j != i
+            and o.poles > m.poles
+            and abs(m.frequency_hz / o.frequency_hz - 1) <= lim.split_tolerance
+        ):
+            return o
     return None
 
 
@@ -111,31 +131,53 @@ def assess_modes(
         and frame-rate coincidences.
     """
     lim = limits or CredibilityLimits()
-    return [_verdict(i, modes, fs_hz, strength, lim) for i in range(len(modes))]
+    physical = [_physical(m, lim) for m in modes]
+    bases = {i for i, v in enumerate(physical) if v.credible}
+    out = []
+    for i, m in enumerate(modes):
+        base = _harmonic_of(i, modes, strength, bases, lim)
+        sub = next(
+            (
+                k
+                for k in range(2, 9)
+                if abs(m.frequency_hz / (fs_hz / k) - 1) <= lim.harmonic_tolerance
+            ),
+            None,
+        )
+        split = _split_of(i, modes, bases, lim)
+        if base is not None:
+            k = round(m.frequency_hz / base.frequency_hz)
+            out.append(
+                Verdict(
+                    False,
+                    f"measurement artefact: {k}× the stronger {base.frequency_hz:.2f} Hz mode "
+                    "(harmonic of the tracking, e.g. pixel locking)",
+                    artefact=True,
+                )
+            )
+        elif sub is not None:
+            out.append(
+                Verdict(
+                    False,
+                    f"measurement artefact: the frame rate / {sub} ({fs_hz / sub:.2f} Hz)",
+                    True,
+                )
+            )
+        elif split is not None and physical[i].credible:
+            out.append(
+                Verdict(
+                    False,
+                    f"split of the {split.frequency_hz:.2f} Hz mode ({m.poles} poles against "
+                    f"its {split.poles})",
+                )
+            )
+        else:
+            out.append(physical[i])
+    return out
 
 
-def _verdict(
-    i: int, modes: list[Mode], fs_hz: float, strength: list[float], lim: CredibilityLimits
-) -> Verdict:
-    """The first criterion mode i fails, or why it is credible."""
-    m = modes[i]
-    base = _harmonic_of(i, modes, strength, lim)
-    if base is not None:
-        k = round(m.frequency_hz / base.frequency_hz)
-        return Verdict(
-            False,
-            f"measurement artefact: {k}× the stronger {base.frequency_hz:.2f} Hz mode "
-            "(harmonic of the tracking, e.g. pixel locking)",
-            artefact=True,
-        )
-    sub = next(
-        (k for k in range(2, 9) if abs(m.frequency_hz / (fs_hz / k) - 1) <= lim.harmonic_tolerance),
-        None,
-    )
-    if sub is not None:
-        return Verdict(
-            False, f"measurement artefact: the frame rate / {sub} ({fs_hz / sub:.2f} Hz)", True
-        )
+def _physical(m: Mode, lim: CredibilityLimits) -> Verdict:
+    """The damping, phase-collinearity, order-support and scatter criteria."""
     fraction = m.poles / m.orders if m.orders else 0.0
     spread = m.frequency_std_hz / m.frequency_hz if m.frequency_hz > 0 else float("inf")
     if not 0 < m.damping_ratio <= lim.max_damping:

@@ -347,8 +347,25 @@ def moving_channels(
     return np.asarray(data)[:, keep], [channels[j] for j in keep]
 
 
+#: A mode seen only in the twist channels (a linear combination of the marker channels,
+#: so a weaker view of the same motion) needs this fraction of the model orders.
+TWIST_ORDER_FRACTION = 0.5
+
+
+def _twist_support(mode: IdentifiedMode, orders: int) -> IdentifiedMode:
+    """Not credible when a twist-channel mode is stable at too few orders."""
+    if mode.credible and mode.stable_poles < TWIST_ORDER_FRACTION * orders:
+        return replace(
+            mode,
+            credible=False,
+            reason=f"seen only in the twist channels, at {mode.stable_poles} of {orders} "
+            f"orders (below {TWIST_ORDER_FRACTION:.0%})",
+        )
+    return mode
+
+
 def _new_modes(
-    extra: list[IdentifiedMode], modes: list[IdentifiedMode], tolerance: float = 0.01
+    extra: list[IdentifiedMode], modes: list[IdentifiedMode], tolerance: float = 0.02
 ) -> list[IdentifiedMode]:
     """The modes of ``extra`` (the twist channels') that none of ``modes`` (the marker
     channels') already holds: the same physical mode seen in both keeps one entry."""
@@ -408,7 +425,11 @@ def analyse_tracks(
     modes = compare_with_fe(found.modes, scene)
     twist, names = significant_torsion(data, channels, scene)
     if names:
-        tor = identify_modes(twist, names, fs_hz, **opts).modes
-        new = [replace(m, direction="torsion") for m in _new_modes(tor, modes)]
+        tor = identify_modes(twist, names, fs_hz, **opts)
+        orders = len(tor.poles)
+        new = [
+            _twist_support(replace(m, direction="torsion"), orders)
+            for m in _new_modes(tor.modes, modes)
+        ]
         modes += compare_torsion_with_fe(new, scene)
     return Identification(sorted(modes, key=lambda m: m.frequency_hz), found.poles), len(names)
