@@ -39,7 +39,7 @@ def save_plots(
         f, a = amplitude_spectrum(data[:, cols], fs_hz, zero_pad=2)
         mean = a.mean(axis=1) if a.ndim == 2 else a
         ax.semilogy(f, mean, lw=0.8)
-        _label_peaks(ax, pick_peaks(f, mean, count=5, min_hz=0.5), f[-1])
+        _label_peaks(ax, pick_peaks(f, mean, count=5, min_hz=0.5))
         ax.set_ylabel(f"{axis} amplitude")
     axes[-1].set_xlabel("frequency (Hz)")
     axes[0].set_title(
@@ -110,21 +110,33 @@ def _mode_shape_figure(modes: list[IdentifiedMode], scene):
     return fig
 
 
-def _label_peaks(ax, peaks: list, f_max: float) -> None:
-    """Peak labels stacked upwards where they would overlap their left neighbour."""
-    gap = f_max / 14  # about one label's width
-    last_f, level = -np.inf, 0
-    for p in sorted(peaks, key=lambda p: p.frequency_hz):
-        level = level + 1 if p.frequency_hz - last_f < gap else 0
-        last_f = p.frequency_hz
+def _label_peaks(ax, peaks: list) -> None:
+    """Number the peaks on the curve and list them in a box: labels never overlap,
+    however close two peaks lie."""
+    if not peaks:
+        return
+    lines = []
+    for n, p in enumerate(sorted(peaks, key=lambda p: p.frequency_hz), 1):
         ax.annotate(
-            f"{p.frequency_hz:.2f} Hz\nζ={p.damping_ratio:.3f}",
+            str(n),
             (p.frequency_hz, p.amplitude),
-            xytext=(3, 4 + 22 * level),
+            xytext=(0, 3),
             textcoords="offset points",
+            ha="center",
             fontsize=7,
-            arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.5"} if level else None,
+            color="C3",
         )
+        lines.append(f"{n}: {p.frequency_hz:.2f} Hz, ζ = {p.damping_ratio:.3f}")
+    ax.text(
+        0.99,
+        0.95,
+        "\n".join(lines),
+        transform=ax.transAxes,
+        ha="right",
+        va="top",
+        fontsize=7,
+        bbox={"boxstyle": "round", "fc": "white", "ec": "0.7"},
+    )
 
 
 def save_field_plots(

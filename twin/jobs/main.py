@@ -172,6 +172,9 @@ def _optics(scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi]) 
         depth_of_field_m=(layout.near_m, layout.far_m),
         all_in_depth_of_field=all(m.in_depth_of_field for m in layout.markers),
         overlapping_rois=overlapping(rois),
+        overlapping_images=sorted(
+            {tuple(sorted((m.id, o))) for m in layout.markers for o in m.overlaps}
+        ),
         markers=[
             MarkerOptics(
                 id=m.id,

@@ -165,13 +165,16 @@ def _verdict(summary: RunSummary) -> str:
         )
     )
     pairs = opt.overlapping_rois
-    items.append(
-        (
-            "Overlapping ROIs",
-            ", ".join(f"{a} and {b}" for a, b in pairs) if pairs else "none",
-            not pairs,
+    images = opt.overlapping_images
+    text = ", ".join(f"{a} and {b}" for a, b in pairs) if pairs else "none"
+    if pairs and not images:
+        text += (
+            ": the tracking windows share pixels, the marker images do not [Eq. (3.6)] — "
+            "each is tracked apart while it stays inside its own window"
         )
-    )
+    elif images:
+        text += "; images overlapping: " + ", ".join(f"{a} and {b}" for a, b in images)
+    items.append(("Overlapping ROIs", text, not images))
     hot = [p for p in summary.problems if "saturate" in p]
     items.append(("Saturation", hot[0] if hot else "no marker saturates", not hot))
     modes = ", ".join(

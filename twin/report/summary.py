@@ -42,6 +42,8 @@ class OpticsSummary:
     all_in_depth_of_field: bool
     overlapping_rois: list[tuple[int, int]]
     markers: list[MarkerOptics]
+    #: Pairs whose images themselves overlap [Eq. (3.6)] (ROIs may overlap without it).
+    overlapping_images: list[tuple[int, int]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,7 @@ class RunSummary:
                 "depth_of_field_m": list(self.optics.depth_of_field_m),
                 "all_in_depth_of_field": self.optics.all_in_depth_of_field,
                 "overlapping_rois": [list(p) for p in self.optics.overlapping_rois],
+                "overlapping_images": [list(p) for p in self.optics.overlapping_images],
                 "markers": [asdict(m) for m in self.optics.markers],
             },
             "deflection_events": self.deflection_events,
