@@ -205,9 +205,12 @@ def test_stored_version_1_example_reads(scene):
     gt, _, _ = simulate(ds.scene)
     expect = truth_arrays(gt, ds.scene, np.arange(118, 124))
     np.testing.assert_allclose(ds.truth["pixel_px"].values, expect["pixel_px"], atol=1e-9)
-    np.testing.assert_allclose(
-        ds.truth["modal_coordinate"].values, expect["modal_coordinate"], rtol=1e-9, atol=1e-15
-    )
+    # version 1 was written before mode shapes had a sign convention (an eigensolver's
+    # signs change between LAPACK builds): its modal coordinates agree up to a sign per mode
+    stored, now = ds.truth["modal_coordinate"].values, expect["modal_coordinate"]
+    signs = np.sign(np.sum(stored * now, axis=0))
+    # (modes the tap does not excite hold rounding noise, ~1e-14 of the largest)
+    np.testing.assert_allclose(stored * signs, now, rtol=1e-9, atol=1e-9 * np.abs(now).max())
     assert len(ds.frames) == 6 and ds.frames[0].shape == (1000, 128)
     assert ds.frames.frame_numbers.tolist() == list(range(118, 124))
 

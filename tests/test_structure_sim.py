@@ -38,6 +38,10 @@ def test_rigid_jig_offset_adds_rotation_cross_offset():
 
 def test_tap_response_of_the_dual_side_truss():
     sc = load_scene("dual_side_truss")
+    # a vertical tap on both chords (the shipped scene taps obliquely, to excite the
+    # lateral modes too)
+    vertical = sc.load.model_copy(update={"tap_direction": (0.0, -1.0, 0.0)})
+    sc = sc.model_copy(update={"load": vertical})
     gt, model, basis = simulate(sc)
     assert gt.marker_displacement_m.shape == (2400, 18, 3)
     assert np.all(gt.marker_displacement_m[: int(0.5 * 240)] == 0)  # at rest before the tap
@@ -52,6 +56,22 @@ def test_tap_response_of_the_dual_side_truss():
     f_peak = np.fft.rfftfreq(len(vert) - 240, 1 / 240)[np.argmax(spec)]
     assert f_peak == pytest.approx(basis.frequencies_hz[basis.first("vertical")], abs=0.3)
     assert gt.node_displacement_m.shape == (2400, len(model.nodes), 3)
+
+
+def test_mode_shapes_have_a_sign_convention():
+    from twin.structure.modes import fix_signs
+
+    sc = load_scene("dual_side_truss")
+    _, _, basis = simulate(
+        sc.model_copy(update={"load": sc.load.model_copy(update={"duration_s": 0.1})})
+    )
+    shapes = basis.shapes
+    for k in range(shapes.shape[1]):
+        mag = np.abs(shapes[:, k])
+        first = int(np.argmax(mag >= (1 - 1e-6) * mag.max()))
+        assert shapes[first, k] > 0
+    flipped = fix_signs(-shapes)
+    np.testing.assert_array_equal(flipped, shapes)
 
 
 def test_exact_scheme_equals_plain_loop_and_has_no_drift():

@@ -249,12 +249,7 @@ def run_scene(
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial)
-    plot_tracked_vs_true(out / "score.png", tracks, d_m, gt, scene, scores)
-    worst = max((s for s in scores if s.measured), key=lambda s: s.rmse_mm, default=None)
-    if worst is not None:
-        plot_tracked_vs_true(
-            out / "score_worst.png", tracks, d_m, gt, scene, scores, marker=worst.marker
-        )
+    _score_plots(out, tracks, d_m, gt, scene, scores)
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
     step("analysis", 1, 1)
@@ -270,12 +265,7 @@ def run_scene(
         markers=scores,
         modes=[m for m in analysis.modes if m.credible],
         other_poles=[m for m in analysis.modes if not m.credible],
-        fe_modes=[
-            FEMode(float(f), k)
-            for f, k in zip(
-                basis.frequencies_hz[:FE_MODES_LISTED], basis.kinds[:FE_MODES_LISTED], strict=False
-            )
-        ],
+        fe_modes=_fe_modes(basis),
         optics=_optics(scene, layout, tracks, rois),
         deflection_events=analysis.events,
         eq_4_1_fiducial=fiducial,
@@ -285,6 +275,25 @@ def run_scene(
     _write_outputs(out, summary, layout, rois, views, analysis)
     finish_folder(out)
     return summary
+
+
+def _score_plots(
+    out: Path, tracks: Tracks, d_m: np.ndarray, gt: GroundTruth, scene: Scene, scores: list
+) -> None:
+    """score.png (the most moving marker) and score_worst.png (the worst-scored one)."""
+    plot_tracked_vs_true(out / "score.png", tracks, d_m, gt, scene, scores)
+    worst = max((s for s in scores if s.measured), key=lambda s: s.rmse_mm, default=None)
+    if worst is not None:
+        plot_tracked_vs_true(
+            out / "score_worst.png", tracks, d_m, gt, scene, scores, marker=worst.marker
+        )
+
+
+def _fe_modes(basis: ModalBasis) -> list[FEMode]:
+    n = FE_MODES_LISTED
+    return [
+        FEMode(float(f), k) for f, k in zip(basis.frequencies_hz[:n], basis.kinds[:n], strict=False)
+    ]
 
 
 def _write_outputs(

@@ -199,34 +199,8 @@ def _verdict(summary: RunSummary) -> str:
     return f"<div class='verdict'><table>{rows}</table>{more}</div>"
 
 
-def write_report(
-    out_dir: Path,
-    summary: RunSummary,
-    images: list[Path],
-    *,
-    sample_frame: Path,
-    rois: list[Roi],
-) -> Path:
-    """Write a self-contained ``report.html`` (images inlined) for a run.
-
-    Parameters
-    ----------
-    out_dir : Path
-        The run folder.
-    summary : RunSummary
-        What the run measured (``summary.json`` is its :meth:`~RunSummary.to_dict`).
-    images : list of Path
-        Plots to include (missing ones are skipped).
-    sample_frame : Path
-        A frame to show with the ROIs drawn.
-    rois : list of Roi
-        The tracking ROIs.
-
-    Returns
-    -------
-    Path
-        The report, written atomically.
-    """
+def _sections(summary: RunSummary, sample_frame: Path, rois: list[Roi]) -> list[str]:
+    """The report's sections before the plots, the verdict first."""
     parts = [
         f"<h1>{html.escape(summary.scene)}</h1>",
         _verdict(summary),
@@ -289,6 +263,38 @@ def write_report(
             + "<h3>Large vehicles (≥ 7.9 m, cf. Table 4.3)</h3>"
             + _table(traffic["large_vehicles"])
         )
+    return parts
+
+
+def write_report(
+    out_dir: Path,
+    summary: RunSummary,
+    images: list[Path],
+    *,
+    sample_frame: Path,
+    rois: list[Roi],
+) -> Path:
+    """Write a self-contained ``report.html`` (images inlined) for a run.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The run folder.
+    summary : RunSummary
+        What the run measured (``summary.json`` is its :meth:`~RunSummary.to_dict`).
+    images : list of Path
+        Plots to include (missing ones are skipped).
+    sample_frame : Path
+        A frame to show with the ROIs drawn.
+    rois : list of Roi
+        The tracking ROIs.
+
+    Returns
+    -------
+    Path
+        The report, written atomically.
+    """
+    parts = _sections(summary, sample_frame, rois)
     parts.append(
         "<h2>Plots</h2>"
         + "".join(f"<h3>{TITLES.get(p.stem, p.stem)}</h3>{_img(p)}" for p in images if p.exists())

@@ -49,6 +49,17 @@ class ModalBasis:
         return ModalBasis(self.frequencies_hz, self.shapes, self.kinds, np.asarray(ratios, float))
 
 
+def fix_signs(vecs: np.ndarray) -> np.ndarray:
+    """Mode shapes (columns) with a sign convention: the first component whose magnitude
+    is within 1e-6 of the largest is positive. An eigensolver's signs are arbitrary and
+    change between LAPACK builds; with this, the modal coordinates of a record are the
+    same wherever it is simulated."""
+    mag = np.abs(vecs)
+    first = np.argmax(mag >= (1 - 1e-6) * mag.max(axis=0), axis=0)
+    signs = np.sign(vecs[first, np.arange(vecs.shape[1])])
+    return vecs * np.where(signs == 0, 1.0, signs)
+
+
 def rayleigh_coefficients(f1_hz: float, zeta1: float, f2_hz: float, zeta2: float):
     """α, β of C = αM + βK giving ζ₁ at f₁ and ζ₂ at f₂ (ζ = α/(2ω) + βω/2)."""
     w1, w2 = 2 * np.pi * f1_hz, 2 * np.pi * f2_hz
@@ -140,7 +151,7 @@ def modal_analysis(model: FEModel, n_modes: int = 20, damping_ratio: float = 0.0
         vals, vecs = vals[order], vecs[:, order]
     vals = np.clip(vals, 0.0, None)
     norm = np.sqrt(np.einsum("ij,ij->j", vecs, mf @ vecs))
-    vecs = vecs / norm
+    vecs = fix_signs(vecs / norm)
     shapes = np.zeros((model.n_dof, n))
     shapes[free] = vecs
     freqs = np.sqrt(vals) / (2 * np.pi)
