@@ -139,7 +139,7 @@ def assess_modes(
         sub = next(
             (
                 k
-                for k in range(2, 9)
+                for k in range(2, 5)
                 if abs(m.frequency_hz / (fs_hz / k) - 1) <= lim.harmonic_tolerance
             ),
             None,
