@@ -160,3 +160,16 @@ def test_report_verdict_comes_first(default_run):
     assert f"worst: marker {worst.marker}, {worst.axis}" in html
     assert "Depth of field" in html and "Overlapping ROIs" in html and "Saturation" in html
     assert "φ at θ px" in html and "Eq. (3.5)&#x27;s diameter is the full support" in html
+
+
+def test_render_warns_of_saturation(cli, tmp_path):
+    path = save_scene(_brighter("cc_truss", 3.0, duration_s=0.6), tmp_path / "hot.toml")
+    out = tmp_path / "frames"
+    res = cli("render", str(path), "--out", str(out), "--frames", "0:2", "--spp", "4")
+    assert res.code == 0, res.err
+    assert "reach the sensor's 255-DN saturation level" in " ".join(res.out.split())
+    meta = json.loads((out / "render.json").read_text())
+    assert meta["saturation_dn"] == 255 and all(m["saturated"] for m in meta["markers"])
+    # the default scene does not saturate: no warning
+    ok = cli("render", "cc_truss", "--out", str(tmp_path / "ok"), "--frames", "0:2", "--spp", "4")
+    assert ok.code == 0 and "saturation" not in ok.out

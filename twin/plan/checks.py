@@ -72,5 +72,23 @@ def require_measurable(scene: Scene) -> None:
     """Raise a one-line TwinError listing what prevents the measurement."""
     problems = measurability_problems(scene)
     if problems:
-        more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
+        rest = [_kind(p) for p in problems[1:]]
+        kinds = ", ".join(
+            f"{k} ×{rest.count(k)}" if rest.count(k) > 1 else k for k in dict.fromkeys(rest)
+        )
+        more = f" (+{len(rest)} more: {kinds})" if rest else ""
         raise TwinError(f"cannot be measured: {problems[0]}{more}")
+
+
+def _kind(problem: str) -> str:
+    """A short name for a problem sentence of :func:`measurability_problems`."""
+    for word, kind in (
+        ("region of interest", "outside the ROI"),
+        ("blurred", "blur"),
+        ("overlap", "overlapping images"),
+        ("mirrors", "mirror missed"),
+        ("saturate", "saturation"),
+    ):
+        if word in problem:
+            return kind
+    return "other"
