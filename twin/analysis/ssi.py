@@ -203,27 +203,33 @@ def _ssi_poles(
     m = q.T @ (u[ch:] * root)  # Qᵀ O_down; its leading n×n block is Q_nᵀ O_down,n
     orders = list(range(order_step, max_order + 1, order_step))
 
-    def eig(order: int) -> tuple[np.ndarray, np.ndarray]:
+    def physical_poles(order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frequencies, damping ratios and shapes of the order's physical poles (one of
+        each conjugate pair, 0 < ζ < 0.5, below Nyquist), by frequency."""
         a = (r_inv[:order, :order] @ m[:order, :order]) / root[:order, None]
-        return np.linalg.eig(a)
+        lam, vec = np.linalg.eig(a)
+        sc = np.log(lam.astype(complex)) * fs_hz
+        freq = np.abs(sc) / (2 * np.pi)
+        zeta = -sc.real / np.abs(sc)
+        keep = np.flatnonzero(
+            (lam.imag > 0) & (zeta > 0) & (zeta < 0.5) & (freq > 0) & (freq < fs_hz / 2)
+        )
+        keep = keep[np.argsort(freq[keep], kind="stable")]
+        shapes = (u[:ch, :order] * root[:order]) @ vec[:, keep]
+        return freq[keep], zeta[keep], shapes
 
     # LAPACK releases the GIL: two threads share the 30 small eigenproblems (BLAS itself
     # stays on one thread), 14 → 9 ms here
     with ThreadPoolExecutor(EIG_THREADS) as pool:
-        eigs = list(pool.map(eig, orders))
+        found = list(pool.map(physical_poles, orders))
     out = []
-    for order, (lam, vec) in zip(orders, eigs, strict=True):
-        c = u[:ch, :order] * root[:order]
-        sc = np.log(lam.astype(complex)) * fs_hz
-        freq = np.abs(sc) / (2 * np.pi)
-        zeta = -sc.real / np.abs(sc)
-        shapes = c @ vec
-        poles = [
-            Pole(order, float(f), float(z), shapes[:, k])
-            for k, (f, z) in enumerate(zip(freq, zeta, strict=True))
-            if lam[k].imag > 0 and 0 < z < 0.5 and 0 < f < fs_hz / 2
-        ]
-        out.append(sorted(poles, key=lambda p: p.frequency_hz))
+    for order, (freq, zeta, shapes) in zip(orders, found, strict=True):
+        out.append(
+            [
+                Pole(order, f, z, shapes[:, k])
+                for k, (f, z) in enumerate(zip(freq.tolist(), zeta.tolist(), strict=True))
+            ]
+        )
     return out
 
 
