@@ -282,7 +282,7 @@ def stabilise(
             np.abs(z1[:, None] - z0) <= dz * z1[:, None]
         )
         ok = (close & (macs >= 1 - dmac)).any(axis=1)
-        out.append([p._replace(stable=bool(k)) for p, k in zip(cur, ok, strict=True)])
+        out.append([Pole(p[0], p[1], p[2], p[3], k) for p, k in zip(cur, ok.tolist(), strict=True)])
     return out
 
 
