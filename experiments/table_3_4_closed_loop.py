@@ -49,7 +49,8 @@ def main() -> None:
             )
             * 1e3
         )
-        found = identify_modes(data, chans, sc.camera.frame_rate_hz, start_s=0.55).modes
+        # only the credible modes count (twin.analysis.credible)
+        found = identify_modes(data, chans, sc.camera.frame_rate_hz, start_s=0.55).credible
         model = build_model(sc)
         basis = scene_modes(sc, model)
         fe_shapes = marker_shapes(model, basis.shapes, sc.markers)[moving][:, :2, :]

@@ -20,6 +20,13 @@ def test_run_writes_summary_and_report(cli, tmp_path):
     assert max(m["rmse_mm"] for m in summary["markers"]) < 0.02
     vertical = [m for m in summary["modes"] if m["fe_kind"] == "vertical" and m["mac"] > 0.95]
     assert vertical and abs(vertical[0]["frequency_hz"] / vertical[0]["fe_frequency_hz"] - 1) < 0.01
+    # one chord of markers, an oblique tap: the first lateral mode too, and nothing called
+    # credible that is not a structural mode
+    lateral = [m for m in summary["modes"] if m["fe_kind"] == "lateral" and m["mac"] > 0.95]
+    assert lateral and abs(lateral[0]["frequency_hz"] / lateral[0]["fe_frequency_hz"] - 1) < 0.01
+    for m in summary["modes"]:
+        assert m["credible"] and abs(m["frequency_hz"] / m["fe_frequency_hz"] - 1) < 0.03
+        assert m["mac"] >= 0.9
     assert summary["optics"]["all_in_depth_of_field"]
     html = (out / "report.html").read_text()
     assert html.startswith("<!doctype html>") and html.count("data:image/png;base64,") >= 5
