@@ -144,13 +144,17 @@ def test_render_settings_out_of_range(cli, tmp_path, spp):
 )
 @pytest.mark.parametrize("n", [1, 3])
 def test_dic_on_degenerate_references_flags_instead_of_raising(frame, n):
-    from twin.tracking.centroid import LOST
+    from twin.tracking.centroid import ILL_CONDITIONED, LOST
     from twin.tracking.dic import track_dic
     from twin.tracking.rois import Roi
 
     tr = track_dic([(k, frame) for k in range(n)], [Roi(1, 10, 10, 60, 60)])
-    assert tr.x_px.shape == (n, 1) and np.isnan(tr.x_px).all()
-    assert (tr.flags == LOST).all()
+    assert tr.x_px.shape == (n, 1)
+    if frame.std() == 0:  # blank: nothing to correlate
+        assert np.isnan(tr.x_px).all() and (tr.flags == LOST).all()
+    else:  # an edge: the position across it is measured, the one along it is not
+        assert (tr.flags == ILL_CONDITIONED).all()
+        assert np.isnan(tr.y_px).all() and np.allclose(tr.x_px, 39.0)
 
 
 # -- fuzz: mutations of the scene schema --------------------------------------------------

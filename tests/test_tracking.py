@@ -3,6 +3,7 @@ render → track → score against the ground truth."""
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -205,12 +206,13 @@ def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
         frames.append(sensor.expose(moved, sc.camera.exposure_s, rng))
     size = img.shape[0] // 2
     x0 = (img.shape[1] - size) // 2
-    d, score = dic_displacements(frames[0], frames, [Facet(4, x0, x0, size)], search_px=6)
+    d, score, _ = dic_displacements(frames[0], frames, [Facet(4, x0, x0, size)], search_px=6)
     np.testing.assert_allclose(d[:, 0], shifts, atol=0.02)
     assert score.min() > 0.8
     # an occluded facet is NaN, not a wrong number
     blank = np.full_like(frames[0], 40)
-    d2, _ = dic_displacements(frames[0], [blank], [Facet(4, x0, x0, size)], search_px=6)
+    d2, _, flags = dic_displacements(frames[0], [blank], [Facet(4, x0, x0, size)], search_px=6)
+    assert flags[0, 0] != 0
     assert np.isnan(d2).all()
 
 
@@ -251,3 +253,47 @@ def test_lookup_table_scaling_is_close_to_the_projection(rendered_run, cli):
         assert b["rmse_mm"] == pytest.approx(a["rmse_mm"], rel=0.05, abs=2e-4)
     bad = cli("score", str(rendered_run), "--scaling", "magic")
     assert bad.code == 2 and "--scaling" in bad.err
+
+
+@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
+def test_dic_on_the_beam_edges_against_pyramidal_lucas_kanade(cli, tmp_path):
+    """Five points on the Photron beam's edge, 11 px subsets: the edge leaves the motion
+    along it unobservable (flagged, NaN), the vertical motion follows OpenCV's pyramidal
+    Lucas–Kanade on the same points (an independent tracker), and time_s comes from the
+    .cih (15,000 fps saved every 100th frame: 150 frames/s)."""
+    frames = list(iter_frames(REALDATA / "data_showcase.cih"))
+    grad = np.abs(np.gradient(frames[0][1].astype(float), axis=0))
+    pts = [(x, int(np.argmax(grad[6:-6, x]) + 6)) for x in (100, 220, 340, 460, 580)]
+    save_rois([Roi(i, x - 6, y - 6, 13, 13) for i, (x, y) in enumerate(pts)], tmp_path / "r.json")
+    out = tmp_path / "beam.csv"
+    args = ["--rois", str(tmp_path / "r.json"), "--out", str(out), "--method", "dic"]
+    res = cli("track", str(REALDATA / "data_showcase.cih"), *args, "--subset-px", "11")
+    assert res.code == 0, res.err
+    assert "ill_conditioned" in res.out
+    rows = list(csv.DictReader(out.open()))
+    assert float(next(r for r in rows if r["frame"] == "1")["time_s"]) == pytest.approx(
+        1 / 150, abs=1e-6
+    )
+    v = np.array(
+        [
+            [float(r["px"]) for r in rows if r["axis"] == "vertical" and int(r["marker"]) == i]
+            for i in range(5)
+        ]
+    ).T
+    lat = [float(r["px"]) for r in rows if r["axis"] == "lateral" and r["frame"] != "0"]
+    assert np.isfinite(v).mean() >= 0.98 and np.isnan(lat).all()
+    p0 = np.array(pts, np.float32).reshape(-1, 1, 2)
+    lk = np.array(
+        [
+            (
+                cv2.calcOpticalFlowPyrLK(frames[0][1], f, p0, None, winSize=(11, 11), maxLevel=2)[0]
+                - p0
+            ).reshape(-1, 2)[:, 1]
+            for _, f in frames
+        ]
+    )
+    for j in range(5):
+        ok = np.isfinite(v[:, j])
+        gain = np.polyfit(lk[ok, j], v[ok, j], 1)[0]
+        assert 0.8 <= gain <= 1.1, (j, gain)  # the old ZNCC + cubic-convolution DIC: 0.65–0.85
+        assert np.corrcoef(lk[ok, j], v[ok, j])[0, 1] >= 0.95

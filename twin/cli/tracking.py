@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 import typer
@@ -11,6 +11,9 @@ from rich.table import Table
 
 from twin.cli.common import console, print_json, require
 from twin.errors import TwinError
+
+if TYPE_CHECKING:
+    from twin.tracking.tracks import Tracks
 
 ThresholdOption = Annotated[
     float, typer.Option("--threshold", help="Binarisation threshold θ (DN).")
@@ -43,14 +46,34 @@ def track_command(
         int | None,
         typer.Option("--fiducial", help="Marker id for ego-motion compensation [Eq. (4.1)]."),
     ] = None,
+    subset_px: Annotated[
+        int | None,
+        typer.Option("--subset-px", help="DIC subset side, odd (default: the ROI's shorter side)."),
+    ] = None,
+    search_px: Annotated[
+        int,
+        typer.Option("--search-px", help="DIC integer search ± px around the last displacement."),
+    ] = 10,
+    reference: Annotated[
+        str,
+        typer.Option("--reference", help="DIC reference: first frame, or incremental."),
+    ] = "first",
+    min_zncc: Annotated[float, typer.Option("--min-zncc", help="DIC: least ZNCC accepted.")] = 0.8,
+    fps: Annotated[
+        float | None,
+        typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
+    ] = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags)."""
     from twin.jobs.track import is_run, track_run, write_tracks
-    from twin.tracking.rois import load_rois, overlapping
-    from twin.tracking.sources import iter_frames
-    from twin.tracking.track import track
+    from twin.tracking.sources import source_frame_rate
 
     require(threshold_dn >= 0, "--threshold", f"must be >= 0 (got {threshold_dn:g})")
+    method = method.lower()
+    require(
+        method in ("binary", "weighted", "dic"), "--method", f"{method!r}: not binary|weighted|dic"
+    )
+    require(fps is None or fps > 0, "--fps", f"must be > 0 (got {fps})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     if is_run(source):
         tracks, d_px, d_m, scene = track_run(
@@ -63,31 +86,56 @@ def track_command(
             raise TwinError(f"{source}: --rois: needed for frames that are not a rendered run")
         if out is None:
             raise TwinError(f"{source}: --out: name the tracks file")
-        frames = iter_frames(source)
-        first = next(frames)
-        roi_list = load_rois(rois, first[1].shape)
-        for a, b in overlapping(roi_list):
-            console.print(f"warning: ROIs of markers {a} and {b} overlap")
-
-        def chained():
-            yield first
-            yield from frames
-
+        dic = None
         if method == "dic":
-            from twin.tracking.dic import track_dic
+            from twin.tracking.dic import DicOptions
 
-            tracks = track_dic(chained(), roi_list, margin_px=16, facet_scale=1.0)
-        else:
-            tracks = track(chained(), roi_list, threshold_dn=threshold_dn, method=method)
+            dic = DicOptions(
+                subset_px=subset_px, search_px=search_px, reference=reference, min_zncc=min_zncc
+            )
+        tracks = _track_external(source, rois, method, threshold_dn, dic)
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
         d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
         dest = out
-        write_tracks(dest, tracks, None, d_px, None)
-    lost = int((tracks.flags != 0).sum())
+        write_tracks(dest, tracks, fps or source_frame_rate(source), d_px, None)
     console.print(
         f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
-        f"({lost} flagged samples) → {dest}"
+        f"({_flag_counts(tracks.flags)}) → {dest}"
     )
+
+
+def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, dic) -> Tracks:
+    """Track real footage (frames, video, .cih) in the ROIs of a JSON file."""
+    from twin.tracking.rois import load_rois, overlapping
+    from twin.tracking.sources import iter_frames
+    from twin.tracking.track import track
+
+    frames = iter_frames(source)
+    first = next(frames)
+    roi_list = load_rois(rois, first[1].shape)
+    for a, b in overlapping(roi_list):
+        console.print(f"warning: ROIs of markers {a} and {b} overlap")
+
+    def chained():
+        yield first
+        yield from frames
+
+    if dic is not None:
+        from twin.tracking.dic import track_dic
+
+        return track_dic(chained(), roi_list, options=dic)
+    return track(chained(), roi_list, threshold_dn=threshold_dn, method=method)
+
+
+def _flag_counts(flags: np.ndarray) -> str:
+    """'12 flagged samples: 8 low_correlation, 4 search_edge' (or 'no flagged sample')."""
+    from twin.tracking.centroid import FLAG_NAMES
+
+    n = int((flags != 0).sum())
+    if not n:
+        return "no flagged sample"
+    parts = [f"{int((flags & bit != 0).sum())} {name}" for bit, name in FLAG_NAMES.items()]
+    return f"{n} flagged samples: " + ", ".join(p for p in parts if not p.startswith("0 "))
 
 
 def score_command(

@@ -3,10 +3,11 @@
 Fast path: each marker's appearance is rendered once at rest (Mitsuba, physically); a
 frame then places it at the sub-pixel image position of the marker's true 3-D position,
 by linear interpolation — which moves an image's intensity centroid by exactly the shift
-— averaged over sub-samples of the exposure (motion blur). Full path: every frame is
-rendered by Mitsuba at the sub-exposure positions (spp shared between them). Both then go
-through the same sensor model with a seeded generator per frame, so the same scene and
-seed give the same frames bit for bit.
+— or, for printed textures (tracked by DIC), by an exact Fourier shift that no tracker's
+interpolation shares, averaged over sub-samples of the exposure (motion blur). Full path:
+every frame is rendered by Mitsuba at the sub-exposure positions (spp shared between
+them). Both then go through the same sensor model with a seeded generator per frame, so
+the same scene and seed give the same frames bit for bit.
 """
 
 from __future__ import annotations
@@ -29,6 +30,30 @@ from twin.structure.truth import GroundTruth
 
 #: Below this image motion during one exposure (px) a marker is drawn once, unblurred.
 STILL_PX = 0.05
+
+
+def fourier_shift(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """``image`` moved by (dx, dy) px exactly for its band-limited content: a phase ramp on
+    its 2-D FFT (periodic at the borders, so the crop's dark margin must exceed the shift).
+
+    Parameters
+    ----------
+    image : (H, W) ndarray
+        A crop whose border is background (the appearance's margin).
+    dx, dy : float
+        Shift right and down, px.
+
+    Returns
+    -------
+    (H, W) ndarray
+        The shifted image, same dtype.
+    """
+    h, w = image.shape
+    spec = np.fft.rfft2(image)
+    fy = np.fft.fftfreq(h)[:, None]
+    fx = np.fft.rfftfreq(w)[None, :]
+    ramp = np.exp(-2j * np.pi * (fx * dx + fy * dy))
+    return np.fft.irfft2(spec * ramp, s=(h, w)).astype(image.dtype)
 
 
 def _rot(axis: int, angle: float) -> np.ndarray:
@@ -127,23 +152,24 @@ class FrameRenderer:
             if np.abs(uvs[-1] - uvs[0]).max() < STILL_PX:
                 uvs = uvs[mid : mid + 1] if len(uvs) % 2 else uvs.mean(axis=0, keepdims=True)
             # linear interpolation moves a blurred disk's centroid exactly; a printed texture
-            # needs cubic (linear smooths it and biases DIC by ~0.04 px, measured)
-            interp = (
-                cv2.INTER_CUBIC if self.scene.markers[j].kind == "printed" else cv2.INTER_LINEAR
-            )
+            # is shifted exactly (band-limited, by its Fourier phase): no interpolation
+            # kernel that a tracker could share with the generator (no inverse crime)
+            printed = self.scene.markers[j].kind == "printed"
             acc = None
             for uv in uvs:
-                m = np.float32(
-                    [[1, 0, uv[0] - app.rest_uv_px[0]], [0, 1, uv[1] - app.rest_uv_px[1]]]
-                )
-                img = cv2.warpAffine(
-                    app.image,
-                    m,
-                    app.image.shape[::-1],
-                    flags=interp,
-                    borderMode=cv2.BORDER_CONSTANT,
-                    borderValue=0,
-                )
+                dx, dy = uv[0] - app.rest_uv_px[0], uv[1] - app.rest_uv_px[1]
+                if printed:
+                    img = fourier_shift(app.image, dx, dy)
+                else:
+                    m = np.float32([[1, 0, dx], [0, 1, dy]])
+                    img = cv2.warpAffine(
+                        app.image,
+                        m,
+                        app.image.shape[::-1],
+                        flags=cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_CONSTANT,
+                        borderValue=0,
+                    )
                 acc = img if acc is None else acc + img
             self._add(frame, acc / len(uvs) if len(uvs) > 1 else acc, app.crop.u0, app.crop.v0)
         return frame

@@ -13,7 +13,20 @@ import numpy as np
 
 #: Reason flags of a tracked sample (bit mask; 0 = good).
 OK, LOST, SATURATED, AT_EDGE, SIZE_JUMP = 0, 1, 2, 4, 8
-FLAG_NAMES = {LOST: "lost", SATURATED: "saturated", AT_EDGE: "at_roi_edge", SIZE_JUMP: "size_jump"}
+#: DIC's own reasons (twin.tracking.dic): correlation below the threshold, best match on
+#: the search window's edge, a subset with texture in one direction only (an edge), and a
+#: second correlation peak nearly as high as the first (periodic texture).
+LOW_CORRELATION, SEARCH_EDGE, ILL_CONDITIONED, AMBIGUOUS = 16, 32, 64, 128
+FLAG_NAMES = {
+    LOST: "lost",
+    SATURATED: "saturated",
+    AT_EDGE: "at_roi_edge",
+    SIZE_JUMP: "size_jump",
+    LOW_CORRELATION: "low_correlation",
+    SEARCH_EDGE: "search_edge",
+    ILL_CONDITIONED: "ill_conditioned",
+    AMBIGUOUS: "ambiguous",
+}
 
 
 @dataclass(frozen=True)

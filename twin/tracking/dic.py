@@ -1,11 +1,28 @@
-"""Digital image correlation of printed targets (ch. 4): ZNCC with sub-pixel refinement.
+"""Subset digital image correlation (printed targets, ch. 4, and natural features in real
+footage): integer ZNCC search around the previous displacement, then IC-GN on a bicubic
+B-spline interpolant (:mod:`twin.tracking.icgn`), with a flag for every reason a sample
+cannot be believed.
 
-Each facet (a square patch of the reference frame around a target) is searched for in
-later frames within ±search px by zero-normalised cross-correlation (OpenCV's
-``TM_CCOEFF_NORMED``); the correlation peak, refined by a quadratic fit, starts an
-inverse-compositional Gauss–Newton iteration (translation, with the facet's mean and
-contrast normalised as ZNCC does, so daylight changes do not bias it) that converges to
-the sub-pixel shift. Forward against the reference frame.
+Per subset and frame:
+
+1. the guess is the previous frame's displacement (so a search window never limits the
+   motion, only the motion *between* frames), refined by an integer ZNCC search of
+   ±``search_px`` around it (OpenCV ``TM_CCOEFF_NORMED``); a peak on the window's edge is
+   searched again in a window three times as wide and flagged ``search_edge`` if it stays
+   there;
+2. a second correlation peak (outside the main peak's basin) nearly as high as the first
+   (≥ ``ambiguity`` of it) flags ``ambiguous`` (periodic texture: stripes, railings);
+3. IC-GN from the integer peak gives the sub-pixel displacement; a ZNCC below
+   ``min_zncc`` flags ``low_correlation``, a subset with more than 2 % of its pixels at
+   the saturation level flags ``saturated``;
+4. a subset whose gradient matrix is nearly singular (an edge: smaller over larger
+   eigenvalue below ``min_conditioning``) flags ``ill_conditioned``; the axis along the
+   edge is NaN (unobservable), the one across it is kept when the edge lies within 20° of
+   an image axis.
+
+``reference="first"`` correlates every frame with the first; ``"incremental"`` keeps the
+reference subset until its ZNCC drops below ``update_below`` and then takes the current
+frame at the tracked position as the new reference (drift only at those updates).
 """
 
 from __future__ import annotations
@@ -17,19 +34,62 @@ import cv2
 import numpy as np
 
 from twin.errors import TwinError
-from twin.tracking.centroid import LOST
+from twin.tracking.centroid import (
+    AMBIGUOUS,
+    ILL_CONDITIONED,
+    LOST,
+    LOW_CORRELATION,
+    SATURATED,
+    SEARCH_EDGE,
+)
+from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
+
+#: A subset with more than this fraction of its pixels at the saturation level is flagged
+#: (a few clipped pixels among hundreds barely move the match; a clipped patch does).
+SATURATED_FRACTION = 0.02
+#: cos 20°: an edge this close to an image axis leaves the other axis observable.
+_AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
+
+
+@dataclass(frozen=True)
+class DicOptions:
+    """Settings of :func:`track_dic` (the ``twin track --method dic`` options)."""
+
+    subset_px: int | None = None  # odd; default the ROI's shorter side (made odd)
+    search_px: int = 10
+    reference: str = "first"  # or "incremental"
+    min_zncc: float = 0.8
+    ambiguity: float = 0.95
+    min_conditioning: float = 0.05
+    update_below: float = 0.95
+    saturation_dn: int | None = None  # default the full scale of the frames
+
+    def check(self) -> None:
+        """Raise a one-line TwinError naming the bad option."""
+        if self.subset_px is not None and (self.subset_px < 5 or self.subset_px % 2 == 0):
+            raise TwinError(f"--subset-px: must be odd and >= 5 (got {self.subset_px})")
+        if self.search_px < 1:
+            raise TwinError(f"--search-px: must be >= 1 (got {self.search_px})")
+        if self.reference not in ("first", "incremental"):
+            raise TwinError(f"--reference: {self.reference!r} is not 'first' or 'incremental'")
+        if not 0 < self.min_zncc < 1:
+            raise TwinError(f"--min-zncc: must be in (0, 1) (got {self.min_zncc:g})")
 
 
 @dataclass(frozen=True)
 class Facet:
-    """A facet: its id and the top-left corner and size (px) in the reference frame."""
+    """A square subset: its id and the top-left corner and size (px) in the reference."""
 
     marker_id: int
     x0: int
     y0: int
     size: int
+
+    @property
+    def centre(self) -> tuple[int, int]:
+        return self.x0 + self.size // 2, self.y0 + self.size // 2
 
 
 def subpixel_peak(corr: np.ndarray) -> tuple[float, float, float]:
@@ -50,15 +110,158 @@ def subpixel_peak(corr: np.ndarray) -> tuple[float, float, float]:
     return x, y, float(vmax)
 
 
+def _search(
+    image: np.ndarray, template: np.ndarray, cx: int, cy: int, radius: int
+) -> tuple[int, int, float, bool, np.ndarray, tuple[int, int]] | None:
+    """Integer ZNCC search of ``template`` (centred at cx, cy ± radius): (dx, dy) of the
+    best peak from (cx, cy), its value, whether it sits on the window's edge, the
+    correlation surface and the peak's index in it."""
+    h, w = image.shape
+    half = template.shape[0] // 2
+    xa, ya = max(cx - half - radius, 0), max(cy - half - radius, 0)
+    xb, yb = min(cx + half + radius + 1, w), min(cy + half + radius + 1, h)
+    if xb - xa < template.shape[1] or yb - ya < template.shape[0]:
+        return None
+    win = np.asarray(image[ya:yb, xa:xb], np.float32)
+    corr = np.nan_to_num(cv2.matchTemplate(win, template, cv2.TM_CCOEFF_NORMED), nan=-1.0)
+    _, best, _, (ix, iy) = cv2.minMaxLoc(corr)
+    edge = ix in (0, corr.shape[1] - 1) or iy in (0, corr.shape[0] - 1)
+    return xa + ix + half - cx, ya + iy + half - cy, float(best), edge, corr, (ix, iy)
+
+
+def _basin(line: np.ndarray, i: int) -> int:
+    """How far the correlation falls monotonically from its peak at i along a line: the
+    distance to the first local minimum on either side (the main peak's own width)."""
+    r = 0
+    for step in (1, -1):
+        j = i
+        while 0 <= j + step < len(line) and line[j + step] < line[j]:
+            j += step
+        r = max(r, abs(j - i))
+    return max(r, 1)
+
+
+def _second_peak(corr: np.ndarray, peak: tuple[int, int], axis: str | None) -> float:
+    """The highest correlation outside the main peak's basin: anywhere, or (for a subset
+    textured in one direction only) along the observable axis only ("x" or "y")."""
+    ix, iy = peak
+    rx, ry = _basin(corr[iy], ix), _basin(corr[:, ix], iy)
+    if axis == "x":
+        line = corr[iy].copy()
+        line[max(ix - rx, 0) : ix + rx + 1] = -1.0
+        return float(line.max())
+    if axis == "y":
+        line = corr[:, ix].copy()
+        line[max(iy - ry, 0) : iy + ry + 1] = -1.0
+        return float(line.max())
+    masked = corr.copy()
+    masked[max(iy - ry, 0) : iy + ry + 1, max(ix - rx, 0) : ix + rx + 1] = -1.0
+    return float(masked.max())
+
+
+@dataclass
+class _State:
+    """One subset's tracking state: reference, accumulated offset, last displacement."""
+
+    facet: Facet
+    subset: ReferenceSubset | None
+    template: np.ndarray | None
+    offset: tuple[float, float] = (0.0, 0.0)  # reference centre − first reference centre
+    last: tuple[float, float] = (0.0, 0.0)  # last valid displacement from the reference
+
+
+def _reference(image: np.ndarray, facet: Facet, x: int, y: int) -> tuple:
+    half = facet.size // 2
+    sub = reference_subset(image, x, y, half)
+    tpl = None
+    if sub is not None:
+        tpl = np.asarray(image[y - half : y + half + 1, x - half : x + half + 1], np.float32)
+    return sub, tpl
+
+
+def _sample(
+    st: _State, image: np.ndarray, opt: DicOptions, full_scale: int
+) -> tuple[float, float, int, float]:
+    """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame."""
+    sub, tpl = st.subset, st.template
+    if sub is None or tpl is None:
+        return np.nan, np.nan, LOST, 0.0
+    cx, cy = sub.centre
+    gx, gy = round(st.last[0]), round(st.last[1])
+    found = _search(image, tpl, cx + gx, cy + gy, opt.search_px)
+    if found is not None and found[3]:
+        wide = _search(image, tpl, cx + gx, cy + gy, 3 * opt.search_px)
+        found = wide if wide is not None else found
+    if found is None:
+        return np.nan, np.nan, LOST, 0.0
+    ix, iy, best, at_edge, corr, peak = found
+    observable = None
+    if sub.conditioning < opt.min_conditioning:
+        ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
+        observable = "y" if ax >= _AXIS_ALIGNED else "x" if ay >= _AXIS_ALIGNED else None
+    if observable == "x":  # only the observable axis can sit on the window's edge
+        at_edge = peak[0] in (0, corr.shape[1] - 1)
+    elif observable == "y":
+        at_edge = peak[1] in (0, corr.shape[0] - 1)
+    flags = SEARCH_EDGE if at_edge else 0
+    if sub.conditioning >= opt.min_conditioning or observable is not None:
+        second = _second_peak(corr, peak, observable)
+        if best > 0 and second >= opt.ambiguity * best:
+            flags |= AMBIGUOUS
+    # along an edge the search's integer offset is arbitrary: stay where the subset was
+    guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
+    reg = register(image, sub, guess, only=observable)
+    if not reg.inside:
+        return np.nan, np.nan, LOST, 0.0
+    if reg.zncc < opt.min_zncc:
+        flags |= LOW_CORRELATION
+    half = sub.half
+    x, y = round(cx + reg.u), round(cy + reg.v)
+    patch = image[max(y - half, 0) : y + half + 1, max(x - half, 0) : x + half + 1]
+    sat = full_scale if opt.saturation_dn is None else opt.saturation_dn
+    if patch.size and (patch >= sat).mean() > SATURATED_FRACTION:
+        flags |= SATURATED
+    u, v = reg.u + st.offset[0], reg.v + st.offset[1]
+    if sub.conditioning < opt.min_conditioning:
+        flags |= ILL_CONDITIONED
+        ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
+        if ax >= _AXIS_ALIGNED:
+            u = np.nan  # an edge along x: the motion along x is not observable
+        elif ay >= _AXIS_ALIGNED:
+            v = np.nan
+        else:
+            u = v = np.nan
+        others = flags & ~ILL_CONDITIONED
+        return (np.nan, np.nan, flags, reg.zncc) if others else (u, v, flags, reg.zncc)
+    if flags:
+        return np.nan, np.nan, flags, reg.zncc
+    st.last = (reg.u, reg.v)
+    if opt.reference == "incremental" and reg.zncc < opt.update_below:
+        _rebase(st, image, reg.u, reg.v)
+    return u, v, flags, reg.zncc
+
+
+def _rebase(st: _State, image: np.ndarray, u: float, v: float) -> None:
+    """Take the current frame at the tracked position as the new reference subset."""
+    cx, cy = st.subset.centre
+    x, y = round(cx + u), round(cy + v)
+    sub, tpl = _reference(image, st.facet, x, y)
+    if sub is not None:
+        st.offset = (st.offset[0] + x - cx, st.offset[1] + y - cy)
+        st.last = (u - (x - cx), v - (y - cy))
+        st.subset, st.template = sub, tpl
+
+
 def dic_displacements(
     reference: np.ndarray,
     frames: Iterable[np.ndarray],
     facets: list[Facet],
     *,
-    search_px: int = 8,
-    min_correlation: float = 0.6,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Displacement (dx, dy) in px of every facet in every frame against the reference.
+    options: DicOptions | None = None,
+    search_px: int | None = None,
+    min_correlation: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Displacement (dx, dy) in px of every subset in every frame from the reference.
 
     Parameters
     ----------
@@ -67,160 +270,90 @@ def dic_displacements(
     frames : iterable of (H, W) ndarray
         Frames to correlate.
     facets : list of Facet
-        Square patches of the reference.
-    search_px : int
-        Integer search range ± around the facet's reference position.
-    min_correlation : float
-        Least ZNCC peak accepted.
+        Square subsets of the reference (odd sizes are centred exactly).
+    options : DicOptions, optional
+        Search, thresholds and reference strategy.
+    search_px, min_correlation : optional
+        Shorthands for ``options.search_px`` and ``options.min_zncc``.
 
     Returns
     -------
     d_px : (T, F, 2) ndarray
-        NaN where the correlation peak is below ``min_correlation`` (occlusion, lost).
+        NaN where a flag rejects the sample (an ill-conditioned subset keeps the axis
+        across its edge).
     score : (T, F) ndarray
-        The peak ZNCC value.
+        ZNCC at the solution.
+    flags : (T, F) ndarray of int
+        Reason flags (:data:`twin.tracking.centroid.FLAG_NAMES`).
 
     References
     ----------
-    .. [1] B. Pan, K. Qian, H. Xie and A. Asundi, "Two-dimensional digital image correlation
-       for in-plane displacement and strain measurement: a review", Meas. Sci. Technol. 20,
-       062001, 2009.
+    .. [1] B. Pan, K. Li and W. Tong, Exp. Mech. 53, 1277–1289, 2013 (IC-GN).
     """
-    ref = np.asarray(reference, np.float32)
-    h, w = ref.shape
-    templates = []
-    for f in facets:
-        inside = (
-            f.x0 - search_px >= 0
-            and f.y0 - search_px >= 0
-            and f.x0 + f.size + search_px <= w
-            and f.y0 + f.size + search_px <= h
-        )
-        if not inside:
-            raise TwinError(
-                f"facet of marker {f.marker_id}: facet ± search window leaves the {w}×{h} frame"
-            )
-        templates.append(ref[f.y0 : f.y0 + f.size, f.x0 : f.x0 + f.size])
-    out_rows, score_rows = [], []
+    opt = options or DicOptions()
+    if search_px is not None:
+        opt = DicOptions(**{**opt.__dict__, "search_px": int(search_px)})
+    if min_correlation is not None:
+        opt = DicOptions(**{**opt.__dict__, "min_zncc": float(min_correlation)})
+    opt.check()
+    ref = np.asarray(reference)
+    full_scale = 255 if ref.dtype == np.uint8 else 65535
+    states = [_State(f, *_reference(ref, f, *f.centre)) for f in facets]
+    d_rows, s_rows, f_rows = [], [], []
     for frame in frames:
-        out = np.full((len(facets), 2), np.nan)
-        score = np.zeros(len(facets))
-        img = np.asarray(frame, np.float32)
-        for j, (f, tpl) in enumerate(zip(facets, templates, strict=True)):
-            win = img[
-                f.y0 - search_px : f.y0 + f.size + search_px,
-                f.x0 - search_px : f.x0 + f.size + search_px,
-            ]
-            if not float(tpl.std()) > 0:  # a featureless facet correlates with nothing
-                continue
-            corr = np.nan_to_num(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED), nan=-1.0)
-            x, y, v = subpixel_peak(corr)
-            score[j] = v
-            if v >= min_correlation:
-                out[j] = refine_translation(
-                    img, tpl, f.x0 + x - search_px, f.y0 + y - search_px
-                ) - (f.x0, f.y0)
-        out_rows.append(out)
-        score_rows.append(score)
-    return np.array(out_rows), np.array(score_rows)
+        img = np.asarray(frame)
+        row = [_sample(st, img, opt, full_scale) for st in states]
+        d_rows.append([(r[0], r[1]) for r in row])
+        f_rows.append([r[2] for r in row])
+        s_rows.append([r[3] for r in row])
+    n = len(facets)
+    shape = (len(d_rows), n)
+    return (
+        np.array(d_rows, float).reshape(*shape, 2),
+        np.array(s_rows, float).reshape(shape),
+        np.array(f_rows, int).reshape(shape),
+    )
 
 
-def _zn(a: np.ndarray) -> np.ndarray:
-    a = a - a.mean()
-    sd = a.std()
-    return a / sd if sd > 0 else a
-
-
-def refine_translation(
-    image: np.ndarray, template: np.ndarray, x: float, y: float, *, iterations: int = 8
-) -> np.ndarray:
-    """Sub-pixel position of ``template`` in ``image`` by inverse-compositional Gauss–Newton.
-
-    Parameters
-    ----------
-    image : (H, W) ndarray
-        The frame searched.
-    template : (h, w) ndarray
-        The reference facet.
-    x, y : float
-        Start: the top-left corner from the integer/parabolic correlation peak.
-    iterations : int
-        Largest number of Gauss–Newton steps.
-
-    Returns
-    -------
-    (2,) ndarray
-        Top-left corner (x, y), with the facet's mean and contrast normalised as ZNCC does.
-
-    References
-    ----------
-    .. [1] S. Baker and I. Matthews, "Lucas-Kanade 20 years on: a unifying framework",
-       Int. J. Comput. Vis. 56(3), 221–255, 2004.
-    """
-    t = _zn(np.asarray(template, np.float64))
-    gy, gx = np.gradient(t)
-    jac = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    hess = jac.T @ jac
-    if not np.isfinite(hess).all() or np.linalg.cond(hess) > 1e12:
-        # no texture in one direction at least (blank, saturated or a pure edge):
-        # the translation is not determined, so no position (the caller flags it lost)
-        return np.array([np.nan, np.nan])
-    hess_inv = np.linalg.inv(hess)
-    size = template.shape[::-1]
-    p = np.array([x, y], float)
-    for _ in range(iterations):
-        m = np.float64([[1, 0, p[0]], [0, 1, p[1]]])
-        warped = cv2.warpAffine(
-            np.asarray(image, np.float32),
-            m,
-            size,
-            flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_REPLICATE,
-        )
-        err = _zn(warped.astype(np.float64)) - t
-        dp = hess_inv @ (jac.T @ err.ravel())
-        p -= dp
-        if np.abs(dp).max() < 1e-4:
-            break
-    return p
+def roi_facet(roi: Roi, subset_px: int | None) -> Facet:
+    """The subset of an ROI: centred on the ROI's centre pixel, ``subset_px`` wide (odd;
+    default the ROI's shorter side, made odd)."""
+    size = subset_px or (min(roi.width, roi.height) - (1 - min(roi.width, roi.height) % 2))
+    cx, cy = roi.x0 + (roi.width - 1) // 2, roi.y0 + (roi.height - 1) // 2
+    return Facet(roi.marker_id, cx - size // 2, cy - size // 2, size)
 
 
 def track_dic(
     frames: Iterable[tuple[int, np.ndarray]],
     rois: list[Roi],
     *,
-    margin_px: int = 12,
-    facet_scale: float = 0.8,
+    options: DicOptions | None = None,
 ) -> Tracks:
-    """Track every ROI by DIC against the first frame.
+    """Track every ROI by subset DIC (see the module's description).
 
     Parameters
     ----------
     frames : iterable of (int, ndarray)
         Frame index and frame.
     rois : list of Roi
-        One region per target.
-    margin_px : int
-        The facet is ``facet_scale`` × (ROI − 2·margin), searched ±margin/2 px.
-    facet_scale : float
-        Facet size as a fraction of the ROI's inner square.
+        One region per target; its subset is centred on the ROI.
+    options : DicOptions, optional
+        Subset size, search range, reference strategy, thresholds.
 
     Returns
     -------
     Tracks
-        Facet centres in frame pixels (NaN and flagged LOST when the correlation is lost).
+        Subset centres in frame pixels; flagged samples NaN (the observable axis of an
+        ill-conditioned subset kept), the flag says why.
     """
+    opt = options or DicOptions()
+    opt.check()
     frames = iter(frames)
     first = next(frames, None)
     if first is None:
         raise TwinError("no frames to track")
     k0, ref = first
-    facets = []
-    for r in rois:
-        size = max(8, round(facet_scale * (min(r.width, r.height) - 2 * margin_px)))
-        facets.append(
-            Facet(r.marker_id, r.x0 + (r.width - size) // 2, r.y0 + (r.height - size) // 2, size)
-        )
+    facets = [roi_facet(r, opt.subset_px) for r in rois]
     idx = [k0]
 
     def rest() -> Iterator[np.ndarray]:
@@ -229,15 +362,14 @@ def track_dic(
             idx.append(k)
             yield f
 
-    d, _ = dic_displacements(ref, rest(), facets, search_px=margin_px // 2)
-    cx = np.array([f.x0 + (f.size - 1) / 2 for f in facets])
-    cy = np.array([f.y0 + (f.size - 1) / 2 for f in facets])
-    lost = np.isnan(d[..., 0])
+    d, _, flags = dic_displacements(ref, rest(), facets, options=opt)
+    cx = np.array([f.centre[0] for f in facets], float)
+    cy = np.array([f.centre[1] for f in facets], float)
     return Tracks(
         np.array(idx),
         np.array([f.marker_id for f in facets]),
         cx + d[..., 0],
         cy + d[..., 1],
-        np.full(lost.shape, np.nan),
-        np.where(lost, LOST, 0),
+        np.full(flags.shape, np.nan),
+        flags,
     )

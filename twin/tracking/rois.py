@@ -33,7 +33,13 @@ class Roi:
         )
 
 
-def rois_from_scene(scene: Scene, *, size_px: int | None = None, margin_px: int = 12) -> list[Roi]:
+#: Room (px) around a marker's predicted image in its ROI.
+ROI_MARGIN_PX = 12
+
+
+def rois_from_scene(
+    scene: Scene, *, size_px: int | None = None, margin_px: int = ROI_MARGIN_PX
+) -> list[Roi]:
     """One square ROI per marker around its predicted image.
 
     Parameters

@@ -37,11 +37,7 @@ def _check(frame: np.ndarray | None, name: str, first: np.ndarray | None) -> np.
 
 
 def _mraw(cih: Path) -> Iterator[tuple[int, np.ndarray]]:
-    meta = {}
-    for line in cih.read_text(errors="replace").splitlines():
-        if ":" in line:
-            k, v = line.split(":", 1)
-            meta[k.strip()] = v.strip()
+    meta = _cih_header(cih)
     try:
         w, h = int(meta["Image Width"]), int(meta["Image Height"])
         n = int(meta["Total Frame"])
@@ -100,3 +96,46 @@ def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarra
         cap.release()
     if k == 0:
         raise TwinError(f"{p}: the video has no frames")
+
+
+def _cih_header(cih: Path) -> dict[str, str]:
+    meta = {}
+    for line in cih.read_text(errors="replace").splitlines():
+        if ":" in line:
+            k, v = line.split(":", 1)
+            meta[k.strip()] = v.strip()
+    return meta
+
+
+def source_frame_rate(source: str | os.PathLike[str]) -> float | None:
+    """Frames per second of a recording, from its file: a Photron ``.cih`` (record rate over
+    the save step), a video's container; None for image folders (give ``--fps``).
+
+    Parameters
+    ----------
+    source : path-like
+        What :func:`iter_frames` reads.
+
+    Returns
+    -------
+    float or None
+        The rate of the frames as stored (a ``.cih`` saving every 100th frame of 15,000 fps
+        holds 150 frames/s).
+    """
+    p = Path(source)
+    if p.suffix.lower() == ".cih":
+        meta = _cih_header(p)
+        try:
+            rate = float(meta["Record Rate(fps)"])
+            step = float(meta.get("Save Step", "1") or 1)
+        except (KeyError, ValueError):
+            return None
+        return rate / step if rate > 0 and step > 0 else None
+    if p.is_file():
+        cap = cv2.VideoCapture(str(p))
+        try:
+            fps = float(cap.get(cv2.CAP_PROP_FPS)) if cap.isOpened() else 0.0
+        finally:
+            cap.release()
+        return fps if fps > 0 else None
+    return None

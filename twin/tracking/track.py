@@ -206,9 +206,22 @@ def track_scene_frames(
     """Track a scene's frames the way its markers need: DIC for printed targets (ch. 4),
     binarised moments (or ``method``) for corner cubes and LEDs."""
     if all(m.kind == "printed" for m in scene.markers):
-        from twin.tracking.dic import track_dic
+        from twin.tracking.dic import DicOptions, track_dic
+        from twin.tracking.rois import ROI_MARGIN_PX
 
-        return track_dic(frames, rois)
+        # the subset is the target's own image: the ROI less its margin
+        inner = [
+            Roi(
+                r.marker_id,
+                r.x0 + ROI_MARGIN_PX,
+                r.y0 + ROI_MARGIN_PX,
+                r.width - 2 * ROI_MARGIN_PX,
+                r.height - 2 * ROI_MARGIN_PX,
+            )
+            for r in rois
+        ]
+        opts = DicOptions(saturation_dn=scene.sensor.saturation_dn)
+        return track_dic(frames, inner, options=opts)
     return track(
         frames,
         rois,

@@ -1,0 +1,121 @@
+"""Subset DIC against motion known exactly: speckle moved by a Fourier (band-limited)
+shift — not by any interpolation kernel a tracker uses — quantised to 8 bits with 1 DN of
+noise (the DIC Challenge's way of reporting bias and noise against shift)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from twin.render.frames import fourier_shift
+from twin.tracking.centroid import AMBIGUOUS, ILL_CONDITIONED
+from twin.tracking.dic import DicOptions, track_dic
+from twin.tracking.rois import Roi
+
+N = 256
+
+
+@pytest.fixture(scope="module")
+def speckle():
+    rng = np.random.default_rng(0)
+    base = ndimage.gaussian_filter(rng.standard_normal((N, N)), 2.0)
+    return (base - base.min()) / (base.max() - base.min())
+
+
+def _frames(pattern, shifts, seed=1):
+    rng = np.random.default_rng(seed)
+    out = []
+    for k, (dx, dy) in enumerate(shifts):
+        moved = fourier_shift(pattern, dx, dy)
+        img = np.clip(np.rint(20 + 200 * moved + rng.standard_normal(moved.shape)), 0, 255)
+        out.append((k, img.astype(np.uint8)))
+    return out
+
+
+def _roi(size=31):
+    c = N // 2
+    return Roi(1, c - size // 2, c - size // 2, size, size)
+
+
+def test_subpixel_ramp_is_unbiased(speckle):
+    shifts = [(s, -0.6 * s) for s in np.linspace(0.0, 2.0, 41)]
+    tr = track_dic(_frames(speckle, shifts), [_roi()], options=DicOptions(subset_px=31))
+    u = tr.x_px[:, 0] - tr.x_px[0, 0]
+    v = tr.y_px[:, 0] - tr.y_px[0, 0]
+    true_u = np.array([s[0] for s in shifts])
+    true_v = np.array([s[1] for s in shifts])
+    assert (tr.flags == 0).all()
+    assert abs(np.polyfit(true_u, u, 1)[0] - 1) <= 0.005
+    assert abs(np.polyfit(true_v, v, 1)[0] - 1) <= 0.005
+    assert np.sqrt(np.mean((u - true_u) ** 2)) <= 0.02
+    assert np.sqrt(np.mean((v - true_v) ** 2)) <= 0.02
+
+
+def test_systematic_error_against_subpixel_shift(speckle):
+    """The bias at 0, 0.1 … 1 px (five noise draws each) stays below 0.01 px: no
+    interpolation S-curve (cv2.INTER_CUBIC in the old refinement left one)."""
+    for s in np.arange(0.0, 1.01, 0.1):
+        tr = track_dic(
+            _frames(speckle, [(0.0, 0.0)] + [(s, 0.0)] * 5, seed=int(10 * s)),
+            [_roi()],
+            options=DicOptions(subset_px=31),
+        )
+        err = tr.x_px[1:, 0] - tr.x_px[0, 0] - s
+        assert abs(err.mean()) < 0.01, (s, err.mean())
+
+
+def test_large_motion_is_followed(speckle):
+    """A ±25 px sinusoid (2.6 px per frame at most): the search follows the previous
+    displacement, so a ±10 px window never limits the motion."""
+    t = np.arange(120)
+    shifts = [(25 * np.sin(2 * np.pi * k / 60), 10 * np.cos(2 * np.pi * k / 45)) for k in t]
+    tr = track_dic(_frames(speckle, shifts), [_roi()], options=DicOptions(subset_px=31))
+    u = tr.x_px[:, 0] - tr.x_px[0, 0]
+    v = tr.y_px[:, 0] - tr.y_px[0, 0] + 10.0  # frame 0 is at dy = 10
+    ok = np.isfinite(u) & np.isfinite(v)
+    assert ok.mean() >= 0.98
+    assert np.sqrt(np.mean((u[ok] - [s[0] for s in np.array(shifts)[ok]]) ** 2)) <= 0.05
+    assert np.sqrt(np.mean((v[ok] - [s[1] for s in np.array(shifts)[ok]]) ** 2)) <= 0.05
+
+
+def test_an_edge_reports_the_axis_along_it_as_unobservable():
+    img = np.zeros((120, 120))
+    img[:, 60:] = 200.0
+    img = ndimage.gaussian_filter(img, 1.5)
+    frames = [
+        (k, np.clip(fourier_shift(img, 0.0, 0.0) + 20, 0, 255).astype(np.uint8)) for k in range(3)
+    ]
+    moved = np.clip(fourier_shift(img, 0.4, 3.0) + 20, 0, 255).astype(np.uint8)
+    frames.append((3, moved))
+    tr = track_dic(frames, [Roi(1, 45, 45, 31, 31)], options=DicOptions(subset_px=31))
+    assert (tr.flags == ILL_CONDITIONED).all()
+    assert np.isnan(tr.y_px).all()  # along the (vertical) edge: unobservable, not "motion"
+    assert tr.x_px[3, 0] - tr.x_px[0, 0] == pytest.approx(0.4, abs=0.03)
+
+
+def test_periodic_stripes_are_ambiguous():
+    x = np.arange(160)
+    stripes = 110 + 90 * np.sin(2 * np.pi * x / 7.0)
+    rng = np.random.default_rng(0)
+    img = (
+        np.tile(stripes, (160, 1))
+        + ndimage.gaussian_filter(rng.standard_normal((160, 160)), 3) * 30
+    )
+    frames = [(k, np.clip(img, 0, 255).astype(np.uint8)) for k in range(2)]
+    tr = track_dic(frames, [Roi(1, 65, 65, 31, 31)], options=DicOptions(subset_px=31))
+    assert (tr.flags & AMBIGUOUS).all()
+    assert np.isnan(tr.x_px).all()
+
+
+def test_options_are_checked():
+    from twin.errors import TwinError
+
+    for bad, word in (
+        (DicOptions(subset_px=10), "--subset-px"),
+        (DicOptions(search_px=0), "--search-px"),
+        (DicOptions(reference="last"), "--reference"),
+        (DicOptions(min_zncc=1.5), "--min-zncc"),
+    ):
+        with pytest.raises(TwinError, match=word):
+            bad.check()
