@@ -267,7 +267,10 @@ def test_dic_on_the_beam_edges_against_pyramidal_lucas_kanade(cli, tmp_path):
     save_rois([Roi(i, x - 6, y - 6, 13, 13) for i, (x, y) in enumerate(pts)], tmp_path / "r.json")
     out = tmp_path / "beam.csv"
     args = ["--rois", str(tmp_path / "r.json"), "--out", str(out), "--method", "dic"]
-    res = cli("track", str(REALDATA / "data_showcase.cih"), *args, "--subset-px", "11")
+    # sub-pixel motion: ±4 px of search (±10 reaches the beam's other, alike edge: ambiguous)
+    res = cli(
+        "track", str(REALDATA / "data_showcase.cih"), *args, "--subset-px", "11", "--search-px", "4"
+    )
     assert res.code == 0, res.err
     assert "ill_conditioned" in res.out
     rows = list(csv.DictReader(out.open()))
