@@ -117,12 +117,29 @@ def dic_benchmark() -> None:
             tpl = ref[fc.y0 : fc.y0 + fc.size, fc.x0 : fc.x0 + fc.size]
             cv2.minMaxLoc(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED))
     base = len(frames) / (time.perf_counter() - t0)
+    dic_displacements(ref, frames[:2], facets, search_px=6)  # warm: Numba's cached kernel
     t0 = time.perf_counter()
-    dic_displacements(ref, frames, facets, search_px=6)
+    d, _, _ = dic_displacements(ref, frames, facets, search_px=6)
     fps = len(frames) / (time.perf_counter() - t0)
     print(
         f"dic_8_facets_1920x1080: {fps:.0f} frames/s (baseline: {base:.0f}, ratio: "
-        f"{fps / base:.2f}x; baseline = integer ZNCC only; target 60)"
+        f"{fps / base:.2f}x; baseline = integer ZNCC only; target 200)"
+    )
+    pts = np.array([f.centre for f in facets], np.float32).reshape(-1, 1, 2)
+    t0 = time.perf_counter()
+    lk = [
+        cv2.calcOpticalFlowPyrLK(ref, f, pts, None, winSize=(41, 41), maxLevel=2)[0] for f in frames
+    ]
+    lk_fps = len(frames) / (time.perf_counter() - t0)
+    true = np.array([[0.3 * np.sin(k / 9), 0.5 * np.cos(k / 7)] for k in range(len(frames))])
+    true = true - true[0]
+    err_dic = np.sqrt(np.nanmean((d - true[:, None, :]) ** 2))
+    err_lk = np.sqrt(np.mean((np.array(lk)[:, :, 0, :] - pts[:, 0, :] - true[:, None, :]) ** 2))
+    print(
+        f"dic_vs_pyramidal_lk: {fps:.0f} frames/s (baseline: {lk_fps:.0f}, ratio: "
+        f"{fps / lk_fps:.2f}x; baseline = cv2.calcOpticalFlowPyrLK on the same 8 points); "
+        f"RMS error {err_dic:.4f} px against LK's {err_lk:.4f} px (frames moved by "
+        "cv2.warpAffine cubic, which neither method uses)"
     )
 
 

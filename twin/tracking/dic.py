@@ -210,6 +210,8 @@ def _sample(
             flags |= AMBIGUOUS
     # along an edge the search's integer offset is arbitrary: stay where the subset was
     guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
+    if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:
+        guess = st.last  # the last sub-pixel solution is the closer start (fewer steps)
     reg = register(image, sub, guess, only=observable)
     if not reg.inside:
         return np.nan, np.nan, LOST, 0.0

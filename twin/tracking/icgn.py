@@ -21,9 +21,59 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
+
+
+@lru_cache(maxsize=1)
+def _bspline_kernel():
+    """Cubic B-spline sampling of interior points, compiled (Numba) on first use; None
+    without Numba (then scipy's map_coordinates does it, 10× slower)."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return None
+
+    @numba.njit(cache=True, fastmath=False, boundscheck=False)
+    def weights(t):  # pragma: no cover - compiled
+        t2 = t * t
+        t3 = t2 * t
+        u = 1.0 - t
+        return (
+            u * u * u / 6.0,
+            (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
+            (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
+            t3 / 6.0,
+        )
+
+    @numba.njit(cache=True, fastmath=False, boundscheck=False)
+    def sample(coeffs, xs, ys):  # pragma: no cover - compiled
+        out = np.empty(xs.shape[0])
+        for k in range(xs.shape[0]):
+            ix = int(np.floor(xs[k]))
+            iy = int(np.floor(ys[k]))
+            x0, x1, x2, x3 = weights(xs[k] - ix)
+            y0, y1, y2, y3 = weights(ys[k] - iy)
+            acc = 0.0
+            for j, wy in ((0, y0), (1, y1), (2, y2), (3, y3)):
+                r = coeffs[iy - 1 + j]
+                acc += wy * (x0 * r[ix - 1] + x1 * r[ix] + x2 * r[ix + 1] + x3 * r[ix + 2])
+            out[k] = acc
+        return out
+
+    return sample
+
+
+def sample_bspline(coeffs: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Values of the cubic B-spline with coefficients ``coeffs`` at interior points
+    (x, y) (at least one coefficient from every border): the compiled kernel, or
+    ``scipy.ndimage.map_coordinates`` (the same interpolant) without Numba."""
+    kernel = _bspline_kernel()
+    if kernel is None:  # pragma: no cover - numba is a dependency
+        return ndimage.map_coordinates(coeffs, [ys, xs], order=3, prefilter=False, mode="mirror")
+    return kernel(coeffs, np.ascontiguousarray(xs, float), np.ascontiguousarray(ys, float))
 
 
 @dataclass(frozen=True)
@@ -113,6 +163,17 @@ def _warp(p: np.ndarray) -> np.ndarray:
     return np.array([[1 + ux, uy, u], [vx, 1 + vy, v], [0.0, 0.0, 1.0]])
 
 
+def _inverse_affine(m: np.ndarray) -> np.ndarray:
+    """Inverse of a 3 × 3 affine matrix (2 × 2 block inverted in closed form)."""
+    a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+    det = a * d - b * c
+    inv = np.array([[d, -b], [-c, a]]) / det
+    out = np.eye(3)
+    out[:2, :2] = inv
+    out[:2, 2] = -inv @ m[:2, 2]
+    return out
+
+
 def _params(w: np.ndarray) -> np.ndarray:
     return np.array([w[0, 2], w[0, 0] - 1, w[0, 1], w[1, 2], w[1, 0], w[1, 1] - 1])
 
@@ -123,7 +184,7 @@ def register(
     guess_uv: tuple[float, float],
     *,
     max_iterations: int = 40,
-    tolerance_px: float = 1e-4,
+    tolerance_px: float = 1e-3,
     only: str | None = None,
 ) -> Registration:
     """IC-GN registration of ``subset`` in ``image`` from a displacement guess.
@@ -151,7 +212,7 @@ def register(
     Registration
         Displacement of the centre, ZNCC, iterations, convergence.
     """
-    img = np.asarray(image, float)
+    img = np.asarray(image)  # cropped and made float per window below, never whole
     h, w = img.shape
     cx, cy = subset.centre
     reach = subset.half + 6
@@ -160,27 +221,31 @@ def register(
     sd = subset.steepest[:, free]
     h_inv = subset.hessian_inv if len(free) == 6 else np.linalg.pinv(sd.T @ sd, hermitian=True)
     coeffs, origin = None, (0, 0)
+    corners = np.array([[-1.0, 1.0, -1.0, 1.0], [-1.0, -1.0, 1.0, 1.0]]) * subset.half
     g_norm, g_zero = 1.0, np.zeros_like(subset.zero_mean)
     for it in range(1, max_iterations + 1):
         x = cx + p[0] + (1 + p[1]) * subset.dx + p[2] * subset.dy
         y = cy + p[3] + p[4] * subset.dx + (1 + p[5]) * subset.dy
-        if x.min() < 0 or y.min() < 0 or x.max() > w - 1 or y.max() > h - 1:
+        # an affine map's extremes over the square subset lie at its corners
+        xc = cx + p[0] + (1 + p[1]) * corners[0] + p[2] * corners[1]
+        yc = cy + p[3] + p[4] * corners[0] + (1 + p[5]) * corners[1]
+        xmin, xmax, ymin, ymax = xc.min(), xc.max(), yc.min(), yc.max()
+        if xmin < 0 or ymin < 0 or xmax > w - 1 or ymax > h - 1:
             return Registration(p[0], p[3], 0.0, it, False, False)
         x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
         if (
             coeffs is None
-            or x.min() - origin[0] < 2
-            or y.min() - origin[1] < 2
-            or x.max() - origin[0] > coeffs.shape[1] - 3
-            or y.max() - origin[1] > coeffs.shape[0] - 3
+            or xmin - origin[0] < 2
+            or ymin - origin[1] < 2
+            or xmax - origin[0] > coeffs.shape[1] - 3
+            or ymax - origin[1] > coeffs.shape[0] - 3
         ):
             xa, ya = max(x0, 0), max(y0, 0)
             xb, yb = min(x0 + 2 * reach + 2, w), min(y0 + 2 * reach + 2, h)
-            coeffs = ndimage.spline_filter(img[ya:yb, xa:xb], order=3, mode="mirror")
+            window = np.asarray(img[ya:yb, xa:xb], float)
+            coeffs = ndimage.spline_filter(window, order=3, mode="mirror")
             origin = (xa, ya)
-        g = ndimage.map_coordinates(
-            coeffs, [y - origin[1], x - origin[0]], order=3, prefilter=False, mode="mirror"
-        )
+        g = sample_bspline(coeffs, x - origin[0], y - origin[1])
         g_zero = g - g.mean()
         g_norm = float(np.sqrt(g_zero @ g_zero))
         if g_norm == 0:
@@ -188,7 +253,7 @@ def register(
         residual = subset.zero_mean - (subset.norm / g_norm) * g_zero
         dp = np.zeros(6)
         dp[free] = -h_inv @ (sd.T @ residual)
-        p = _params(_warp(p) @ np.linalg.inv(_warp(dp)))
+        p = _params(_warp(p) @ _inverse_affine(_warp(dp)))
         step = abs(dp[0]) + abs(dp[3]) + subset.half * (np.abs(dp[[1, 2, 4, 5]]).sum())
         if step < tolerance_px:
             zncc = float(subset.zero_mean @ g_zero / (subset.norm * g_norm))
