@@ -163,6 +163,15 @@ def _warp(p: np.ndarray) -> np.ndarray:
     return np.array([[1 + ux, uy, u], [vx, 1 + vy, v], [0.0, 0.0, 1.0]])
 
 
+def _spline_window(img: np.ndarray, x0: int, y0: int, size: int) -> tuple[np.ndarray, tuple]:
+    """Cubic B-spline coefficients of the frame's window at (x0, y0), clipped to the frame,
+    and the window's origin."""
+    h, w = img.shape
+    xa, ya = max(x0, 0), max(y0, 0)
+    window = np.asarray(img[ya : min(y0 + size, h), xa : min(x0 + size, w)], float)
+    return ndimage.spline_filter(window, order=3, mode="mirror"), (xa, ya)
+
+
 def _inverse_affine(m: np.ndarray) -> np.ndarray:
     """Inverse of a 3 × 3 affine matrix (2 × 2 block inverted in closed form)."""
     a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
@@ -240,11 +249,7 @@ def register(
             or xmax - origin[0] > coeffs.shape[1] - 3
             or ymax - origin[1] > coeffs.shape[0] - 3
         ):
-            xa, ya = max(x0, 0), max(y0, 0)
-            xb, yb = min(x0 + 2 * reach + 2, w), min(y0 + 2 * reach + 2, h)
-            window = np.asarray(img[ya:yb, xa:xb], float)
-            coeffs = ndimage.spline_filter(window, order=3, mode="mirror")
-            origin = (xa, ya)
+            coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2)
         g = sample_bspline(coeffs, x - origin[0], y - origin[1])
         g_zero = g - g.mean()
         g_norm = float(np.sqrt(g_zero @ g_zero))
