@@ -300,3 +300,24 @@ def test_dic_on_the_beam_edges_against_pyramidal_lucas_kanade(cli, tmp_path):
         gain = np.polyfit(lk[ok, j], v[ok, j], 1)[0]
         assert 0.8 <= gain <= 1.1, (j, gain)  # the old ZNCC + cubic-convolution DIC: 0.65–0.85
         assert np.corrcoef(lk[ok, j], v[ok, j])[0, 1] >= 0.95
+
+
+@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
+def test_dic_follows_the_tacoma_deck():
+    """The 1940 film: camera moving, deck rolling, 16–28 px of motion. Three textured
+    points on the deck with 21 px subsets and an incremental reference stay valid in ≥ 90 %
+    of the frames, and no valid sample jumps by a search window (nothing pinned at the
+    window's edge: such samples are flagged search_edge, NaN)."""
+    from twin.tracking.dic import DicOptions, track_dic
+
+    frames = list(iter_frames(REALDATA / "tacoma_bridge.mp4"))
+    pts = [(159, 105), (139, 95), (183, 66)]
+    rois = [Roi(i, x - 10, y - 10, 21, 21) for i, (x, y) in enumerate(pts)]
+    opts = DicOptions(subset_px=21, reference="incremental", min_zncc=0.7, search_px=10)
+    tr = track_dic(frames, rois, options=opts)
+    valid = np.isfinite(tr.x_px) & np.isfinite(tr.y_px)
+    assert (valid.mean(axis=0) >= 0.9).all(), valid.mean(axis=0)
+    jumps = np.hypot(np.diff(tr.x_px, axis=0), np.diff(tr.y_px, axis=0))
+    assert np.nanmax(jumps) < opts.search_px
+    moved = np.nanmax(tr.y_px, axis=0) - np.nanmin(tr.y_px, axis=0)
+    assert (moved > 10).all()  # the deck moved (16–28 px), and was followed

@@ -215,6 +215,8 @@ def _sample(
     reg = register(image, sub, guess, only=observable)
     if not reg.inside:
         return np.nan, np.nan, LOST, 0.0
+    if not (np.isfinite(reg.u) and np.isfinite(reg.v)):
+        return np.nan, np.nan, flags | LOW_CORRELATION, 0.0
     if reg.zncc < opt.min_zncc:
         flags |= LOW_CORRELATION
     half = sub.half

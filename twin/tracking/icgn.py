@@ -176,6 +176,8 @@ def _inverse_affine(m: np.ndarray) -> np.ndarray:
     """Inverse of a 3 × 3 affine matrix (2 × 2 block inverted in closed form)."""
     a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
     det = a * d - b * c
+    if det == 0:
+        return np.full((3, 3), np.nan)
     inv = np.array([[d, -b], [-c, a]]) / det
     out = np.eye(3)
     out[:2, :2] = inv
@@ -259,6 +261,8 @@ def register(
         dp = np.zeros(6)
         dp[free] = -h_inv @ (sd.T @ residual)
         p = _params(_warp(p) @ _inverse_affine(_warp(dp)))
+        if not np.isfinite(p).all():  # a degenerate step (the warp collapsed): no match
+            return Registration(np.nan, np.nan, 0.0, it, False, True)
         step = abs(dp[0]) + abs(dp[3]) + subset.half * (np.abs(dp[[1, 2, 4, 5]]).sum())
         if step < tolerance_px:
             zncc = float(subset.zero_mean @ g_zero / (subset.norm * g_norm))
