@@ -29,6 +29,7 @@ EXPERIMENTS = [
     "jig_calibration",
     "accuracy_map",
     "threshold_bias",
+    "dic_bias",
 ]
 
 
@@ -49,6 +50,9 @@ def test_experiment_against_the_thesis(name, tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     if name == "table_2_4":
         assert max(abs(float(r["difference_mm_per_px"])) for r in rows) < 1e-5
+    if name == "dic_bias":  # no interpolation S-curve: the bias stays at the noise's level
+        assert max(abs(float(r["dic_bias_px"])) for r in rows) < 0.01
+        assert max(float(r["dic_sd_px"]) for r in rows) < 0.01
     if name == "table_3_2":
         assert [r["agrees"] for r in rows] == ["False", "True", "True", "False", "False", "True"]
     if name == "fig_3_11_3_12":
