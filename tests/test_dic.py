@@ -119,3 +119,44 @@ def test_options_are_checked():
     ):
         with pytest.raises(TwinError, match=word):
             bad.check()
+
+
+def test_roi_file_sets_subset_and_search_per_roi(tmp_path, speckle):
+    import json
+
+    from twin.errors import TwinError
+    from twin.tracking.dic import roi_facet
+    from twin.tracking.rois import load_rois
+
+    path = tmp_path / "rois.json"
+    path.write_text(
+        json.dumps(
+            [
+                {
+                    "marker_id": 1,
+                    "x0": 100,
+                    "y0": 100,
+                    "width": 41,
+                    "height": 41,
+                    "subset_px": 21,
+                    "search_px": 4,
+                },
+                {"marker_id": 2, "x0": 10, "y0": 10, "width": 30, "height": 40},
+            ]
+        )
+    )
+    a, b = load_rois(path)
+    fa, fb = roi_facet(a, None), roi_facet(b, 15)
+    assert (fa.size, fa.search_px, fa.centre) == (21, 4, (120, 120))
+    assert (fb.size, fb.search_px) == (15, None)
+    assert roi_facet(b, None).size == 29  # the shorter side, made odd
+    path.write_text(
+        json.dumps([{"marker_id": 1, "x0": 0, "y0": 0, "width": 9, "height": 9, "subset": 7}])
+    )
+    with pytest.raises(TwinError, match=r"\[0\]\.subset: unknown key"):
+        load_rois(path)
+    path.write_text(
+        json.dumps([{"marker_id": 1, "x0": 0, "y0": 0, "width": 9, "height": 9, "subset_px": 8}])
+    )
+    with pytest.raises(TwinError, match=r"\[0\]\.subset_px: must be odd"):
+        load_rois(path)

@@ -86,6 +86,7 @@ class Facet:
     x0: int
     y0: int
     size: int
+    search_px: int | None = None  # this subset's own search range (else the options')
 
     @property
     def centre(self) -> tuple[int, int]:
@@ -188,9 +189,10 @@ def _sample(
         return np.nan, np.nan, LOST, 0.0
     cx, cy = sub.centre
     gx, gy = round(st.last[0]), round(st.last[1])
-    found = _search(image, tpl, cx + gx, cy + gy, opt.search_px)
+    radius = st.facet.search_px or opt.search_px
+    found = _search(image, tpl, cx + gx, cy + gy, radius)
     if found is not None and found[3]:
-        wide = _search(image, tpl, cx + gx, cy + gy, 3 * opt.search_px)
+        wide = _search(image, tpl, cx + gx, cy + gy, 3 * radius)
         found = wide if wide is not None else found
     if found is None:
         return np.nan, np.nan, LOST, 0.0
@@ -320,11 +322,13 @@ def dic_displacements(
 
 
 def roi_facet(roi: Roi, subset_px: int | None) -> Facet:
-    """The subset of an ROI: centred on the ROI's centre pixel, ``subset_px`` wide (odd;
-    default the ROI's shorter side, made odd)."""
-    size = subset_px or (min(roi.width, roi.height) - (1 - min(roi.width, roi.height) % 2))
+    """The subset of an ROI: centred on the ROI's centre pixel, the ROI's own
+    ``subset_px``, else ``subset_px``, else the ROI's shorter side made odd, wide; the
+    ROI's own ``search_px`` kept."""
+    short = min(roi.width, roi.height)
+    size = roi.subset_px or subset_px or (short - (1 - short % 2))
     cx, cy = roi.x0 + (roi.width - 1) // 2, roi.y0 + (roi.height - 1) // 2
-    return Facet(roi.marker_id, cx - size // 2, cy - size // 2, size)
+    return Facet(roi.marker_id, cx - size // 2, cy - size // 2, size, roi.search_px)
 
 
 def track_dic(

@@ -167,9 +167,23 @@ def _spline_window(img: np.ndarray, x0: int, y0: int, size: int) -> tuple[np.nda
     """Cubic B-spline coefficients of the frame's window at (x0, y0), clipped to the frame,
     and the window's origin."""
     h, w = img.shape
-    xa, ya = max(x0, 0), max(y0, 0)
-    window = np.asarray(img[ya : min(y0 + size, h), xa : min(x0 + size, w)], float)
+    # shifted (not clipped) to stay inside the frame, so it keeps its size (at most the
+    # frame's)
+    sx, sy = min(size, w), min(size, h)
+    xa, ya = max(min(x0, w - sx), 0), max(min(y0, h - sy), 0)
+    window = np.asarray(img[ya : ya + sy, xa : xa + sx], float)
     return ndimage.spline_filter(window, order=3, mode="mirror"), (xa, ya)
+
+
+def _fits(coeffs: np.ndarray, origin: tuple, xmin, xmax, ymin, ymax) -> bool:
+    """Whether every sample point has the 4 × 4 coefficients its cubic B-spline needs
+    (taps at ⌊x⌋ − 1 … ⌊x⌋ + 2 inside the window)."""
+    return (
+        xmin - origin[0] >= 1
+        and ymin - origin[1] >= 1
+        and xmax - origin[0] < coeffs.shape[1] - 2
+        and ymax - origin[1] < coeffs.shape[0] - 2
+    )
 
 
 def _inverse_affine(m: np.ndarray) -> np.ndarray:
@@ -244,14 +258,12 @@ def register(
         if xmin < 0 or ymin < 0 or xmax > w - 1 or ymax > h - 1:
             return Registration(p[0], p[3], 0.0, it, False, False)
         x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
-        if (
-            coeffs is None
-            or xmin - origin[0] < 2
-            or ymin - origin[1] < 2
-            or xmax - origin[0] > coeffs.shape[1] - 3
-            or ymax - origin[1] > coeffs.shape[0] - 3
-        ):
+        if coeffs is None or not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
             coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2)
+            if not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
+                # so deformed that it does not fit a window, or at the frame's very edge:
+                # never sample outside the coefficients
+                return Registration(np.nan, np.nan, 0.0, it, False, True)
         g = sample_bspline(coeffs, x - origin[0], y - origin[1])
         g_zero = g - g.mean()
         g_norm = float(np.sqrt(g_zero @ g_zero))

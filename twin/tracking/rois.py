@@ -16,13 +16,18 @@ from twin.scene.models import Scene
 
 @dataclass(frozen=True)
 class Roi:
-    """A marker's region of interest in *frame* pixels (the ROI crop of the sensor)."""
+    """A marker's region of interest in *frame* pixels (the ROI crop of the sensor).
+
+    ``subset_px`` and ``search_px`` override the DIC options for this ROI alone.
+    """
 
     marker_id: int
     x0: int
     y0: int
     width: int
     height: int
+    subset_px: int | None = None
+    search_px: int | None = None
 
     def overlaps(self, other: Roi) -> bool:
         return not (
@@ -81,10 +86,19 @@ def save_rois(rois: list[Roi], path: str | os.PathLike[str]) -> None:
     atomic_text(path, json.dumps([asdict(r) for r in rois], indent=2))
 
 
+#: The keys an ROI file's entries may hold.
+ROI_KEYS = ("marker_id", "x0", "y0", "width", "height", "subset_px", "search_px")
+
+
+def _optional_int(r: dict, key: str) -> int | None:
+    return None if r.get(key) is None else int(r[key])
+
+
 def load_rois(
     path: str | os.PathLike[str], frame_shape: tuple[int, int] | None = None
 ) -> list[Roi]:
-    """Read ROIs from JSON: a list of {marker_id, x0, y0, width, height}."""
+    """Read ROIs from JSON: a list of {marker_id, x0, y0, width, height} with, optionally,
+    ``subset_px`` (odd) and ``search_px`` for DIC; unknown keys are refused."""
     p = Path(path)
     try:
         rows = json.loads(p.read_text())
@@ -94,14 +108,29 @@ def load_rois(
         raise TwinError(f"{p}: expected a non-empty JSON list of ROIs")
     out = []
     for i, r in enumerate(rows):
+        unknown = sorted(set(r) - set(ROI_KEYS)) if isinstance(r, dict) else []
+        if unknown:
+            raise TwinError(
+                f"{p}: [{i}].{unknown[0]}: unknown key (an ROI has {', '.join(ROI_KEYS)})"
+            )
         try:
             roi = Roi(
-                int(r["marker_id"]), int(r["x0"]), int(r["y0"]), int(r["width"]), int(r["height"])
+                int(r["marker_id"]),
+                int(r["x0"]),
+                int(r["y0"]),
+                int(r["width"]),
+                int(r["height"]),
+                _optional_int(r, "subset_px"),
+                _optional_int(r, "search_px"),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise TwinError(
                 f"{p}: [{i}]: needs integer marker_id, x0, y0, width, height ({exc})"
             ) from None
+        if roi.subset_px is not None and (roi.subset_px < 5 or roi.subset_px % 2 == 0):
+            raise TwinError(f"{p}: [{i}].subset_px: must be odd and >= 5 (got {roi.subset_px})")
+        if roi.search_px is not None and roi.search_px < 1:
+            raise TwinError(f"{p}: [{i}].search_px: must be >= 1 (got {roi.search_px})")
         if roi.width <= 0 or roi.height <= 0 or roi.x0 < 0 or roi.y0 < 0:
             raise TwinError(f"{p}: [{i}]: ROI must have x0, y0 >= 0 and a positive size")
         if frame_shape and (
