@@ -160,3 +160,15 @@ def test_roi_file_sets_subset_and_search_per_roi(tmp_path, speckle):
     )
     with pytest.raises(TwinError, match=r"\[0\]\.subset_px: must be odd"):
         load_rois(path)
+
+
+def test_numpy_path_gives_the_compiled_answer(speckle, monkeypatch):
+    """Without Numba the same IC-GN runs in NumPy (scipy's map_coordinates for the spline)."""
+    import twin.tracking.icgn as icgn
+
+    frames = _frames(speckle, [(0.0, 0.0), (0.37, -1.21), (1.6, 0.4)])
+    compiled = track_dic(frames, [_roi()], options=DicOptions(subset_px=31))
+    monkeypatch.setattr(icgn, "_bspline_kernel", lambda: None)
+    plain = track_dic(frames, [_roi()], options=DicOptions(subset_px=31))
+    np.testing.assert_allclose(plain.x_px, compiled.x_px, atol=2e-3)
+    np.testing.assert_allclose(plain.y_px, compiled.y_px, atol=2e-3)

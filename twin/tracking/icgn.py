@@ -29,51 +29,24 @@ from scipy import ndimage
 
 @lru_cache(maxsize=1)
 def _bspline_kernel():
-    """Cubic B-spline sampling of interior points, compiled (Numba) on first use; None
-    without Numba (then scipy's map_coordinates does it, 10× slower)."""
+    """The compiled sampler and IC-GN steps (:mod:`twin.tracking.bspline_kernels`, Numba,
+    compiled on first use and cached on disk); None without Numba (then scipy's
+    map_coordinates and a NumPy loop do the same, several times slower)."""
     try:
-        import numba
+        from twin.tracking import bspline_kernels
     except ImportError:  # pragma: no cover - numba is a dependency
         return None
-
-    @numba.njit(cache=True, fastmath=False, boundscheck=False)
-    def weights(t):  # pragma: no cover - compiled
-        t2 = t * t
-        t3 = t2 * t
-        u = 1.0 - t
-        return (
-            u * u * u / 6.0,
-            (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
-            (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
-            t3 / 6.0,
-        )
-
-    @numba.njit(cache=True, fastmath=False, boundscheck=False)
-    def sample(coeffs, xs, ys):  # pragma: no cover - compiled
-        out = np.empty(xs.shape[0])
-        for k in range(xs.shape[0]):
-            ix = int(np.floor(xs[k]))
-            iy = int(np.floor(ys[k]))
-            x0, x1, x2, x3 = weights(xs[k] - ix)
-            y0, y1, y2, y3 = weights(ys[k] - iy)
-            acc = 0.0
-            for j, wy in ((0, y0), (1, y1), (2, y2), (3, y3)):
-                r = coeffs[iy - 1 + j]
-                acc += wy * (x0 * r[ix - 1] + x1 * r[ix] + x2 * r[ix + 1] + x3 * r[ix + 2])
-            out[k] = acc
-        return out
-
-    return sample
+    return bspline_kernels.sample, bspline_kernels.steps
 
 
 def sample_bspline(coeffs: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """Values of the cubic B-spline with coefficients ``coeffs`` at interior points
     (x, y) (at least one coefficient from every border): the compiled kernel, or
     ``scipy.ndimage.map_coordinates`` (the same interpolant) without Numba."""
-    kernel = _bspline_kernel()
-    if kernel is None:  # pragma: no cover - numba is a dependency
+    kernels = _bspline_kernel()
+    if kernels is None:  # pragma: no cover - numba is a dependency
         return ndimage.map_coordinates(coeffs, [ys, xs], order=3, prefilter=False, mode="mirror")
-    return kernel(coeffs, np.ascontiguousarray(xs, float), np.ascontiguousarray(ys, float))
+    return kernels[0](coeffs, np.ascontiguousarray(xs, float), np.ascontiguousarray(ys, float))
 
 
 @dataclass(frozen=True)
@@ -186,6 +159,63 @@ def _fits(coeffs: np.ndarray, origin: tuple, xmin, xmax, ymin, ymax) -> bool:
     )
 
 
+def _register_compiled(
+    img: np.ndarray,
+    subset: ReferenceSubset,
+    p: np.ndarray,
+    h_inv: np.ndarray,
+    steps,
+    max_iterations: int,
+    tolerance_px: float,
+    reach: int,
+) -> Registration:
+    """:func:`register`'s loop in the compiled kernel, which returns only to move the
+    B-spline window (or to end)."""
+    h, w = img.shape
+    cx, cy = subset.centre
+    sd = subset.steepest
+    sd_f0, sd_one = sd.T @ subset.zero_mean, sd.sum(axis=0)
+    coeffs, origin = np.zeros((1, 1)), (-(10**9), -(10**9))
+    done, moved = 0, 0
+    while done < max_iterations:
+        status, n, zncc = steps(
+            coeffs,
+            float(origin[0]),
+            float(origin[1]),
+            float(cx),
+            float(cy),
+            p,
+            subset.dx,
+            subset.dy,
+            subset.zero_mean,
+            subset.norm,
+            sd,
+            sd_f0,
+            sd_one,
+            h_inv,
+            max_iterations - done,
+            tolerance_px,
+            float(subset.half),
+            w,
+            h,
+        )
+        done += n
+        if status == 1 and moved < max_iterations:  # the subset needs a (new) window
+            moved += 1
+            x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
+            new, new_origin = _spline_window(img, x0, y0, 2 * reach + 2)
+            if new_origin == origin and new.shape == coeffs.shape:
+                return Registration(np.nan, np.nan, 0.0, done, False, True)  # cannot fit
+            coeffs, origin = new, new_origin
+            continue
+        if status == 2:
+            return Registration(p[0], p[3], 0.0, done, False, False)
+        if status in (3, 4):
+            return Registration(np.nan, np.nan, 0.0, done, False, True)
+        return Registration(float(p[0]), float(p[3]), float(zncc), done, status == 0, True)
+    return Registration(float(p[0]), float(p[3]), 0.0, done, False, True)
+
+
 def _inverse_affine(m: np.ndarray) -> np.ndarray:
     """Inverse of a 3 × 3 affine matrix (2 × 2 block inverted in closed form)."""
     a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
@@ -238,13 +268,35 @@ def register(
         Displacement of the centre, ZNCC, iterations, convergence.
     """
     img = np.asarray(image)  # cropped and made float per window below, never whole
-    h, w = img.shape
-    cx, cy = subset.centre
     reach = subset.half + 6
     p = np.array([guess_uv[0], 0.0, 0.0, guess_uv[1], 0.0, 0.0])
     free = {"x": [0, 1, 2], "y": [3, 4, 5]}.get(only or "", list(range(6)))
     sd = subset.steepest[:, free]
     h_inv = subset.hessian_inv if len(free) == 6 else np.linalg.pinv(sd.T @ sd, hermitian=True)
+    kernels = _bspline_kernel()
+    if kernels is not None:
+        full = np.zeros((6, 6))
+        full[np.ix_(free, free)] = h_inv
+        return _register_compiled(
+            img, subset, p, full, kernels[1], max_iterations, tolerance_px, reach
+        )
+    return _register_numpy(img, subset, p, free, sd, h_inv, max_iterations, tolerance_px, reach)
+
+
+def _register_numpy(
+    img: np.ndarray,
+    subset: ReferenceSubset,
+    p: np.ndarray,
+    free: list[int],
+    sd: np.ndarray,
+    h_inv: np.ndarray,
+    max_iterations: int,
+    tolerance_px: float,
+    reach: int,
+) -> Registration:
+    """:func:`register`'s loop in NumPy (without Numba): the same steps."""
+    h, w = img.shape
+    cx, cy = subset.centre
     coeffs, origin = None, (0, 0)
     corners = np.array([[-1.0, 1.0, -1.0, 1.0], [-1.0, -1.0, 1.0, 1.0]]) * subset.half
     g_norm, g_zero = 1.0, np.zeros_like(subset.zero_mean)
