@@ -95,15 +95,22 @@ class Identification:
         return [m for m in self.modes if not m.credible]
 
 
-def _fill_gaps(data: np.ndarray) -> tuple[np.ndarray, list[int]]:
-    """Channels with > 90 % valid samples and some motion, their few gaps (lost markers)
-    filled linearly; returns the filled array and the kept channel indices."""
+#: A channel is analysed when more than this fraction of its samples is valid.
+MIN_VALID_FRACTION = 0.9
+
+
+def valid_channels(data: np.ndarray) -> list[int]:
+    """Indices of the columns with more than ``MIN_VALID_FRACTION`` valid samples."""
     y = np.asarray(data, float)
-    keep = [
-        j
-        for j in range(y.shape[1])
-        if np.isfinite(y[:, j]).sum() > 0.9 * len(y) and np.nanstd(y[:, j]) > 0
-    ]
+    return [j for j in range(y.shape[1]) if np.isfinite(y[:, j]).mean() > MIN_VALID_FRACTION]
+
+
+def _fill_gaps(data: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """Channels with enough valid samples (:func:`valid_channels`) and some motion, their
+    few gaps (lost markers) filled linearly; returns the filled array and the kept channel
+    indices."""
+    y = np.asarray(data, float)
+    keep = [j for j in valid_channels(y) if np.nanstd(y[:, j]) > 0]
     if not keep:
         raise TwinError("no channel has enough valid samples to analyse")
     y = y[:, keep].copy()
@@ -228,82 +235,86 @@ def torsion_channels(
     return (np.stack(cols, axis=1) if cols else np.empty((len(data), 0))), names
 
 
-def compare_with_fe(modes: list[IdentifiedMode], scene: Scene) -> list[IdentifiedMode]:
+@dataclass(frozen=True)
+class FEReference:
+    """The scene's FE modes at its markers, computed once per analysis."""
+
+    frequencies_hz: np.ndarray
+    kinds: list[str]
+    marker_shapes: np.ndarray  # (markers, 3, modes)
+
+    @classmethod
+    def of(cls, scene: Scene) -> FEReference:
+        from twin.structure.build import build_model, scene_modes
+        from twin.structure.kinematics import marker_shapes
+
+        model = build_model(scene)
+        basis = scene_modes(scene, model)
+        shapes = marker_shapes(model, basis.shapes, scene.markers)
+        return cls(basis.frequencies_hz, list(basis.kinds), shapes)
+
+
+def _matched(
+    entry: IdentifiedMode, fe: FEReference, measured: np.ndarray, vectors: np.ndarray
+) -> IdentifiedMode:
+    """``entry`` with the FE mode maximising MAC − |f_FE / f − 1| between ``measured`` and
+    ``vectors`` (the FE shapes at the same channels, one column per FE mode), and that MAC."""
+    from twin.analysis.mac import mac
+
+    macs = [mac(measured, vectors[:, k]) for k in range(len(fe.kinds))]
+    best = max(
+        range(len(fe.kinds)),
+        key=lambda k: macs[k] - abs(fe.frequencies_hz[k] / entry.frequency_hz - 1),
+    )
+    return replace(
+        entry,
+        fe_frequency_hz=float(fe.frequencies_hz[best]),
+        fe_kind=fe.kinds[best],
+        mac=float(macs[best]),
+    )
+
+
+def compare_with_fe(
+    modes: list[IdentifiedMode], scene: Scene, fe: FEReference | None = None
+) -> list[IdentifiedMode]:
     """Each identified mode with the nearest FE mode's frequency and kind and the MAC of
     the marker shapes (the FE mode maximising MAC − |f_FE / f − 1|)."""
-    from twin.analysis.mac import mac
-    from twin.structure.build import build_model, scene_modes
-    from twin.structure.kinematics import marker_shapes
-
-    model = build_model(scene)
-    basis = scene_modes(scene, model)
-    fe = marker_shapes(model, basis.shapes, scene.markers)  # (markers, 3, modes)
+    fe = fe or FEReference.of(scene)
     index = {m.id: i for i, m in enumerate(scene.markers)}
     out = []
     for entry in modes:
-        vec, ref_rows = [], []
-        for mid, comps in entry.shape.items():
-            for a, axis in enumerate(("lateral", "vertical")):
-                if axis in comps:
-                    vec.append(comps[axis])
-                    ref_rows.append((index[int(mid)], a))
-        measured = np.array(vec)
-
-        def fe_mac(k: int, measured: np.ndarray = measured, rows: list = ref_rows) -> float:
-            return mac(measured, np.array([fe[i, a, k] for i, a in rows]))
-
-        best = max(
-            range(len(basis.kinds)),
-            key=lambda k, f=entry.frequency_hz: fe_mac(k) - abs(basis.frequencies_hz[k] / f - 1),
-        )
-        out.append(
-            replace(
-                entry,
-                fe_frequency_hz=float(basis.frequencies_hz[best]),
-                fe_kind=basis.kinds[best],
-                mac=float(fe_mac(best)),
-            )
-        )
+        rows = [
+            (index[int(mid)], a, comps[axis])
+            for mid, comps in entry.shape.items()
+            for a, axis in enumerate(("lateral", "vertical"))
+            if axis in comps
+        ]
+        measured = np.array([v for _, _, v in rows])
+        vectors = np.array([fe.marker_shapes[i, a] for i, a, _ in rows])
+        out.append(_matched(entry, fe, measured, vectors))
     return out
 
 
-def compare_torsion_with_fe(modes: list[IdentifiedMode], scene: Scene) -> list[IdentifiedMode]:
+def compare_torsion_with_fe(
+    modes: list[IdentifiedMode], scene: Scene, fe: FEReference | None = None
+) -> list[IdentifiedMode]:
     """Torsion-channel modes with the FE mode whose twist at the same marker pairs
     (:func:`torsion_channels` of the FE marker shapes) matches best, and that MAC."""
     if not modes:
         return modes
-    from twin.analysis.mac import mac
-    from twin.structure.build import build_model, scene_modes
-    from twin.structure.kinematics import marker_shapes
-
-    model = build_model(scene)
-    basis = scene_modes(scene, model)
-    fe = marker_shapes(model, basis.shapes, scene.markers)[:, 1, :]  # vertical, (markers, k)
+    fe = fe or FEReference.of(scene)
     chans = [(m.id, "vertical") for m in scene.markers]
-    twist, names = torsion_channels(fe.T, chans, scene)  # (modes, pairs)
+    twist, names = torsion_channels(fe.marker_shapes[:, 1, :].T, chans, scene)  # (modes, pairs)
     col = {str(r): j for j, (r, _) in enumerate(names)}
-    out = []
-    for entry in modes:
-        keys = [k for k in entry.shape if k in col]
-        measured = np.array([entry.shape[k]["torsion"] for k in keys])
-        cols = [col[k] for k in keys]
-
-        macs = [mac(measured, twist[k, cols]) for k in range(len(basis.kinds))]
-        best = max(
-            range(len(basis.kinds)),
-            key=lambda k, f=entry.frequency_hz, macs=macs: (
-                macs[k] - abs(basis.frequencies_hz[k] / f - 1)
-            ),
+    return [
+        _matched(
+            e,
+            fe,
+            np.array([e.shape[k]["torsion"] for k in e.shape]),
+            twist[:, [col[k] for k in e.shape]].T,
         )
-        out.append(
-            replace(
-                entry,
-                fe_frequency_hz=float(basis.frequencies_hz[best]),
-                fe_kind=basis.kinds[best],
-                mac=float(mac(measured, twist[best, cols])),
-            )
-        )
-    return out
+        for e in modes
+    ]
 
 
 #: A twist below this fraction of the vertical motion's spread is measurement noise (a
@@ -422,7 +433,8 @@ def analyse_tracks(
     found = identify_modes(data, channels, fs_hz, **opts)
     if scene is None:
         return found, 0
-    modes = compare_with_fe(found.modes, scene)
+    fe = FEReference.of(scene)
+    modes = compare_with_fe(found.modes, scene, fe)
     twist, names = significant_torsion(data, channels, scene)
     if names:
         tor = identify_modes(twist, names, fs_hz, **opts)
@@ -431,5 +443,5 @@ def analyse_tracks(
             _twist_support(replace(m, direction="torsion"), orders)
             for m in _new_modes(tor.modes, modes)
         ]
-        modes += compare_torsion_with_fe(new, scene)
+        modes += compare_torsion_with_fe(new, scene, fe)
     return Identification(sorted(modes, key=lambda m: m.frequency_hz), found.poles), len(names)

@@ -21,6 +21,7 @@ from twin.analysis.identify import (
     analyse_tracks,
     analysis_start_s,
     moving_channels,
+    valid_channels,
 )
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
@@ -103,7 +104,7 @@ def _channels(scene: Scene, d_m: np.ndarray) -> tuple[np.ndarray, list[tuple[int
     data = d_m.reshape(len(d_m), -1) * 1e3  # (T, markers × 2), marker-major as AXES
     chans = [(m.id, ax) for m in scene.markers for ax in AXES]
     data, chans = moving_channels(data, chans, scene)
-    good = [j for j in range(data.shape[1]) if np.isfinite(data[:, j]).mean() > 0.9]
+    good = valid_channels(data)
     return data[:, good], [chans[j] for j in good]
 
 
@@ -186,6 +187,7 @@ def _optics(scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi]) 
                 in_depth_of_field=m.in_depth_of_field,
                 binarised_diameter_px=bright[j].binarised_diameter_px,
                 peak_dn=bright[j].peak_dn,
+                saturated=bright[j].saturated,
             )
             for j, m in enumerate(layout.markers)
         ],

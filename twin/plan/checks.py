@@ -10,19 +10,28 @@ from twin.optics.layout import scene_layout
 from twin.plan.brightness import F_NUMBERS, marker_brightness, saturation_problem
 from twin.scene.models import Scene
 
+#: The kinds of :func:`measurability_findings`, as ``twin run``'s refusal names them.
+KINDS = ("outside the ROI", "blur", "overlapping images", "mirror missed", "saturation")
 
-def measurability_problems(scene: Scene) -> list[str]:
+
+def measurability_problems(scene: Scene, *, skip: tuple[str, ...] = ()) -> list[str]:
     """One sentence per problem, each naming the marker(s) and a fix: outside the ROI,
     outside the depth of field, overlapping images [Eq. (3.6)], missed mirrors, saturated
-    images (:mod:`twin.plan.brightness`)."""
+    images (:mod:`twin.plan.brightness`); problems of the ``skip`` kinds left out."""
+    return [text for kind, text in measurability_findings(scene) if kind not in skip]
+
+
+def measurability_findings(scene: Scene) -> list[tuple[str, str]]:
+    """:func:`measurability_problems` with the kind of each (one of :data:`KINDS`)."""
     lay = scene_layout(scene)
     lens, pitch = scene.lens, scene.sensor.pixel_pitch_m
-    problems = []
+    problems = _Findings()
     out = [m.id for m in lay.markers if not m.in_roi]
     if out:
         problems.append(
+            "outside the ROI",
             f"markers {out} are outside the region of interest: aim the camera "
-            "(camera.look_at_m) at them or enlarge sensor.roi"
+            "(camera.look_at_m) at them or enlarge sensor.roi",
         )
     for m in lay.markers:
         if not m.in_depth_of_field:
@@ -35,9 +44,10 @@ def measurability_problems(scene: Scene) -> list[str]:
                 / pitch
             )
             problems.append(
+                "blur",
                 f"marker {m.id} at {m.optical_path_m:.2f} m is blurred by {need:.1f} px, beyond "
                 f"the permissible {lens.permissible_blur_px:g} px: raise lens.permissible_blur_px "
-                f"to {np.ceil(need):.0f}, stop down (lens.f_number) or refocus"
+                f"to {np.ceil(need):.0f}, stop down (lens.f_number) or refocus",
             )
     seen = set()
     for m in lay.markers:
@@ -52,43 +62,41 @@ def measurability_problems(scene: Scene) -> list[str]:
             )
             sf = min(m.sf_lateral_mm_per_px, o.sf_lateral_mm_per_px)
             problems.append(
+                "overlapping images",
                 f"the images of markers {pair[0]} and {pair[1]} overlap by {gap:.0f} px "
                 "[Eq. (3.6)]: "
-                f"offset one of them laterally by at least {gap * sf:.0f} mm"
+                f"offset one of them laterally by at least {gap * sf:.0f} mm",
             )
     if not all(m.mirrors_hit for m in lay.markers):
         missed = [m.id for m in lay.markers if not m.mirrors_hit]
         problems.append(
+            "mirror missed",
             f"markers {missed} are not seen through their mirrors: the rays miss "
-            "a mirror's aperture; move or enlarge the mirror"
+            "a mirror's aperture; move or enlarge the mirror",
         )
     hot = saturation_problem(scene, marker_brightness(scene, layout=lay), F_NUMBERS)
     if hot:
-        problems.append(hot)
-    return problems
+        problems.append("saturation", hot)
+    return problems.found
+
+
+class _Findings:
+    """(kind, sentence) pairs as the checks find them."""
+
+    def __init__(self) -> None:
+        self.found: list[tuple[str, str]] = []
+
+    def append(self, kind: str, text: str) -> None:
+        self.found.append((kind, text))
 
 
 def require_measurable(scene: Scene) -> None:
     """Raise a one-line TwinError listing what prevents the measurement."""
-    problems = measurability_problems(scene)
+    problems = measurability_findings(scene)
     if problems:
-        rest = [_kind(p) for p in problems[1:]]
+        rest = [kind for kind, _ in problems[1:]]
         kinds = ", ".join(
             f"{k} ×{rest.count(k)}" if rest.count(k) > 1 else k for k in dict.fromkeys(rest)
         )
         more = f" (+{len(rest)} more: {kinds})" if rest else ""
-        raise TwinError(f"cannot be measured: {problems[0]}{more}")
-
-
-def _kind(problem: str) -> str:
-    """A short name for a problem sentence of :func:`measurability_problems`."""
-    for word, kind in (
-        ("region of interest", "outside the ROI"),
-        ("blurred", "blur"),
-        ("overlap", "overlapping images"),
-        ("mirrors", "mirror missed"),
-        ("saturate", "saturation"),
-    ):
-        if word in problem:
-            return kind
-    return "other"
+        raise TwinError(f"cannot be measured: {problems[0][1]}{more}")

@@ -155,7 +155,7 @@ def plan(scene: Scene, *, f_numbers: tuple[float, ...] = F_NUMBERS) -> Plan:
             proposed = scene.model_copy(update={"lens": new_lens})
     near, far, _ = depth_of_field(lens.focal_length_m, f_num, focus, blur_m)
     rows = predictions(proposed)
-    problems += [p for p in measurability_problems(proposed) if "blurred" not in p]
+    problems += measurability_problems(proposed, skip=("blur",))  # the F-number checks it
     return Plan(focus, f_num, lens.focal_length_m, float(near), float(far), rows, problems)
 
 

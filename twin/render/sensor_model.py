@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.scene.models import Scene, saturation_level_dn
+from twin.scene.models import Scene, default_gain_dn_per_e, saturation_level_dn
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class SensorResponse:
 
     @property
     def gain_dn_per_e(self) -> float:
-        return self.gain or self.max_dn / self.full_well_e
+        return self.gain or default_gain_dn_per_e(self.full_well_e, self.bits)
 
     @property
     def saturation_dn(self) -> int:

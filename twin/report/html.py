@@ -175,8 +175,10 @@ def _verdict(summary: RunSummary) -> str:
     elif images:
         text += "; images overlapping: " + ", ".join(f"{a} and {b}" for a, b in images)
     items.append(("Overlapping ROIs", text, not images))
-    hot = [p for p in summary.problems if "saturate" in p]
-    items.append(("Saturation", hot[0] if hot else "no marker saturates", not hot))
+    hot = [m.id for m in opt.markers if m.saturated]
+    peak = max((m.peak_dn or 0.0 for m in opt.markers), default=0.0)
+    text = f"markers {hot} saturate (see the problems)" if hot else "no marker saturates"
+    items.append(("Saturation", f"{text}; expected peak {peak:.0f} DN", not hot))
     modes = ", ".join(
         f"{m.frequency_hz:.2f} Hz"
         + (f" (FE {m.fe_frequency_hz:.2f} Hz {m.fe_kind}, MAC {m.mac:.2f})" if m.mac else "")

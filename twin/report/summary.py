@@ -32,6 +32,7 @@ class MarkerOptics:
     in_depth_of_field: bool = True
     binarised_diameter_px: float | None = None
     peak_dn: float | None = None
+    saturated: bool = False
 
 
 @dataclass(frozen=True)

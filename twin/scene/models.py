@@ -112,6 +112,11 @@ class Roi(_Model):
     )
 
 
+def default_gain_dn_per_e(full_well_e: float, bits: int) -> float:
+    """The conversion gain that spans the full well over the full scale, (2^bits − 1) / well."""
+    return (2**bits - 1) / full_well_e
+
+
 def saturation_level_dn(
     full_well_e: float, gain_dn_per_e: float, dark_level_dn: float, bits: int
 ) -> int:
@@ -181,14 +186,9 @@ class Sensor(_Model):
         return self
 
     @property
-    def max_dn(self) -> int:
-        """Full scale of the read-out, 2^bits − 1."""
-        return 2**self.bit_depth - 1
-
-    @property
     def conversion_gain_dn_per_e(self) -> float:
         """DN per photo-electron (the default spans the full well over the full scale)."""
-        return self.gain_dn_per_e or self.max_dn / self.full_well_e
+        return self.gain_dn_per_e or default_gain_dn_per_e(self.full_well_e, self.bit_depth)
 
     @property
     def saturation_dn(self) -> int:

@@ -28,7 +28,7 @@ frame at the tracked position as the new reference (drift only at those updates)
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -298,9 +298,9 @@ def dic_displacements(
     """
     opt = options or DicOptions()
     if search_px is not None:
-        opt = DicOptions(**{**opt.__dict__, "search_px": int(search_px)})
+        opt = replace(opt, search_px=int(search_px))
     if min_correlation is not None:
-        opt = DicOptions(**{**opt.__dict__, "min_zncc": float(min_correlation)})
+        opt = replace(opt, min_zncc=float(min_correlation))
     opt.check()
     ref = np.asarray(reference)
     full_scale = 255 if ref.dtype == np.uint8 else 65535
