@@ -4,6 +4,7 @@ noise (the DIC Challenge's way of reporting bias and noise against shift)."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -94,6 +95,51 @@ def test_an_edge_reports_the_axis_along_it_as_unobservable():
     assert tr.x_px[3, 0] - tr.x_px[0, 0] == pytest.approx(0.4, abs=0.03)
 
 
+def _edge_gains(sigma_px: float, prefilter_px: float) -> tuple[list, list]:
+    """Gain (regression slope on the truth) of DIC and of OpenCV's Lucas–Kanade for a
+    sharp edge oscillating by ±0.1 px, at ten sub-pixel phases of the edge."""
+    from edge_model import edge_image
+
+    from twin.tracking.dic import Facet, dic_displacements
+
+    rng = np.random.default_rng(0)
+    truth = 0.1 * np.sin(0.7 * np.arange(80))
+    p0 = np.array([[[30, 20]]], np.float32)
+    dic, lk = [], []
+    for phase in np.arange(0.0, 1.0, 0.1):
+        frames = [
+            np.clip(
+                np.rint(edge_image(20 + phase + d, sigma_px) + rng.normal(0, 0.5, (40, 60))), 0, 255
+            ).astype(np.uint8)
+            for d in truth
+        ]
+        opts = DicOptions(search_px=3, prefilter_sigma_px=prefilter_px)
+        d, _, _ = dic_displacements(frames[0], frames, [Facet(0, 25, 15, 11)], options=opts)
+        lk_v = [
+            cv2.calcOpticalFlowPyrLK(
+                frames[0], f, p0, None, winSize=(11, 11), maxLevel=0, minEigThreshold=1e-9
+            )[0][0, 0, 1]
+            - 20
+            for f in frames
+        ]
+        dic.append(np.polyfit(truth - truth[0], d[:, 0, 1], 1)[0])
+        lk.append(np.polyfit(truth - truth[0], lk_v, 1)[0])
+    return dic, lk
+
+
+def test_a_sharp_edge_is_read_without_interpolation_bias():
+    """A step blurred to σ = 0.53 px (the Photron beam's edges, fitted) and integrated by
+    square pixels is not band-limited: without a pre-filter the spline's gain depends on
+    the edge's sub-pixel phase (measured 0.95–1.06), OpenCV's Lucas–Kanade reads it 10–12 %
+    high at every phase; the σ = 1 px Gaussian pre-filter (the default) makes DIC's gain
+    0.998–1.009."""
+    dic, lk = _edge_gains(0.53, 1.0)
+    assert max(abs(g - 1) for g in dic) <= 0.012, dic
+    assert min(lk) >= 1.08, lk  # the bias the beam test's comparison with LK has to allow
+    raw, _ = _edge_gains(0.53, 0.0)
+    assert max(raw) - min(raw) >= 0.06, raw  # the phase-dependent gain the filter removes
+
+
 def test_periodic_stripes_are_ambiguous():
     x = np.arange(160)
     stripes = 110 + 90 * np.sin(2 * np.pi * x / 7.0)
@@ -116,6 +162,7 @@ def test_options_are_checked():
         (DicOptions(search_px=0), "--search-px"),
         (DicOptions(reference="last"), "--reference"),
         (DicOptions(min_zncc=1.5), "--min-zncc"),
+        (DicOptions(prefilter_sigma_px=-1), "--prefilter-px"),
     ):
         with pytest.raises(TwinError, match=word):
             bad.check()

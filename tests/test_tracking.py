@@ -186,6 +186,7 @@ def test_compiled_kernel_equals_numpy_moments():
 def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
     from twin.backend import load_mitsuba
     from twin.render.appearance import render_appearances
+    from twin.render.frames import fourier_shift
     from twin.render.sensor_model import SensorResponse
     from twin.scene import load_scene
     from twin.tracking.dic import Facet, dic_displacements
@@ -198,11 +199,8 @@ def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
     rng = np.random.default_rng(0)
     shifts = [(0.0, 0.0), (0.25, 0.0), (0.5, -0.3), (1.3, 0.7), (-2.2, 1.6)]
     frames = []
-    for dx, dy in shifts:
-        m = np.float32([[1, 0, dx], [0, 1, dy]])
-        moved = cv2.warpAffine(
-            img, m, img.shape[::-1], flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE
-        )
+    for dx, dy in shifts:  # moved the way frames move printed targets (no tracker's kernel)
+        moved = fourier_shift(img, dx, dy)
         frames.append(sensor.expose(moved, sc.camera.exposure_s, rng))
     size = img.shape[0] // 2
     x0 = (img.shape[1] - size) // 2
@@ -256,11 +254,17 @@ def test_lookup_table_scaling_is_close_to_the_projection(rendered_run, cli):
 
 
 @pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
-def test_dic_on_the_beam_edges_against_pyramidal_lucas_kanade(cli, tmp_path):
+def test_dic_on_the_beam_edges_against_an_edge_fit_and_lucas_kanade(cli, tmp_path):
     """Five points on the Photron beam's edge, 11 px subsets: the edge leaves the motion
-    along it unobservable (flagged, NaN), the vertical motion follows OpenCV's pyramidal
-    Lucas–Kanade on the same points (an independent tracker), and time_s comes from the
-    .cih (15,000 fps saved every 100th frame: 150 frames/s)."""
+    along it unobservable (flagged, NaN); the vertical motion follows an independent
+    tracker made for edges — a least-squares fit of a blurred, pixel-integrated step to
+    the column profile (tests/edge_model.py) — with gain 0.99–1.01, and OpenCV's
+    Lucas–Kanade on the same points with correlation ≥ 0.99 and a gain 5–8 % under 1,
+    because LK reads such sharp edges (fitted σ ≈ 0.5 px) high: 10–12 % on a synthetic
+    copy with known motion (tests/test_dic.py). time_s comes from the .cih (15,000 fps
+    saved every 100th frame: 150 frames/s)."""
+    from edge_model import fit_edge
+
     frames = list(iter_frames(REALDATA / "data_showcase.cih"))
     grad = np.abs(np.gradient(frames[0][1].astype(float), axis=0))
     pts = [(x, int(np.argmax(grad[6:-6, x]) + 6)) for x in (100, 220, 340, 460, 580)]
@@ -284,22 +288,27 @@ def test_dic_on_the_beam_edges_against_pyramidal_lucas_kanade(cli, tmp_path):
         ]
     ).T
     lat = [float(r["px"]) for r in rows if r["axis"] == "lateral" and r["frame"] != "0"]
-    assert np.isfinite(v).mean() >= 0.98 and np.isnan(lat).all()
+    assert np.isfinite(v).all() and np.isnan(lat).all()
     p0 = np.array(pts, np.float32).reshape(-1, 1, 2)
     lk = np.array(
         [
             (
-                cv2.calcOpticalFlowPyrLK(frames[0][1], f, p0, None, winSize=(11, 11), maxLevel=2)[0]
+                cv2.calcOpticalFlowPyrLK(frames[0][1], f, p0, None, winSize=(11, 11), maxLevel=0)[0]
                 - p0
             ).reshape(-1, 2)[:, 1]
             for _, f in frames
         ]
     )
-    for j in range(5):
-        ok = np.isfinite(v[:, j])
-        gain = np.polyfit(lk[ok, j], v[ok, j], 1)[0]
-        assert 0.8 <= gain <= 1.1, (j, gain)  # the old ZNCC + cubic-convolution DIC: 0.65–0.85
-        assert np.corrcoef(lk[ok, j], v[ok, j])[0, 1] >= 0.95
+    for j, (x, y) in enumerate(pts):
+        rows_px = np.arange(y - 4, y + 5, dtype=float)
+        band = [f[y - 4 : y + 5, x - 5 : x + 6].astype(float).mean(axis=1) for _, f in frames]
+        start = (y, 0.5, band[0][0], band[0][-1])
+        edge = np.array([fit_edge(b, rows_px, start)[0] for b in band])
+        edge -= edge[0]
+        assert np.polyfit(edge, v[:, j], 1)[0] == pytest.approx(1.0, abs=0.02), j
+        assert np.corrcoef(edge, v[:, j])[0, 1] >= 0.995, j
+        assert 0.9 <= np.polyfit(lk[:, j], v[:, j], 1)[0] <= 0.97, j
+        assert np.corrcoef(lk[:, j], v[:, j])[0, 1] >= 0.99, j
 
 
 @pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")

@@ -22,6 +22,26 @@ ScalingOption = Annotated[
     str, typer.Option("--scaling", help="px → mm: projection (exact) or lut (s(D), Eq. (3.12)).")
 ]
 
+SubsetOption = Annotated[
+    int | None,
+    typer.Option("--subset-px", help="DIC subset side, odd (default: the ROI's shorter side)."),
+]
+SearchOption = Annotated[
+    int,
+    typer.Option("--search-px", help="DIC integer search ± px around the last displacement."),
+]
+ReferenceOption = Annotated[
+    str,
+    typer.Option("--reference", help="DIC reference: first frame, or incremental."),
+]
+PrefilterOption = Annotated[
+    float,
+    typer.Option(
+        "--prefilter-px",
+        help="DIC: σ (px) of the Gaussian pre-filter against interpolation bias (0: off).",
+    ),
+]
+
 
 def track_command(
     source: Annotated[
@@ -46,19 +66,11 @@ def track_command(
         int | None,
         typer.Option("--fiducial", help="Marker id for ego-motion compensation [Eq. (4.1)]."),
     ] = None,
-    subset_px: Annotated[
-        int | None,
-        typer.Option("--subset-px", help="DIC subset side, odd (default: the ROI's shorter side)."),
-    ] = None,
-    search_px: Annotated[
-        int,
-        typer.Option("--search-px", help="DIC integer search ± px around the last displacement."),
-    ] = 10,
-    reference: Annotated[
-        str,
-        typer.Option("--reference", help="DIC reference: first frame, or incremental."),
-    ] = "first",
+    subset_px: SubsetOption = None,
+    search_px: SearchOption = 10,
+    reference: ReferenceOption = "first",
     min_zncc: Annotated[float, typer.Option("--min-zncc", help="DIC: least ZNCC accepted.")] = 0.8,
+    prefilter_px: PrefilterOption = 1.0,
     fps: Annotated[
         float | None,
         typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
@@ -91,8 +103,13 @@ def track_command(
             from twin.tracking.dic import DicOptions
 
             dic = DicOptions(
-                subset_px=subset_px, search_px=search_px, reference=reference, min_zncc=min_zncc
+                subset_px=subset_px,
+                search_px=search_px,
+                reference=reference,
+                min_zncc=min_zncc,
+                prefilter_sigma_px=prefilter_px,
             )
+            dic.check()
         tracks = _track_external(source, rois, method, threshold_dn, dic)
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
         d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)

@@ -8,12 +8,16 @@ Per subset and frame:
 1. the guess is the previous frame's displacement (so a search window never limits the
    motion, only the motion *between* frames), refined by an integer ZNCC search of
    ±``search_px`` around it (OpenCV ``TM_CCOEFF_NORMED``); a peak on the window's edge is
-   searched again in a window three times as wide and flagged ``search_edge`` if it stays
-   there;
+   flagged ``search_edge`` (the subset moved further than the search allows, or the best
+   match is a false one: on the Tacoma film, weakly textured subsets whose window edge
+   held the best score were 12–29 px off in one frame — a wider second search picked
+   them up as "valid" before);
 2. a second correlation peak (outside the main peak's basin) nearly as high as the first
    (≥ ``ambiguity`` of it) flags ``ambiguous`` (periodic texture: stripes, railings);
 3. IC-GN from the integer peak gives the sub-pixel displacement; a ZNCC below
-   ``min_zncc`` flags ``low_correlation``, a subset with more than 2 % of its pixels at
+   ``min_zncc``, or a solution further from the integer peak than a quarter of the
+   subset (at least 3 px), flags
+   ``low_correlation``, a subset with more than 2 % of its pixels at
    the saturation level flags ``saturated``;
 4. a subset whose gradient matrix is nearly singular (an edge: smaller over larger
    eigenvalue below ``min_conditioning``) flags ``ill_conditioned``; the axis along the
@@ -49,6 +53,15 @@ from twin.tracking.tracks import Tracks
 #: A subset with more than this fraction of its pixels at the saturation level is flagged
 #: (a few clipped pixels among hundreds barely move the match; a clipped patch does).
 SATURATED_FRACTION = 0.02
+#: A converged match this good is followed (the next search starts there) though it is
+#: flagged low_correlation, so a subset whose look changes for a few frames is found again.
+FOLLOW_ZNCC = 0.5
+#: The sub-pixel solution may lie this fraction of the subset's side (at least 3 px) from
+#: its integer ZNCC peak before the sample is flagged low_correlation. On the Tacoma film
+#: (21 px subsets) rotated and stretched subsets end up to 3.6 px from the peak of the
+#: undeformed template with a ZNCC of 0.8–1.0; subsets that latched onto a neighbouring
+#: cable or lamp post ended 9–12 px away.
+MAX_REFINE_FRACTION = 0.25
 #: cos 20°: an edge this close to an image axis leaves the other axis observable.
 _AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
 
@@ -65,6 +78,9 @@ class DicOptions:
     min_conditioning: float = 0.05
     update_below: float = 0.95
     saturation_dn: int | None = None  # default the full scale of the frames
+    #: σ of the Gaussian both images are smoothed by before IC-GN (Pan 2013; 0: none):
+    #: removes the interpolation bias of sharp, under-sampled edges (see icgn)
+    prefilter_sigma_px: float = 1.0
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
@@ -76,6 +92,10 @@ class DicOptions:
             raise TwinError(f"--reference: {self.reference!r} is not 'first' or 'incremental'")
         if not 0 < self.min_zncc < 1:
             raise TwinError(f"--min-zncc: must be in (0, 1) (got {self.min_zncc:g})")
+        if not 0 <= self.prefilter_sigma_px <= 5:
+            raise TwinError(
+                f"--prefilter-px: must be in [0, 5] px (got {self.prefilter_sigma_px:g})"
+            )
 
 
 @dataclass(frozen=True)
@@ -168,12 +188,13 @@ class _State:
     subset: ReferenceSubset | None
     template: np.ndarray | None
     offset: tuple[float, float] = (0.0, 0.0)  # reference centre − first reference centre
-    last: tuple[float, float] = (0.0, 0.0)  # last valid displacement from the reference
+    last: tuple[float, float] = (0.0, 0.0)  # last displacement found from the reference
+    gradients: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # its affine part
 
 
-def _reference(image: np.ndarray, facet: Facet, x: int, y: int) -> tuple:
+def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
     half = facet.size // 2
-    sub = reference_subset(image, x, y, half)
+    sub = reference_subset(image, x, y, half, sigma_px)
     tpl = None
     if sub is not None:
         tpl = np.asarray(image[y - half : y + half + 1, x - half : x + half + 1], np.float32)
@@ -191,35 +212,21 @@ def _sample(
     gx, gy = round(st.last[0]), round(st.last[1])
     radius = st.facet.search_px or opt.search_px
     found = _search(image, tpl, cx + gx, cy + gy, radius)
-    if found is not None and found[3]:
-        wide = _search(image, tpl, cx + gx, cy + gy, 3 * radius)
-        found = wide if wide is not None else found
     if found is None:
         return np.nan, np.nan, LOST, 0.0
     ix, iy, best, at_edge, corr, peak = found
-    observable = None
-    if sub.conditioning < opt.min_conditioning:
-        ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
-        observable = "y" if ax >= _AXIS_ALIGNED else "x" if ay >= _AXIS_ALIGNED else None
-    if observable == "x":  # only the observable axis can sit on the window's edge
-        at_edge = peak[0] in (0, corr.shape[1] - 1)
-    elif observable == "y":
-        at_edge = peak[1] in (0, corr.shape[0] - 1)
-    flags = SEARCH_EDGE if at_edge else 0
-    if sub.conditioning >= opt.min_conditioning or observable is not None:
-        second = _second_peak(corr, peak, observable)
-        if best > 0 and second >= opt.ambiguity * best:
-            flags |= AMBIGUOUS
+    observable = _observable_axis(sub, opt.min_conditioning)
+    flags = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
     # along an edge the search's integer offset is arbitrary: stay where the subset was
     guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
     if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:
         guess = st.last  # the last sub-pixel solution is the closer start (fewer steps)
-    reg = register(image, sub, guess, only=observable)
+    reg = _register_robustly(image, sub, guess, observable, st.gradients)
     if not reg.inside:
         return np.nan, np.nan, LOST, 0.0
     if not (np.isfinite(reg.u) and np.isfinite(reg.v)):
         return np.nan, np.nan, flags | LOW_CORRELATION, 0.0
-    if reg.zncc < opt.min_zncc:
+    if reg.zncc < opt.min_zncc or _left_peak(reg, (gx + ix, gy + iy), observable, sub.size):
         flags |= LOW_CORRELATION
     half = sub.half
     x, y = round(cx + reg.u), round(cy + reg.v)
@@ -240,21 +247,89 @@ def _sample(
         others = flags & ~ILL_CONDITIONED
         return (np.nan, np.nan, flags, reg.zncc) if others else (u, v, flags, reg.zncc)
     if flags:
+        if flags == LOW_CORRELATION and reg.converged and reg.zncc >= FOLLOW_ZNCC:
+            st.last = (reg.u, reg.v)  # not believed, but the best guess of where to look
         return np.nan, np.nan, flags, reg.zncc
-    st.last = (reg.u, reg.v)
+    st.last, st.gradients = (reg.u, reg.v), reg.gradients
     if opt.reference == "incremental" and reg.zncc < opt.update_below:
-        _rebase(st, image, reg.u, reg.v)
+        _rebase(st, image, reg.u, reg.v, opt.min_conditioning)
     return u, v, flags, reg.zncc
 
 
-def _rebase(st: _State, image: np.ndarray, u: float, v: float) -> None:
-    """Take the current frame at the tracked position as the new reference subset."""
+def _observable_axis(sub: ReferenceSubset, min_conditioning: float) -> str | None:
+    """The one axis ("x" or "y") an ill-conditioned subset (an edge within 20° of an image
+    axis) can be tracked along; None for a well-conditioned subset or an oblique edge."""
+    if sub.conditioning >= min_conditioning:
+        return None
+    ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
+    return "y" if ax >= _AXIS_ALIGNED else "x" if ay >= _AXIS_ALIGNED else None
+
+
+def _search_flags(
+    sub: ReferenceSubset,
+    opt: DicOptions,
+    observable: str | None,
+    best: float,
+    at_edge: bool,
+    corr: np.ndarray,
+    peak: tuple[int, int],
+) -> int:
+    """search_edge and ambiguous from the integer correlation surface (along the
+    observable axis only for an edge)."""
+    if observable == "x":  # only the observable axis can sit on the window's edge
+        at_edge = peak[0] in (0, corr.shape[1] - 1)
+    elif observable == "y":
+        at_edge = peak[1] in (0, corr.shape[0] - 1)
+    flags = SEARCH_EDGE if at_edge else 0
+    if sub.conditioning >= opt.min_conditioning or observable is not None:
+        second = _second_peak(corr, peak, observable)
+        if best > 0 and second >= opt.ambiguity * best:
+            flags |= AMBIGUOUS
+    return flags
+
+
+def _left_peak(reg, peak_uv: tuple[int, int], observable: str | None, size: int) -> bool:
+    """Whether the sub-pixel solution lies further than :data:`MAX_REFINE_FRACTION` of the
+    subset's side (at least 3 px) from the integer correlation peak it started from (along
+    the observable axes): it slid to another feature, and the ZNCC it reached there says
+    nothing about this one."""
+    du = abs(reg.u - peak_uv[0]) if observable != "y" else 0.0
+    dv = abs(reg.v - peak_uv[1]) if observable != "x" else 0.0
+    return max(du, dv) > max(3.0, MAX_REFINE_FRACTION * size)
+
+
+def _register_robustly(
+    image: np.ndarray,
+    sub: ReferenceSubset,
+    guess: tuple[float, float],
+    observable: str | None,
+    gradients: tuple[float, float, float, float],
+):
+    """IC-GN from the last frame's warp; where that does not converge, from an
+    undeformed warp; where the affine warp still runs away (a subset that changed too much
+    to be a deformed copy), the displacement alone."""
+    tries = [{"start_gradients": gradients}] if observable is None and any(gradients) else []
+    tries += [{}, {"shape": "translation"}]
+    reg = None
+    for kw in tries:
+        reg = register(image, sub, guess, only=observable, **kw)
+        if reg.converged:
+            return reg
+    return reg
+
+
+def _rebase(st: _State, image: np.ndarray, u: float, v: float, min_conditioning: float) -> None:
+    """Take the current frame at the tracked position as the new reference subset, unless
+    it is worse conditioned than ``min_conditioning`` while the old one was not (a subset
+    that drifted onto an edge or a blur would lose an axis for good)."""
     cx, cy = st.subset.centre
     x, y = round(cx + u), round(cy + v)
-    sub, tpl = _reference(image, st.facet, x, y)
-    if sub is not None:
+    sub, tpl = _reference(image, st.facet, x, y, st.subset.prefilter_sigma_px)
+    keep = st.subset.conditioning >= min_conditioning
+    if sub is not None and (sub.conditioning >= min_conditioning or not keep):
         st.offset = (st.offset[0] + x - cx, st.offset[1] + y - cy)
         st.last = (u - (x - cx), v - (y - cy))
+        st.gradients = (0.0, 0.0, 0.0, 0.0)
         st.subset, st.template = sub, tpl
 
 
@@ -304,7 +379,7 @@ def dic_displacements(
     opt.check()
     ref = np.asarray(reference)
     full_scale = 255 if ref.dtype == np.uint8 else 65535
-    states = [_State(f, *_reference(ref, f, *f.centre)) for f in facets]
+    states = [_State(f, *_reference(ref, f, *f.centre, opt.prefilter_sigma_px)) for f in facets]
     d_rows, s_rows, f_rows = [], [], []
     for frame in frames:
         img = np.asarray(frame)

@@ -6,6 +6,13 @@ interpolation); only the current frame is interpolated, by a cubic B-spline fitt
 window around the subset (``scipy.ndimage.spline_filter``), which — unlike a cubic
 convolution kernel tabulated at 1/32 px — carries no phase-dependent bias worth
 measuring (tests/test_dic.py: |gain − 1| and the systematic error against sub-pixel shift).
+Both images may first be smoothed by a small Gaussian (``prefilter_sigma_px``, Pan 2013):
+a sharp, under-sampled edge (an edge-spread σ of half a pixel, as on the Photron beam) is
+not band-limited, so every interpolant reads its sub-pixel motion with a phase-dependent
+gain (cubic B-spline 0.95–1.06, OpenCV's bilinear Lucas–Kanade 1.10–1.12 at σ = 0.53 px);
+a σ = 1 px pre-filter makes the edge band-limited enough that the spline's gain is
+0.997–1.006 at every phase (tests/test_dic.py). Only windows around the subsets are
+filtered, never whole frames.
 The shape function maps a reference point at (Δx, Δy) from the subset centre to
 (x₀ + u + (1 + u_x)Δx + u_yΔy, y₀ + v + v_xΔx + (1 + v_y)Δy); each step composes the
 warp with the inverse of the increment (Baker & Matthews 2004).
@@ -14,7 +21,9 @@ References
 ----------
 .. [1] B. Pan, K. Li and W. Tong, "Fast, robust and accurate digital image correlation
    calculation without redundant computations", Exp. Mech. 53, 1277–1289, 2013.
-.. [2] S. Baker and I. Matthews, "Lucas-Kanade 20 years on: a unifying framework",
+.. [2] B. Pan, "Bias error reduction of digital image correlation using Gaussian
+   pre-filtering", Opt. Lasers Eng. 51, 1161–1167, 2013.
+.. [3] S. Baker and I. Matthews, "Lucas-Kanade 20 years on: a unifying framework",
    Int. J. Comput. Vis. 56(3), 221–255, 2004.
 """
 
@@ -23,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
@@ -66,6 +76,8 @@ class ReferenceSubset:
     conditioning: float
     #: Unit vector of the least observable direction (along an edge).
     weak_axis: tuple[float, float]
+    #: σ of the Gaussian both images were smoothed by (0: none).
+    prefilter_sigma_px: float = 0.0
 
     @property
     def size(self) -> int:
@@ -83,13 +95,40 @@ def _gradient(a: np.ndarray, axis: int) -> np.ndarray:
     return out / 12.0
 
 
-def reference_subset(reference: np.ndarray, x: int, y: int, half: int) -> ReferenceSubset | None:
+def _margin(sigma_px: float) -> int:
+    """Pixels of context a Gaussian of σ needs (its kernel is cut at 3σ, rounded up)."""
+    return int(np.ceil(3.0 * sigma_px)) if sigma_px > 0 else 0
+
+
+def smoothed_crop(
+    img: np.ndarray, xa: int, ya: int, xb: int, yb: int, sigma_px: float
+) -> np.ndarray:
+    """``img[ya:yb, xa:xb]`` as float, smoothed by a Gaussian of ``sigma_px`` (0: none)
+    computed from up to 3σ of context around it (the frame's border reflected where the
+    context runs out), so a window's filtered values equal the whole frame's."""
+    if sigma_px <= 0:
+        return np.asarray(img[ya:yb, xa:xb], float)
+    h, w = img.shape
+    m = _margin(sigma_px)
+    xa2, ya2, xb2, yb2 = max(xa - m, 0), max(ya - m, 0), min(xb + m, w), min(yb + m, h)
+    big = np.asarray(img[ya2:yb2, xa2:xb2], np.float64)
+    big = cv2.GaussianBlur(big, (2 * m + 1, 2 * m + 1), sigma_px, borderType=cv2.BORDER_REFLECT)
+    return big[ya - ya2 : ya - ya2 + (yb - ya), xa - xa2 : xa - xa2 + (xb - xa)]
+
+
+def reference_subset(
+    reference: np.ndarray, x: int, y: int, half: int, prefilter_sigma_px: float = 0.0
+) -> ReferenceSubset | None:
     """The subset of ``reference`` centred on pixel (x, y), or None where it (with the two
-    pixels the gradient needs) leaves the frame or holds no texture at all."""
+    pixels the gradient needs) leaves the frame or holds no texture at all; smoothed by a
+    Gaussian of ``prefilter_sigma_px`` first (0: none), as :func:`register` then smooths
+    the frames."""
     h, w = reference.shape
     if x - half - 2 < 0 or y - half - 2 < 0 or x + half + 3 > w or y + half + 3 > h:
         return None
-    big = np.asarray(reference[y - half - 2 : y + half + 3, x - half - 2 : x + half + 3], float)
+    big = smoothed_crop(
+        reference, x - half - 2, y - half - 2, x + half + 3, y + half + 3, prefilter_sigma_px
+    )
     f = big[2:-2, 2:-2]
     fx, fy = _gradient(big, 1), _gradient(big, 0)
     zero_mean = (f - f.mean()).ravel()
@@ -116,6 +155,7 @@ def reference_subset(reference: np.ndarray, x: int, y: int, half: int) -> Refere
         hess_inv,
         cond,
         (float(vec[0, 0]), float(vec[1, 0])),
+        float(prefilter_sigma_px),
     )
 
 
@@ -129,6 +169,8 @@ class Registration:
     iterations: int
     converged: bool
     inside: bool  # the warped subset stayed inside the frame
+    #: (u_x, u_y, v_x, v_y) of the affine warp at the solution (the next frame's start)
+    gradients: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 def _warp(p: np.ndarray) -> np.ndarray:
@@ -136,15 +178,17 @@ def _warp(p: np.ndarray) -> np.ndarray:
     return np.array([[1 + ux, uy, u], [vx, 1 + vy, v], [0.0, 0.0, 1.0]])
 
 
-def _spline_window(img: np.ndarray, x0: int, y0: int, size: int) -> tuple[np.ndarray, tuple]:
-    """Cubic B-spline coefficients of the frame's window at (x0, y0), clipped to the frame,
-    and the window's origin."""
+def _spline_window(
+    img: np.ndarray, x0: int, y0: int, size: int, sigma_px: float = 0.0
+) -> tuple[np.ndarray, tuple]:
+    """Cubic B-spline coefficients of the frame's window at (x0, y0) (smoothed by a
+    Gaussian of ``sigma_px`` first), kept inside the frame, and the window's origin."""
     h, w = img.shape
     # shifted (not clipped) to stay inside the frame, so it keeps its size (at most the
     # frame's)
     sx, sy = min(size, w), min(size, h)
     xa, ya = max(min(x0, w - sx), 0), max(min(y0, h - sy), 0)
-    window = np.asarray(img[ya : ya + sy, xa : xa + sx], float)
+    window = smoothed_crop(img, xa, ya, xa + sx, ya + sy, sigma_px)
     return ndimage.spline_filter(window, order=3, mode="mirror"), (xa, ya)
 
 
@@ -203,7 +247,7 @@ def _register_compiled(
         if status == 1 and moved < max_iterations:  # the subset needs a (new) window
             moved += 1
             x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
-            new, new_origin = _spline_window(img, x0, y0, 2 * reach + 2)
+            new, new_origin = _spline_window(img, x0, y0, 2 * reach + 2, subset.prefilter_sigma_px)
             if new_origin == origin and new.shape == coeffs.shape:
                 return Registration(np.nan, np.nan, 0.0, done, False, True)  # cannot fit
             coeffs, origin = new, new_origin
@@ -212,7 +256,9 @@ def _register_compiled(
             return Registration(p[0], p[3], 0.0, done, False, False)
         if status in (3, 4):
             return Registration(np.nan, np.nan, 0.0, done, False, True)
-        return Registration(float(p[0]), float(p[3]), float(zncc), done, status == 0, True)
+        return Registration(
+            float(p[0]), float(p[3]), float(zncc), done, status == 0, True, _gradients(p)
+        )
     return Registration(float(p[0]), float(p[3]), 0.0, done, False, True)
 
 
@@ -229,6 +275,10 @@ def _inverse_affine(m: np.ndarray) -> np.ndarray:
     return out
 
 
+def _gradients(p: np.ndarray) -> tuple[float, float, float, float]:
+    return float(p[1]), float(p[2]), float(p[4]), float(p[5])
+
+
 def _params(w: np.ndarray) -> np.ndarray:
     return np.array([w[0, 2], w[0, 0] - 1, w[0, 1], w[1, 2], w[1, 0], w[1, 1] - 1])
 
@@ -241,6 +291,8 @@ def register(
     max_iterations: int = 40,
     tolerance_px: float = 1e-3,
     only: str | None = None,
+    shape: str = "affine",
+    start_gradients: tuple[float, float, float, float] | None = None,
 ) -> Registration:
     """IC-GN registration of ``subset`` in ``image`` from a displacement guess.
 
@@ -249,7 +301,8 @@ def register(
     image : (H, W) ndarray
         The current frame.
     subset : ReferenceSubset
-        From :func:`reference_subset` on the reference frame.
+        From :func:`reference_subset` on the reference frame (the frame is smoothed by the
+        same pre-filter, window by window).
     guess_uv : (float, float)
         Starting displacement of the subset centre (px), within about a pixel (an integer
         correlation search gives one).
@@ -261,6 +314,14 @@ def register(
         Solve for the displacement along this axis only (u, u_x, u_y or v, v_x, v_y), the
         other kept at the guess: for a subset textured across one direction only (an edge),
         whose motion along the edge is unobservable.
+    shape : {"affine", "translation"}
+        First-order shape function (displacement and its four gradients) or zero-order
+        (displacement only: the fallback where the affine warp runs away on a subset
+        that changed too much to be matched as a deformed copy).
+    start_gradients : (u_x, u_y, v_x, v_y), optional
+        Starting displacement gradients of the affine warp (the last frame's solution: a
+        subset that rotates or stretches steadily starts close to its next answer); zero
+        by default and for ``shape="translation"``.
 
     Returns
     -------
@@ -269,8 +330,12 @@ def register(
     """
     img = np.asarray(image)  # cropped and made float per window below, never whole
     reach = subset.half + 6
-    p = np.array([guess_uv[0], 0.0, 0.0, guess_uv[1], 0.0, 0.0])
-    free = {"x": [0, 1, 2], "y": [3, 4, 5]}.get(only or "", list(range(6)))
+    g = start_gradients if start_gradients is not None and shape == "affine" else (0, 0, 0, 0)
+    p = np.array([guess_uv[0], g[0], g[1], guess_uv[1], g[2], g[3]], float)
+    if shape == "translation":
+        free = {"x": [0], "y": [3]}.get(only or "", [0, 3])
+    else:
+        free = {"x": [0, 1, 2], "y": [3, 4, 5]}.get(only or "", list(range(6)))
     sd = subset.steepest[:, free]
     h_inv = subset.hessian_inv if len(free) == 6 else np.linalg.pinv(sd.T @ sd, hermitian=True)
     kernels = _bspline_kernel()
@@ -311,7 +376,7 @@ def _register_numpy(
             return Registration(p[0], p[3], 0.0, it, False, False)
         x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
         if coeffs is None or not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
-            coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2)
+            coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2, subset.prefilter_sigma_px)
             if not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
                 # so deformed that it does not fit a window, or at the frame's very edge:
                 # never sample outside the coefficients
@@ -330,6 +395,6 @@ def _register_numpy(
         step = abs(dp[0]) + abs(dp[3]) + subset.half * (np.abs(dp[[1, 2, 4, 5]]).sum())
         if step < tolerance_px:
             zncc = float(subset.zero_mean @ g_zero / (subset.norm * g_norm))
-            return Registration(float(p[0]), float(p[3]), zncc, it, True, True)
+            return Registration(float(p[0]), float(p[3]), zncc, it, True, True, _gradients(p))
     zncc = float(subset.zero_mean @ g_zero / (subset.norm * g_norm))
     return Registration(float(p[0]), float(p[3]), zncc, max_iterations, False, True)
