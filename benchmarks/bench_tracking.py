@@ -93,6 +93,7 @@ def _read_kernel():
 
 def dic_benchmark() -> None:
     """8 facets of 40 px on 1920×1080 frames (ch. 4), against integer ZNCC alone."""
+    from twin.render.frames import fourier_shift
     from twin.render.geometry import speckle_pattern
     from twin.tracking.dic import Facet, dic_displacements
 
@@ -106,8 +107,15 @@ def dic_benchmark() -> None:
         facets.append(Facet(i, x + 4, y + 4, 40))
     frames = []
     for k in range(120):
-        m = np.float32([[1, 0, 0.3 * np.sin(k / 9)], [0, 1, 0.5 * np.cos(k / 7)]])
-        moved = cv2.warpAffine(frame, m, (1920, 1080), flags=cv2.INTER_CUBIC)
+        # each target (with 24 px of its flat surround) moved by an exact band-limited
+        # shift: an interpolation kernel neither tracker uses
+        moved = frame.copy()
+        for i in range(8):
+            x, y = 300 + 160 * i - 24, 400 + 20 * i - 24
+            crop = frame[y : y + 96, x : x + 96]
+            moved[y : y + 96, x : x + 96] = fourier_shift(
+                crop, 0.3 * np.sin(k / 9), 0.5 * np.cos(k / 7)
+            )
         frames.append(np.clip(moved + rng.normal(0, 1.5, moved.shape), 0, 255).astype(np.uint8))
     ref = frames[0]
     t0 = time.perf_counter()
@@ -138,8 +146,8 @@ def dic_benchmark() -> None:
     print(
         f"dic_vs_pyramidal_lk: {fps:.0f} frames/s (baseline: {lk_fps:.0f}, ratio: "
         f"{fps / lk_fps:.2f}x; baseline = cv2.calcOpticalFlowPyrLK on the same 8 points); "
-        f"RMS error {err_dic:.4f} px against LK's {err_lk:.4f} px (frames moved by "
-        "cv2.warpAffine cubic, which neither method uses)"
+        f"RMS error {err_dic:.4f} px against LK's {err_lk:.4f} px (targets moved by an "
+        "exact Fourier shift)"
     )
 
 
