@@ -103,6 +103,74 @@ def test_real_recordings_are_read():
     assert len(video) == 248 and video[0][1].shape == (250, 334)
 
 
+def _write_mraw(folder: Path, frames: np.ndarray, bits: int) -> Path:
+    """A .cih + .mraw pair written byte by byte the way Photron stores each depth (not
+    with the reader's own unpacking)."""
+    n, h, w = frames.shape
+    cih = folder / f"rec{bits}.cih"
+    cih.write_text(
+        "#Camera Information Header\nRecord Rate(fps) : 2000\nSave Step : 1\n"
+        f"Total Frame : {n}\nImage Width : {w}\nImage Height : {h}\nColor Bit : {bits}\n"
+        "File Format : MRaw\n"
+    )
+    data = bytearray()
+    for v in frames.reshape(-1).tolist() if bits != 12 else []:
+        data += bytes([v]) if bits == 8 else int(v).to_bytes(2, "little")
+    if bits == 12:
+        flat = frames.reshape(-1).tolist()
+        for a, b in zip(flat[::2], flat[1::2], strict=True):
+            data += bytes([a >> 4, ((a & 0xF) << 4) | (b >> 8), b & 0xFF])
+    cih.with_suffix(".mraw").write_bytes(bytes(data))
+    return cih
+
+
+@pytest.mark.parametrize("bits", [8, 12, 16])
+def test_mraw_frames_keep_their_bit_depth(tmp_path, bits):
+    rng = np.random.default_rng(bits)
+    frames = rng.integers(0, 2**bits, size=(3, 6, 10))
+    cih = _write_mraw(tmp_path, frames, bits)
+    got = list(iter_frames(cih))
+    assert [k for k, _ in got] == [0, 1, 2]
+    np.testing.assert_array_equal(np.array([f for _, f in got]), frames)
+    assert got[0][1].dtype == (np.uint8 if bits == 8 else np.uint16)
+    cih.with_suffix(".mraw").write_bytes(b"\0" * 10)
+    with pytest.raises(TwinError, match=rf"holds 10 bytes, needs .* at {bits} bits"):
+        list(iter_frames(cih))
+
+
+def test_a_12_bit_recording_is_tracked_and_flagged_at_4095(cli, tmp_path):
+    """A bright disk moving 0.5 px per frame in a 12-bit MRAW: tracked at full depth (a
+    disk at 3000 DN would read 255 if the frames were cut to 8 bits) and flagged saturated
+    where it reaches 4095 DN, the 12-bit full scale."""
+    yy, xx = np.mgrid[0:48, 0:64]
+    frames = []
+    for k, peak in enumerate((3000, 3000, 3000, 5000)):
+        r = np.hypot(xx - 30 - 0.5 * k, yy - 24)
+        frames.append(np.clip(100 + peak * np.clip(6.5 - r, 0, 1), 0, 4095))
+    cih = _write_mraw(tmp_path, np.rint(frames).astype(int), 12)
+    save_rois([Roi(0, 18, 12, 26, 24)], tmp_path / "r.json")
+    out = tmp_path / "t.csv"
+    res = cli(
+        "track",
+        str(cih),
+        "--rois",
+        str(tmp_path / "r.json"),
+        "--out",
+        str(out),
+        "--method",
+        "weighted",
+        "--threshold",
+        "1000",
+    )
+    assert res.code == 0, res.err
+    assert "12-bit frames (saturation at 4095 DN)" in res.out
+    rows = [r for r in csv.DictReader(out.open()) if r["axis"] == "lateral"]
+    px = [float(r["px"]) if r["px"] else np.nan for r in rows]
+    assert px[:3] == pytest.approx([0.0, 0.5, 1.0], abs=0.02)
+    assert np.isnan(px[3]) and "saturated" in rows[3]["flags"]
+    assert float(rows[1]["time_s"]) == pytest.approx(1 / 2000)
+
+
 @pytest.fixture(scope="module")
 def rendered_run(tmp_path_factory):
     """A short rendered run of the dual-side truss (the tap and its first 0.5 s)."""

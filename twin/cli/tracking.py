@@ -122,9 +122,12 @@ def track_command(
 
 
 def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, dic) -> Tracks:
-    """Track real footage (frames, video, .cih) in the ROIs of a JSON file."""
+    """Track real footage (frames, video, .cih) in the ROIs of a JSON file, at the
+    footage's own bit depth (a 12-bit recording saturates at 4095 DN)."""
+    from dataclasses import replace
+
     from twin.tracking.rois import load_rois, overlapping
-    from twin.tracking.sources import iter_frames
+    from twin.tracking.sources import iter_frames, source_bit_depth
     from twin.tracking.track import track
 
     frames = iter_frames(source)
@@ -132,6 +135,11 @@ def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, 
     roi_list = load_rois(rois, first[1].shape)
     for a, b in overlapping(roi_list):
         console.print(f"warning: ROIs of markers {a} and {b} overlap")
+    bits = source_bit_depth(source, first[1])
+    saturation_dn = 2**bits - 1
+    console.print(f"{bits}-bit frames (saturation at {saturation_dn} DN)")
+    if dic is not None:
+        dic = replace(dic, saturation_dn=saturation_dn)
 
     def chained():
         yield first
@@ -141,7 +149,9 @@ def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, 
         from twin.tracking.dic import track_dic
 
         return track_dic(chained(), roi_list, options=dic)
-    return track(chained(), roi_list, threshold_dn=threshold_dn, method=method)
+    return track(
+        chained(), roi_list, threshold_dn=threshold_dn, method=method, saturation_dn=saturation_dn
+    )
 
 
 def _flag_counts(flags: np.ndarray) -> str:

@@ -36,7 +36,22 @@ def _check(frame: np.ndarray | None, name: str, first: np.ndarray | None) -> np.
     return frame
 
 
-def _mraw(cih: Path) -> Iterator[tuple[int, np.ndarray]]:
+#: Bytes per pixel of a Photron MRAW at each "Color Bit" (12-bit is packed: 3 bytes, 2 px).
+MRAW_BYTES_PER_PX = {8: 1.0, 12: 1.5, 16: 2.0}
+
+
+def unpack_12bit(packed: np.ndarray) -> np.ndarray:
+    """Photron's packed 12-bit pixels (two pixels in three bytes, most significant bits
+    first: AAAAAAAA AAAABBBB BBBBBBBB) as uint16 values 0–4095."""
+    b = np.asarray(packed, np.uint16).reshape(-1, 3)
+    out = np.empty((b.shape[0], 2), np.uint16)
+    out[:, 0] = (b[:, 0] << 4) | (b[:, 1] >> 4)
+    out[:, 1] = ((b[:, 1] & 0x0F) << 8) | b[:, 2]
+    return out.ravel()
+
+
+def _mraw_layout(cih: Path) -> tuple[int, int, int, int]:
+    """(width, height, frames, bits per pixel) from a .cih header."""
     meta = _cih_header(cih)
     try:
         w, h = int(meta["Image Width"]), int(meta["Image Height"])
@@ -44,14 +59,45 @@ def _mraw(cih: Path) -> Iterator[tuple[int, np.ndarray]]:
         bits = int(meta.get("Color Bit", meta.get("EffectiveBit Depth", "8")))
     except (KeyError, ValueError) as exc:
         raise TwinError(f"{cih}: not a Photron .cih header ({exc})") from None
-    if bits != 8:
-        raise TwinError(f"{cih}: only 8-bit MRAW files are supported (got {bits} bits)")
-    raw = np.memmap(cih.with_suffix(".mraw"), dtype=np.uint8, mode="r")
-    if raw.size < n * w * h:
-        raise TwinError(f"{cih.with_suffix('.mraw')}: holds {raw.size} bytes, needs {n * w * h}")
-    frames = raw[: n * w * h].reshape(n, h, w)
+    if bits not in MRAW_BYTES_PER_PX:
+        raise TwinError(f"{cih}: Color Bit: {bits} (MRAW files hold 8, 12 or 16 bits)")
+    if bits == 12 and (w * h) % 2:
+        raise TwinError(f"{cih}: 12-bit frames of {w}×{h} px (an odd pixel count) cannot be packed")
+    return w, h, n, bits
+
+
+def _mraw(cih: Path) -> Iterator[tuple[int, np.ndarray]]:
+    """Frames of a Photron .cih + .mraw pair at their own depth: 8-bit as uint8, 12-bit
+    (packed) and 16-bit (little-endian) as uint16."""
+    w, h, n, bits = _mraw_layout(cih)
+    mraw = cih.with_suffix(".mraw")
+    if not mraw.is_file():
+        raise TwinError(f"{mraw}: no such file (the frames of {cih.name})")
+    frame_bytes = int(w * h * MRAW_BYTES_PER_PX[bits])
+    raw = np.memmap(mraw, dtype=np.uint8, mode="r")
+    if raw.size < n * frame_bytes:
+        raise TwinError(
+            f"{mraw}: holds {raw.size} bytes, needs {n * frame_bytes} "
+            f"({n} frames of {w}×{h} px at {bits} bits)"
+        )
     for k in range(n):
-        yield k, np.asarray(frames[k])
+        chunk = raw[k * frame_bytes : (k + 1) * frame_bytes]
+        if bits == 8:
+            frame = np.asarray(chunk)
+        elif bits == 12:
+            frame = unpack_12bit(chunk)
+        else:
+            frame = np.frombuffer(chunk.tobytes(), "<u2").astype(np.uint16)
+        yield k, frame.reshape(h, w)
+
+
+def source_bit_depth(source: str | os.PathLike[str], first: np.ndarray) -> int:
+    """Bits per pixel of a recording: a .cih's Color Bit (12-bit frames come as uint16
+    holding 0–4095), else the first frame's type (8 or 16)."""
+    p = Path(source)
+    if p.suffix.lower() == ".cih":
+        return _mraw_layout(p)[3]
+    return 8 if first.dtype == np.uint8 else 16
 
 
 def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarray]]:
