@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -216,6 +217,10 @@ def test_torsion_and_fe_comparison():
         compared, key=lambda m: abs(m.frequency_hz - basis.frequencies_hz[basis.first("vertical")])
     )
     assert first.fe_kind == "vertical" and first.mac > 0.95
+    # the same shape at 60 % of the first FE frequency is no FE mode, whatever its MAC
+    f1 = float(basis.frequencies_hz.min())
+    far = compare_with_fe([replace(first, frequency_hz=0.6 * f1)], sc)[0]
+    assert far.fe_frequency_hz is None and far.mac is None
 
 
 def test_field_plots_and_deflection_events(cli, tmp_path):

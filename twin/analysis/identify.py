@@ -254,11 +254,20 @@ class FEReference:
         return cls(basis.frequencies_hz, list(basis.kinds), shapes)
 
 
+#: The largest relative frequency difference at which an identified mode is paired with
+#: an FE mode (the FE model's own error is a few per cent; 25 % is no longer "the same").
+FE_MATCH_TOLERANCE = 0.25
+
+
 def _matched(
     entry: IdentifiedMode, fe: FEReference, measured: np.ndarray, vectors: np.ndarray
 ) -> IdentifiedMode:
     """``entry`` with the FE mode maximising MAC − |f_FE / f − 1| between ``measured`` and
-    ``vectors`` (the FE shapes at the same channels, one column per FE mode), and that MAC."""
+    ``vectors`` (the FE shapes at the same channels, one column per FE mode), and that MAC;
+    unmatched (FE fields None) when that mode lies more than :data:`FE_MATCH_TOLERANCE`
+    away in frequency — on few, collinear channels MAC alone cannot tell modes apart
+    (the field girder's seven guardrail targets "matched" 10.40 Hz to FE 4.05 Hz, MAC
+    0.88)."""
     from twin.analysis.mac import mac
 
     macs = [mac(measured, vectors[:, k]) for k in range(len(fe.kinds))]
@@ -266,6 +275,8 @@ def _matched(
         range(len(fe.kinds)),
         key=lambda k: macs[k] - abs(fe.frequencies_hz[k] / entry.frequency_hz - 1),
     )
+    if abs(fe.frequencies_hz[best] / entry.frequency_hz - 1) > FE_MATCH_TOLERANCE:
+        return replace(entry, fe_frequency_hz=None, fe_kind=None, mac=None)
     return replace(
         entry,
         fe_frequency_hz=float(fe.frequencies_hz[best]),
