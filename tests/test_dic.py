@@ -80,6 +80,54 @@ def test_large_motion_is_followed(speckle):
     assert np.sqrt(np.mean((v[ok] - [s[1] for s in np.array(shifts)[ok]]) ** 2)) <= 0.05
 
 
+def _blobs_frame(theta: float, tx: float, ty: float, rng, size: int = 80) -> np.ndarray:
+    """Gaussian blobs (σ = 2 px) rotated by ``theta`` about the frame's centre and moved by
+    (tx, ty), evaluated exactly at the pixel centres (no resampling), 8 bits, 1 DN noise."""
+    pts = np.random.default_rng(7).uniform(-30, size + 30, (700, 2))
+    c = size / 2
+    ct, st = np.cos(theta), np.sin(theta)
+    px = c + ct * (pts[:, 0] - c) - st * (pts[:, 1] - c) + tx
+    py = c + st * (pts[:, 0] - c) + ct * (pts[:, 1] - c) + ty
+    keep = (px > -8) & (px < size + 8) & (py > -8) & (py < size + 8)
+    yy, xx = np.mgrid[0:size, 0:size].astype(float)
+    img = np.exp(-((xx[..., None] - px[keep]) ** 2 + (yy[..., None] - py[keep]) ** 2) / 8.0).sum(
+        axis=-1
+    )
+    noisy = 20 + 60 * img + rng.standard_normal(img.shape)
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("reference", ["first", "incremental"])
+def test_a_rotating_subset_is_followed_without_drift(reference):
+    """40° of rotation over 60 frames plus a few px of motion: the affine warp carried
+    from frame to frame and a search template deformed by it keep the subset (an
+    undeformed template lost it past ~20°); the incremental reference, renewed whenever
+    the warp's gradients pass 0.1, keeps the same material point (a reference centred on
+    a whole pixel sits up to 0.5 px off it) — no drift."""
+    rng = np.random.default_rng(3)
+    k = np.arange(60)
+    theta = np.radians(40.0) * k / 59
+    tx, ty = 5 * np.sin(2 * np.pi * k / 30), 3 * np.sin(2 * np.pi * k / 23)
+    frames = [(i, _blobs_frame(theta[i], tx[i], ty[i], rng)) for i in k]
+    tr = track_dic(frames, [Roi(0, 25, 25, 31, 31)], options=DicOptions(reference=reference))
+    err = np.hypot(tr.x_px[:, 0] - tr.x_px[0, 0] - tx, tr.y_px[:, 0] - tr.y_px[0, 0] - ty)
+    assert (tr.flags == 0).all()
+    assert np.sqrt(np.mean(err**2)) <= 0.01 and err[-10:].mean() <= 0.015
+
+
+def test_an_incremental_reference_renewed_every_frame_keeps_the_point(speckle):
+    """A new reference at every frame (update_below ≈ 1): each is centred on a whole pixel,
+    the tracked point's sub-pixel offset from it carried along (before, every renewal
+    jumped by that offset, up to 0.5 px)."""
+    shifts = [(0.37 * s, -0.23 * s) for s in range(30)]
+    opts = DicOptions(subset_px=31, reference="incremental", update_below=0.999999)
+    tr = track_dic(_frames(speckle, shifts), [_roi()], options=opts)
+    u = tr.x_px[:, 0] - tr.x_px[0, 0]
+    v = tr.y_px[:, 0] - tr.y_px[0, 0]
+    err = np.hypot(u - [s[0] for s in shifts], v - [s[1] for s in shifts])
+    assert (tr.flags == 0).all() and err.max() <= 0.05, err.max()
+
+
 def test_an_edge_reports_the_axis_along_it_as_unobservable():
     img = np.zeros((120, 120))
     img[:, 60:] = 200.0

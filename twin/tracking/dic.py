@@ -62,6 +62,11 @@ FOLLOW_ZNCC = 0.5
 #: undeformed template with a ZNCC of 0.8–1.0; subsets that latched onto a neighbouring
 #: cable or lamp post ended 9–12 px away.
 MAX_REFINE_FRACTION = 0.25
+#: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) below which the integer search uses
+#: the undeformed template, and above which an incremental reference is renewed (0.1 is
+#: ~6° of rotation or 10 % of strain between the reference and the frame).
+DEFORMED_SEARCH_GRADIENT = 0.01
+REBASE_GRADIENT = 0.1
 #: cos 20°: an edge this close to an image axis leaves the other axis observable.
 _AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
 
@@ -186,28 +191,88 @@ class _State:
 
     facet: Facet
     subset: ReferenceSubset | None
-    template: np.ndarray | None
+    patch: tuple[np.ndarray, tuple[int, int]] | None  # raw patch, centre in it
     offset: tuple[float, float] = (0.0, 0.0)  # reference centre − first reference centre
     last: tuple[float, float] = (0.0, 0.0)  # last displacement found from the reference
     gradients: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # its affine part
+    #: Where the tracked point (the first reference's centre) lies from the current
+    #: reference's centre, in that reference (sub-pixel: references sit on whole pixels)
+    anchor: tuple[float, float] = (0.0, 0.0)
+    #: The last frame matched (not the reference) and the tracked point in it: where an
+    #: incremental reference that stops matching is renewed from
+    good: tuple[np.ndarray, float, float] | None = None
 
 
 def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
+    """The IC-GN subset at (x, y) and, for the integer search, the raw patch around it
+    (with half a subset of margin where the frame has it, so the template can be
+    deformed) and the centre's place in that patch."""
     half = facet.size // 2
     sub = reference_subset(image, x, y, half, sigma_px)
-    tpl = None
+    patch = None
     if sub is not None:
-        tpl = np.asarray(image[y - half : y + half + 1, x - half : x + half + 1], np.float32)
-    return sub, tpl
+        h, w = image.shape
+        m = half // 2 + 2
+        xa, ya = max(x - half - m, 0), max(y - half - m, 0)
+        xb, yb = min(x + half + m + 1, w), min(y + half + m + 1, h)
+        patch = (np.asarray(image[ya:yb, xa:xb], np.float32), (x - xa, y - ya))
+    return sub, patch
+
+
+def search_template(
+    patch: np.ndarray, centre: tuple[int, int], half: int, gradients: tuple
+) -> np.ndarray:
+    """The (2·half + 1)² template the integer search correlates: the reference patch
+    around ``centre``, deformed by the last affine solution's displacement gradients
+    (u_x, u_y, v_x, v_y) when they are not negligible, so a subset that rotates or
+    stretches steadily is still found (undeformed, a 31 px speckle subset was lost past
+    ~20° of rotation). Bilinear resampling: the search only needs the integer peak."""
+    px, py = centre
+    plain = patch[py - half : py + half + 1, px - half : px + half + 1]
+    ux, uy, vx, vy = gradients
+    a = np.array([[1.0 + ux, uy], [vx, 1.0 + vy]])
+    det = np.linalg.det(a)
+    if max(abs(g) for g in gradients) < DEFORMED_SEARCH_GRADIENT or det <= 0.1:
+        return plain
+    a_inv = np.linalg.inv(a)
+    size = 2 * half + 1
+    shift = np.array([px, py], float) - a_inv @ np.array([half, half], float)
+    m = np.hstack([a_inv, shift[:, None]])
+    return cv2.warpAffine(
+        patch,
+        m,
+        (size, size),
+        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+
+
+#: Flags after which an incremental reference is renewed from the last matched frame and
+#: the frame tried again (the subset's look changed faster than the ZNCC rule renews it).
+_RETRY_FLAGS = LOW_CORRELATION | AMBIGUOUS | SEARCH_EDGE
 
 
 def _sample(
     st: _State, image: np.ndarray, opt: DicOptions, full_scale: int
 ) -> tuple[float, float, int, float]:
-    """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame."""
-    sub, tpl = st.subset, st.template
-    if sub is None or tpl is None:
+    """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame; with
+    an incremental reference, a frame that does not match is tried once more against the
+    last frame that did (which then becomes the reference)."""
+    out = _sample_once(st, image, opt, full_scale)
+    if opt.reference == "incremental" and out[2] & _RETRY_FLAGS and st.good is not None:
+        if _rebase_at(st, *st.good, opt.min_conditioning):
+            out = _sample_once(st, image, opt, full_scale)
+    return out
+
+
+def _sample_once(
+    st: _State, image: np.ndarray, opt: DicOptions, full_scale: int
+) -> tuple[float, float, int, float]:
+    """One try of :func:`_sample`."""
+    sub = st.subset
+    if sub is None or st.patch is None:
         return np.nan, np.nan, LOST, 0.0
+    tpl = search_template(*st.patch, sub.half, st.gradients)
     cx, cy = sub.centre
     gx, gy = round(st.last[0]), round(st.last[1])
     radius = st.facet.search_px or opt.search_px
@@ -234,7 +299,9 @@ def _sample(
     sat = full_scale if opt.saturation_dn is None else opt.saturation_dn
     if patch.size and (patch >= sat).mean() > SATURATED_FRACTION:
         flags |= SATURATED
-    u, v = reg.u + st.offset[0], reg.v + st.offset[1]
+    pu, pv = _tracked_point(reg, st.anchor)  # from the point's place in this reference
+    u = st.offset[0] + st.anchor[0] + pu
+    v = st.offset[1] + st.anchor[1] + pv
     if sub.conditioning < opt.min_conditioning:
         flags |= ILL_CONDITIONED
         ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
@@ -251,9 +318,21 @@ def _sample(
             st.last = (reg.u, reg.v)  # not believed, but the best guess of where to look
         return np.nan, np.nan, flags, reg.zncc
     st.last, st.gradients = (reg.u, reg.v), reg.gradients
-    if opt.reference == "incremental" and reg.zncc < opt.update_below:
-        _rebase(st, image, reg.u, reg.v, opt.min_conditioning)
+    st.good = (image, cx + st.anchor[0] + pu, cy + st.anchor[1] + pv)
+    strained = max(abs(g) for g in reg.gradients) > REBASE_GRADIENT
+    if opt.reference == "incremental" and (reg.zncc < opt.update_below or strained):
+        _rebase(st, image, pu, pv, opt.min_conditioning)
     return u, v, flags, reg.zncc
+
+
+def _tracked_point(reg, anchor: tuple[float, float]) -> tuple[float, float]:
+    """Displacement of the tracked point from its place in the current reference (the
+    reference's centre + ``anchor``): the warp's translation plus its linear part applied
+    to the anchor — a subset that rotates moves its off-centre points differently from its
+    centre."""
+    ux, uy, vx, vy = reg.gradients
+    ax, ay = anchor
+    return (reg.u + (1 + ux) * ax + uy * ay - ax, reg.v + vx * ax + (1 + vy) * ay - ay)
 
 
 def _observable_axis(sub: ReferenceSubset, min_conditioning: float) -> str | None:
@@ -319,18 +398,33 @@ def _register_robustly(
 
 
 def _rebase(st: _State, image: np.ndarray, u: float, v: float, min_conditioning: float) -> None:
-    """Take the current frame at the tracked position as the new reference subset, unless
-    it is worse conditioned than ``min_conditioning`` while the old one was not (a subset
-    that drifted onto an edge or a blur would lose an axis for good)."""
+    """Take the current frame around the tracked point (displaced by (u, v) from its place
+    in the current reference) as the new reference subset (:func:`_rebase_at`)."""
     cx, cy = st.subset.centre
-    x, y = round(cx + u), round(cy + v)
-    sub, tpl = _reference(image, st.facet, x, y, st.subset.prefilter_sigma_px)
+    _rebase_at(st, image, cx + st.anchor[0] + u, cy + st.anchor[1] + v, min_conditioning)
+
+
+def _rebase_at(
+    st: _State, image: np.ndarray, px: float, py: float, min_conditioning: float
+) -> bool:
+    """Make ``image`` around the tracked point, at (px, py) in it, the new reference:
+    centred on the nearest whole pixel, the point's sub-pixel offset from it kept as the
+    anchor — unless the new subset is worse conditioned than ``min_conditioning`` while
+    the old one was not (a subset that drifted onto an edge or a blur would lose an axis
+    for good). Whether it was taken."""
+    cx, cy = st.subset.centre
+    x, y = round(px), round(py)
+    sub, patch = _reference(image, st.facet, x, y, st.subset.prefilter_sigma_px)
     keep = st.subset.conditioning >= min_conditioning
-    if sub is not None and (sub.conditioning >= min_conditioning or not keep):
-        st.offset = (st.offset[0] + x - cx, st.offset[1] + y - cy)
-        st.last = (u - (x - cx), v - (y - cy))
-        st.gradients = (0.0, 0.0, 0.0, 0.0)
-        st.subset, st.template = sub, tpl
+    if sub is None or (sub.conditioning < min_conditioning and keep):
+        return False
+    st.offset = (st.offset[0] + x - cx, st.offset[1] + y - cy)
+    st.anchor = (px - x, py - y)
+    st.last = (0.0, 0.0)  # the new reference's centre, in the frame it was taken from
+    st.gradients = (0.0, 0.0, 0.0, 0.0)
+    st.subset, st.patch = sub, patch
+    st.good = None  # the frame just taken is the reference: nothing newer to fall back on
+    return True
 
 
 def dic_displacements(

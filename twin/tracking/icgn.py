@@ -246,6 +246,7 @@ def _register_compiled(
         done += n
         if status == 1 and moved < max_iterations:  # the subset needs a (new) window
             moved += 1
+            reach = max(reach, _reach(subset.half, p))
             x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
             new, new_origin = _spline_window(img, x0, y0, 2 * reach + 2, subset.prefilter_sigma_px)
             if new_origin == origin and new.shape == coeffs.shape:
@@ -273,6 +274,14 @@ def _inverse_affine(m: np.ndarray) -> np.ndarray:
     out[:2, :2] = inv
     out[:2, 2] = -inv @ m[:2, 2]
     return out
+
+
+def _reach(half: int, p: np.ndarray) -> int:
+    """Half-width of the B-spline window a subset warped by ``p`` needs around its
+    centre: the farthest corner of the warped square plus 6 px (taps and a margin to move
+    in before the window must move)."""
+    spread = max(abs(1 + p[1]) + abs(p[2]), abs(p[4]) + abs(1 + p[5]))
+    return int(np.ceil(half * spread)) + 6
 
 
 def _gradients(p: np.ndarray) -> tuple[float, float, float, float]:
@@ -329,9 +338,9 @@ def register(
         Displacement of the centre, ZNCC, iterations, convergence.
     """
     img = np.asarray(image)  # cropped and made float per window below, never whole
-    reach = subset.half + 6
     g = start_gradients if start_gradients is not None and shape == "affine" else (0, 0, 0, 0)
     p = np.array([guess_uv[0], g[0], g[1], guess_uv[1], g[2], g[3]], float)
+    reach = _reach(subset.half, p)
     if shape == "translation":
         free = {"x": [0], "y": [3]}.get(only or "", [0, 3])
     else:
@@ -374,8 +383,9 @@ def _register_numpy(
         xmin, xmax, ymin, ymax = xc.min(), xc.max(), yc.min(), yc.max()
         if xmin < 0 or ymin < 0 or xmax > w - 1 or ymax > h - 1:
             return Registration(p[0], p[3], 0.0, it, False, False)
-        x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
         if coeffs is None or not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
+            reach = max(reach, _reach(subset.half, p))
+            x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
             coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2, subset.prefilter_sigma_px)
             if not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
                 # so deformed that it does not fit a window, or at the frame's very edge:
