@@ -34,7 +34,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 
 from twin.errors import TwinError
@@ -49,6 +48,7 @@ from twin.tracking.centroid import (
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
+from twin.tracking.zncc_search import search, search_template, second_peak
 
 #: A subset with more than this fraction of its pixels at the saturation level is flagged
 #: (a few clipped pixels among hundreds barely move the match; a clipped patch does).
@@ -62,10 +62,8 @@ FOLLOW_ZNCC = 0.5
 #: undeformed template with a ZNCC of 0.8–1.0; subsets that latched onto a neighbouring
 #: cable or lamp post ended 9–12 px away.
 MAX_REFINE_FRACTION = 0.25
-#: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) below which the integer search uses
-#: the undeformed template, and above which an incremental reference is renewed (0.1 is
-#: ~6° of rotation or 10 % of strain between the reference and the frame).
-DEFORMED_SEARCH_GRADIENT = 0.01
+#: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) above which an incremental reference
+#: is renewed (0.1 is ~6° of rotation or 10 % of strain between the reference and the frame).
 REBASE_GRADIENT = 0.1
 #: cos 20°: an edge this close to an image axis leaves the other axis observable.
 _AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
@@ -118,73 +116,6 @@ class Facet:
         return self.x0 + self.size // 2, self.y0 + self.size // 2
 
 
-def subpixel_peak(corr: np.ndarray) -> tuple[float, float, float]:
-    """Location (x, y) and value of the maximum of ``corr`` refined by a quadratic fit
-    over the 3×3 neighbourhood (separable parabolas); integer location at the border."""
-    _, vmax, _, (ix, iy) = cv2.minMaxLoc(corr)
-    x, y = float(ix), float(iy)
-    if 0 < ix < corr.shape[1] - 1:
-        left, c, right = corr[iy, ix - 1], corr[iy, ix], corr[iy, ix + 1]
-        den = left - 2 * c + right
-        if den < 0:
-            x += 0.5 * (left - right) / den
-    if 0 < iy < corr.shape[0] - 1:
-        u, c, d = corr[iy - 1, ix], corr[iy, ix], corr[iy + 1, ix]
-        den = u - 2 * c + d
-        if den < 0:
-            y += 0.5 * (u - d) / den
-    return x, y, float(vmax)
-
-
-def _search(
-    image: np.ndarray, template: np.ndarray, cx: int, cy: int, radius: int
-) -> tuple[int, int, float, bool, np.ndarray, tuple[int, int]] | None:
-    """Integer ZNCC search of ``template`` (centred at cx, cy ± radius): (dx, dy) of the
-    best peak from (cx, cy), its value, whether it sits on the window's edge, the
-    correlation surface and the peak's index in it."""
-    h, w = image.shape
-    half = template.shape[0] // 2
-    xa, ya = max(cx - half - radius, 0), max(cy - half - radius, 0)
-    xb, yb = min(cx + half + radius + 1, w), min(cy + half + radius + 1, h)
-    if xb - xa < template.shape[1] or yb - ya < template.shape[0]:
-        return None
-    win = np.asarray(image[ya:yb, xa:xb], np.float32)
-    corr = np.nan_to_num(cv2.matchTemplate(win, template, cv2.TM_CCOEFF_NORMED), nan=-1.0)
-    _, best, _, (ix, iy) = cv2.minMaxLoc(corr)
-    edge = ix in (0, corr.shape[1] - 1) or iy in (0, corr.shape[0] - 1)
-    return xa + ix + half - cx, ya + iy + half - cy, float(best), edge, corr, (ix, iy)
-
-
-def _basin(line: np.ndarray, i: int) -> int:
-    """How far the correlation falls monotonically from its peak at i along a line: the
-    distance to the first local minimum on either side (the main peak's own width)."""
-    r = 0
-    for step in (1, -1):
-        j = i
-        while 0 <= j + step < len(line) and line[j + step] < line[j]:
-            j += step
-        r = max(r, abs(j - i))
-    return max(r, 1)
-
-
-def _second_peak(corr: np.ndarray, peak: tuple[int, int], axis: str | None) -> float:
-    """The highest correlation outside the main peak's basin: anywhere, or (for a subset
-    textured in one direction only) along the observable axis only ("x" or "y")."""
-    ix, iy = peak
-    rx, ry = _basin(corr[iy], ix), _basin(corr[:, ix], iy)
-    if axis == "x":
-        line = corr[iy].copy()
-        line[max(ix - rx, 0) : ix + rx + 1] = -1.0
-        return float(line.max())
-    if axis == "y":
-        line = corr[:, ix].copy()
-        line[max(iy - ry, 0) : iy + ry + 1] = -1.0
-        return float(line.max())
-    masked = corr.copy()
-    masked[max(iy - ry, 0) : iy + ry + 1, max(ix - rx, 0) : ix + rx + 1] = -1.0
-    return float(masked.max())
-
-
 @dataclass
 class _State:
     """One subset's tracking state: reference, accumulated offset, last displacement."""
@@ -219,34 +150,6 @@ def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float)
     return sub, patch
 
 
-def search_template(
-    patch: np.ndarray, centre: tuple[int, int], half: int, gradients: tuple
-) -> np.ndarray:
-    """The (2·half + 1)² template the integer search correlates: the reference patch
-    around ``centre``, deformed by the last affine solution's displacement gradients
-    (u_x, u_y, v_x, v_y) when they are not negligible, so a subset that rotates or
-    stretches steadily is still found (undeformed, a 31 px speckle subset was lost past
-    ~20° of rotation). Bilinear resampling: the search only needs the integer peak."""
-    px, py = centre
-    plain = patch[py - half : py + half + 1, px - half : px + half + 1]
-    ux, uy, vx, vy = gradients
-    a = np.array([[1.0 + ux, uy], [vx, 1.0 + vy]])
-    det = np.linalg.det(a)
-    if max(abs(g) for g in gradients) < DEFORMED_SEARCH_GRADIENT or det <= 0.1:
-        return plain
-    a_inv = np.linalg.inv(a)
-    size = 2 * half + 1
-    shift = np.array([px, py], float) - a_inv @ np.array([half, half], float)
-    m = np.hstack([a_inv, shift[:, None]])
-    return cv2.warpAffine(
-        patch,
-        m,
-        (size, size),
-        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
-
-
 #: Flags after which an incremental reference is renewed from the last matched frame and
 #: the frame tried again (the subset's look changed faster than the ZNCC rule renews it).
 _RETRY_FLAGS = LOW_CORRELATION | AMBIGUOUS | SEARCH_EDGE
@@ -276,7 +179,7 @@ def _sample_once(
     cx, cy = sub.centre
     gx, gy = round(st.last[0]), round(st.last[1])
     radius = st.facet.search_px or opt.search_px
-    found = _search(image, tpl, cx + gx, cy + gy, radius)
+    found = search(image, tpl, cx + gx, cy + gy, radius)
     if found is None:
         return np.nan, np.nan, LOST, 0.0
     ix, iy, best, at_edge, corr, peak = found
@@ -361,7 +264,7 @@ def _search_flags(
         at_edge = peak[1] in (0, corr.shape[0] - 1)
     flags = SEARCH_EDGE if at_edge else 0
     if sub.conditioning >= opt.min_conditioning or observable is not None:
-        second = _second_peak(corr, peak, observable)
+        second = second_peak(corr, peak, observable)
         if best > 0 and second >= opt.ambiguity * best:
             flags |= AMBIGUOUS
     return flags

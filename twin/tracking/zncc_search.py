@@ -1,0 +1,89 @@
+"""The integer stage of subset DIC (:mod:`twin.tracking.dic`): a ZNCC search of a template
+around a guess, the width of the correlation peak, the best peak outside it (ambiguity)
+and the template deformed by the last affine warp."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+#: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) below which the search uses the
+#: undeformed template.
+DEFORMED_SEARCH_GRADIENT = 0.01
+
+
+def search(
+    image: np.ndarray, template: np.ndarray, cx: int, cy: int, radius: int
+) -> tuple[int, int, float, bool, np.ndarray, tuple[int, int]] | None:
+    """Integer ZNCC search of ``template`` (centred at cx, cy ± radius): (dx, dy) of the
+    best peak from (cx, cy), its value, whether it sits on the window's edge, the
+    correlation surface and the peak's index in it."""
+    h, w = image.shape
+    half = template.shape[0] // 2
+    xa, ya = max(cx - half - radius, 0), max(cy - half - radius, 0)
+    xb, yb = min(cx + half + radius + 1, w), min(cy + half + radius + 1, h)
+    if xb - xa < template.shape[1] or yb - ya < template.shape[0]:
+        return None
+    win = np.asarray(image[ya:yb, xa:xb], np.float32)
+    corr = np.nan_to_num(cv2.matchTemplate(win, template, cv2.TM_CCOEFF_NORMED), nan=-1.0)
+    _, best, _, (ix, iy) = cv2.minMaxLoc(corr)
+    edge = ix in (0, corr.shape[1] - 1) or iy in (0, corr.shape[0] - 1)
+    return xa + ix + half - cx, ya + iy + half - cy, float(best), edge, corr, (ix, iy)
+
+
+def basin_width(line: np.ndarray, i: int) -> int:
+    """How far the correlation falls monotonically from its peak at i along a line: the
+    distance to the first local minimum on either side (the main peak's own width)."""
+    r = 0
+    for step in (1, -1):
+        j = i
+        while 0 <= j + step < len(line) and line[j + step] < line[j]:
+            j += step
+        r = max(r, abs(j - i))
+    return max(r, 1)
+
+
+def second_peak(corr: np.ndarray, peak: tuple[int, int], axis: str | None) -> float:
+    """The highest correlation outside the main peak's basin: anywhere, or (for a subset
+    textured in one direction only) along the observable axis only ("x" or "y")."""
+    ix, iy = peak
+    rx, ry = basin_width(corr[iy], ix), basin_width(corr[:, ix], iy)
+    if axis == "x":
+        line = corr[iy].copy()
+        line[max(ix - rx, 0) : ix + rx + 1] = -1.0
+        return float(line.max())
+    if axis == "y":
+        line = corr[:, ix].copy()
+        line[max(iy - ry, 0) : iy + ry + 1] = -1.0
+        return float(line.max())
+    masked = corr.copy()
+    masked[max(iy - ry, 0) : iy + ry + 1, max(ix - rx, 0) : ix + rx + 1] = -1.0
+    return float(masked.max())
+
+
+def search_template(
+    patch: np.ndarray, centre: tuple[int, int], half: int, gradients: tuple
+) -> np.ndarray:
+    """The (2·half + 1)² template the integer search correlates: the reference patch
+    around ``centre``, deformed by the last affine solution's displacement gradients
+    (u_x, u_y, v_x, v_y) when they are not negligible, so a subset that rotates or
+    stretches steadily is still found (undeformed, a 31 px speckle subset was lost past
+    ~20° of rotation). Bilinear resampling: the search only needs the integer peak."""
+    px, py = centre
+    plain = patch[py - half : py + half + 1, px - half : px + half + 1]
+    ux, uy, vx, vy = gradients
+    a = np.array([[1.0 + ux, uy], [vx, 1.0 + vy]])
+    det = np.linalg.det(a)
+    if max(abs(g) for g in gradients) < DEFORMED_SEARCH_GRADIENT or det <= 0.1:
+        return plain
+    a_inv = np.linalg.inv(a)
+    size = 2 * half + 1
+    shift = np.array([px, py], float) - a_inv @ np.array([half, half], float)
+    m = np.hstack([a_inv, shift[:, None]])
+    return cv2.warpAffine(
+        patch,
+        m,
+        (size, size),
+        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
