@@ -236,14 +236,14 @@ def test_roi_file_sets_subset_and_search_per_roi(tmp_path, speckle):
                     "subset_px": 21,
                     "search_px": 4,
                 },
-                {"marker_id": 2, "x0": 10, "y0": 10, "width": 30, "height": 40},
+                {"marker_id": 2, "x0": 10, "y0": 10, "width": 30, "height": 40, "step_px": 7},
             ]
         )
     )
     a, b = load_rois(path)
     fa, fb = roi_facet(a, None), roi_facet(b, 15)
     assert (fa.size, fa.search_px, fa.centre) == (21, 4, (120, 120))
-    assert (fb.size, fb.search_px) == (15, None)
+    assert (fb.size, fb.search_px, b.step_px) == (15, None, 7)
     assert roi_facet(b, None).size == 29  # the shorter side, made odd
     path.write_text(
         json.dumps([{"marker_id": 1, "x0": 0, "y0": 0, "width": 9, "height": 9, "subset": 7}])
@@ -267,3 +267,25 @@ def test_numpy_path_gives_the_compiled_answer(speckle, monkeypatch):
     plain = track_dic(frames, [_roi()], options=DicOptions(subset_px=31))
     np.testing.assert_allclose(plain.x_px, compiled.x_px, atol=2e-3)
     np.testing.assert_allclose(plain.y_px, compiled.y_px, atol=2e-3)
+
+
+def test_a_step_fills_the_roi_with_a_grid_of_subsets(speckle, tmp_path):
+    """--step: subsets 20 px apart, centred in the ROI and inside it, ids ROI·1000 + k;
+    each follows the speckle's shift."""
+    from twin.errors import TwinError
+    from twin.tracking.dic import roi_facets
+
+    roi = Roi(3, 10, 20, 100, 50, subset_px=11)
+    grid = roi_facets(roi, None, 20)
+    assert [f.marker_id for f in grid] == list(range(3000, 3010))
+    assert sorted({f.centre[0] for f in grid}) == [19, 39, 59, 79, 99]
+    assert sorted({f.centre[1] for f in grid}) == [34, 54]
+    assert min(f.x0 for f in grid) >= 10 and max(f.x0 + f.size for f in grid) <= 110
+    assert roi_facets(roi, None, None)[0].centre == (59, 44)  # no step: one, at the centre
+    with pytest.raises(TwinError, match="ROI 3: a 61 px subset does not fit its 50 px"):
+        roi_facets(Roi(3, 10, 20, 100, 50, subset_px=61), None, 20)
+    frames = _frames(speckle, [(0.0, 0.0), (0.4, -0.7)])
+    tr = track_dic(frames, [Roi(1, 90, 90, 60, 40)], options=DicOptions(subset_px=21, step_px=15))
+    assert len(tr.marker_ids) == 3 * 2 and (tr.flags == 0).all()
+    np.testing.assert_allclose(tr.x_px[1] - tr.x_px[0], 0.4, atol=0.02)
+    np.testing.assert_allclose(tr.y_px[1] - tr.y_px[0], -0.7, atol=0.02)

@@ -34,6 +34,13 @@ ReferenceOption = Annotated[
     str,
     typer.Option("--reference", help="DIC reference: first frame, or incremental."),
 ]
+StepOption = Annotated[
+    int | None,
+    typer.Option(
+        "--step",
+        help="DIC: a grid of subsets this many px apart in each ROI (ids ROI·1000 + k).",
+    ),
+]
 PrefilterOption = Annotated[
     float,
     typer.Option(
@@ -71,6 +78,7 @@ def track_command(
     reference: ReferenceOption = "first",
     min_zncc: Annotated[float, typer.Option("--min-zncc", help="DIC: least ZNCC accepted.")] = 0.8,
     prefilter_px: PrefilterOption = 1.0,
+    step_px: StepOption = None,
     fps: Annotated[
         float | None,
         typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
@@ -108,6 +116,7 @@ def track_command(
                 reference=reference,
                 min_zncc=min_zncc,
                 prefilter_sigma_px=prefilter_px,
+                step_px=step_px,
             )
             dic.check()
         tracks = _track_external(source, rois, method, threshold_dn, dic)

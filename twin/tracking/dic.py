@@ -84,6 +84,8 @@ class DicOptions:
     #: σ of the Gaussian both images are smoothed by before IC-GN (Pan 2013; 0: none):
     #: removes the interpolation bias of sharp, under-sampled edges (see icgn)
     prefilter_sigma_px: float = 1.0
+    #: a grid of subsets this far apart (px) in every ROI instead of one at its centre
+    step_px: int | None = None
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
@@ -95,6 +97,8 @@ class DicOptions:
             raise TwinError(f"--reference: {self.reference!r} is not 'first' or 'incremental'")
         if not 0 < self.min_zncc < 1:
             raise TwinError(f"--min-zncc: must be in (0, 1) (got {self.min_zncc:g})")
+        if self.step_px is not None and self.step_px < 1:
+            raise TwinError(f"--step: must be >= 1 px (got {self.step_px})")
         if not 0 <= self.prefilter_sigma_px <= 5:
             raise TwinError(
                 f"--prefilter-px: must be in [0, 5] px (got {self.prefilter_sigma_px:g})"
@@ -403,6 +407,39 @@ def roi_facet(roi: Roi, subset_px: int | None) -> Facet:
     return Facet(roi.marker_id, cx - size // 2, cy - size // 2, size, roi.search_px)
 
 
+#: Point ids of a grid: ROI marker_id × GRID_ID_BASE + the subset's row-major index.
+GRID_ID_BASE = 1000
+#: Subset side of a grid when neither the ROI nor the options give one (px).
+GRID_SUBSET_PX = 21
+
+
+def roi_facets(roi: Roi, subset_px: int | None, step_px: int | None) -> list[Facet]:
+    """The subsets of an ROI: one at its centre (:func:`roi_facet`), or — with a step
+    (the ROI's own ``step_px``, else ``step_px``) — a grid of subsets ``step`` px apart,
+    centred in the ROI and inside it, with ids ``marker_id · 1000 + k`` (k row-major)."""
+    step = roi.step_px or step_px
+    if step is None:
+        return [roi_facet(roi, subset_px)]
+    short = min(roi.width, roi.height)
+    size = roi.subset_px or subset_px or min(GRID_SUBSET_PX, short - (1 - short % 2))
+    if size > short:
+        raise TwinError(f"ROI {roi.marker_id}: a {size} px subset does not fit its {short} px")
+
+    def centres(origin: int, length: int) -> list[int]:
+        n = (length - size) // step + 1
+        start = origin + size // 2 + ((length - size) - (n - 1) * step) // 2
+        return [start + i * step for i in range(n)]
+
+    grid = [(x, y) for y in centres(roi.y0, roi.height) for x in centres(roi.x0, roi.width)]
+    if len(grid) > GRID_ID_BASE:
+        raise TwinError(f"ROI {roi.marker_id}: {len(grid)} subsets (at most 1000: raise --step)")
+    base = roi.marker_id * GRID_ID_BASE
+    return [
+        Facet(base + k, x - size // 2, y - size // 2, size, roi.search_px)
+        for k, (x, y) in enumerate(grid)
+    ]
+
+
 def track_dic(
     frames: Iterable[tuple[int, np.ndarray]],
     rois: list[Roi],
@@ -416,7 +453,9 @@ def track_dic(
     frames : iterable of (int, ndarray)
         Frame index and frame.
     rois : list of Roi
-        One region per target; its subset is centred on the ROI.
+        One region per target; its subset is centred on the ROI, or a grid of subsets
+        fills it (``options.step_px`` or the ROI's ``step_px``; ids
+        ``marker_id · 1000 + k``).
     options : DicOptions, optional
         Subset size, search range, reference strategy, thresholds.
 
@@ -433,7 +472,7 @@ def track_dic(
     if first is None:
         raise TwinError("no frames to track")
     k0, ref = first
-    facets = [roi_facet(r, opt.subset_px) for r in rois]
+    facets = [f for r in rois for f in roi_facets(r, opt.subset_px, opt.step_px)]
     idx = [k0]
 
     def rest() -> Iterator[np.ndarray]:

@@ -133,7 +133,8 @@ def reference_subset(
     fx, fy = _gradient(big, 1), _gradient(big, 0)
     zero_mean = (f - f.mean()).ravel()
     norm = float(np.sqrt(zero_mean @ zero_mean))
-    if norm == 0:
+    # blank: no variation at all (a filtered constant keeps ~1e-13 of rounding, not texture)
+    if norm <= 1e-9 * (np.abs(f).max() + 1.0) * np.sqrt(f.size):
         return None
     yy, xx = np.mgrid[-half : half + 1, -half : half + 1]
     dx, dy = xx.ravel().astype(float), yy.ravel().astype(float)

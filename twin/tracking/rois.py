@@ -18,7 +18,8 @@ from twin.scene.models import Scene
 class Roi:
     """A marker's region of interest in *frame* pixels (the ROI crop of the sensor).
 
-    ``subset_px`` and ``search_px`` override the DIC options for this ROI alone.
+    ``subset_px``, ``search_px`` and ``step_px`` override the DIC options for this ROI
+    alone (``step_px``: a grid of subsets that far apart instead of one at the centre).
     """
 
     marker_id: int
@@ -28,6 +29,7 @@ class Roi:
     height: int
     subset_px: int | None = None
     search_px: int | None = None
+    step_px: int | None = None
 
     def overlaps(self, other: Roi) -> bool:
         return not (
@@ -87,7 +89,7 @@ def save_rois(rois: list[Roi], path: str | os.PathLike[str]) -> None:
 
 
 #: The keys an ROI file's entries may hold.
-ROI_KEYS = ("marker_id", "x0", "y0", "width", "height", "subset_px", "search_px")
+ROI_KEYS = ("marker_id", "x0", "y0", "width", "height", "subset_px", "search_px", "step_px")
 
 
 def _optional_int(r: dict, key: str) -> int | None:
@@ -98,7 +100,8 @@ def load_rois(
     path: str | os.PathLike[str], frame_shape: tuple[int, int] | None = None
 ) -> list[Roi]:
     """Read ROIs from JSON: a list of {marker_id, x0, y0, width, height} with, optionally,
-    ``subset_px`` (odd) and ``search_px`` for DIC; unknown keys are refused."""
+    ``subset_px`` (odd), ``search_px`` and ``step_px`` for DIC; unknown keys are
+    refused."""
     p = Path(path)
     try:
         rows = json.loads(p.read_text())
@@ -122,6 +125,7 @@ def load_rois(
                 int(r["height"]),
                 _optional_int(r, "subset_px"),
                 _optional_int(r, "search_px"),
+                _optional_int(r, "step_px"),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise TwinError(
@@ -129,8 +133,9 @@ def load_rois(
             ) from None
         if roi.subset_px is not None and (roi.subset_px < 5 or roi.subset_px % 2 == 0):
             raise TwinError(f"{p}: [{i}].subset_px: must be odd and >= 5 (got {roi.subset_px})")
-        if roi.search_px is not None and roi.search_px < 1:
-            raise TwinError(f"{p}: [{i}].search_px: must be >= 1 (got {roi.search_px})")
+        for key in ("search_px", "step_px"):
+            if getattr(roi, key) is not None and getattr(roi, key) < 1:
+                raise TwinError(f"{p}: [{i}].{key}: must be >= 1 (got {getattr(roi, key)})")
         if roi.width <= 0 or roi.height <= 0 or roi.x0 < 0 or roi.y0 < 0:
             raise TwinError(f"{p}: [{i}]: ROI must have x0, y0 >= 0 and a positive size")
         if frame_shape and (
