@@ -8,25 +8,33 @@ Per subset and frame:
 1. the guess is the previous frame's displacement (so a search window never limits the
    motion, only the motion *between* frames), refined by an integer ZNCC search of
    ±``search_px`` around it (OpenCV ``TM_CCOEFF_NORMED``); a peak on the window's edge is
-   flagged ``search_edge`` (the subset moved further than the search allows, or the best
-   match is a false one: on the Tacoma film, weakly textured subsets whose window edge
-   held the best score were 12–29 px off in one frame — a wider second search picked
-   them up as "valid" before);
+   searched for coarse-to-fine (:func:`twin.tracking.zncc_search.pyramid_search`, up to
+   ±search_px · 2^``pyramid_levels``, the coarse peak refined at full resolution; a second
+   coarse peak ≥ ``ambiguity`` of it flags ``ambiguous``) and flagged ``search_edge`` where
+   it is not found there (a plain window three times as wide picked up false matches
+   12–29 px off on the Tacoma film as "valid" before);
 2. a second correlation peak (outside the main peak's basin) nearly as high as the first
    (≥ ``ambiguity`` of it) flags ``ambiguous`` (periodic texture: stripes, railings);
-3. IC-GN from the integer peak gives the sub-pixel displacement; a ZNCC below
-   ``min_zncc``, or a solution further from the integer peak than a quarter of the
-   subset (at least 3 px), flags
-   ``low_correlation``, a subset with more than 2 % of its pixels at
-   the saturation level flags ``saturated``;
+3. IC-GN from the integer peak gives the sub-pixel displacement (both images smoothed by
+   a Gaussian of ``prefilter_sigma_px`` first); a ZNCC below ``min_zncc``, or a solution
+   further from the integer peak than a quarter of the subset (at least 3 px), flags
+   ``low_correlation``; a subset with more than 2 % of its pixels at the saturation level
+   flags ``saturated``;
 4. a subset whose gradient matrix is nearly singular (an edge: smaller over larger
    eigenvalue below ``min_conditioning``) flags ``ill_conditioned``; the axis along the
    edge is NaN (unobservable), the one across it is kept when the edge lies within 20° of
    an image axis.
 
+The affine warp starts from the last frame's, and the integer search correlates the
+reference template deformed by it (rotating subsets are kept).
+
 ``reference="first"`` correlates every frame with the first; ``"incremental"`` keeps the
-reference subset until its ZNCC drops below ``update_below`` and then takes the current
-frame at the tracked position as the new reference (drift only at those updates).
+reference subset until its ZNCC drops below ``update_below`` or its warp's gradients pass
+:data:`REBASE_GRADIENT`, and then takes the current frame around the tracked point as the
+new reference — centred on a whole pixel, the point's sub-pixel offset from it carried as
+the anchor, so the same material point is followed (drift only from the registration
+error at those updates); a frame that stops matching is tried once more against the last
+frame that matched.
 """
 
 from __future__ import annotations
@@ -48,7 +56,7 @@ from twin.tracking.centroid import (
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
-from twin.tracking.zncc_search import search, search_template, second_peak
+from twin.tracking.zncc_search import pyramid_search, search, search_template, second_peak
 
 #: A subset with more than this fraction of its pixels at the saturation level is flagged
 #: (a few clipped pixels among hundreds barely move the match; a clipped patch does).
@@ -86,6 +94,9 @@ class DicOptions:
     prefilter_sigma_px: float = 1.0
     #: a grid of subsets this far apart (px) in every ROI instead of one at its centre
     step_px: int | None = None
+    #: where the search's peak hits its window's edge, search images halved this many
+    #: times (reaching ±search_px · 2^levels) before flagging search_edge
+    pyramid_levels: int = 2
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
@@ -97,6 +108,8 @@ class DicOptions:
             raise TwinError(f"--reference: {self.reference!r} is not 'first' or 'incremental'")
         if not 0 < self.min_zncc < 1:
             raise TwinError(f"--min-zncc: must be in (0, 1) (got {self.min_zncc:g})")
+        if not 0 <= self.pyramid_levels <= 4:
+            raise TwinError(f"pyramid_levels: must be 0 … 4 (got {self.pyramid_levels})")
         if self.step_px is not None and self.step_px < 1:
             raise TwinError(f"--step: must be >= 1 px (got {self.step_px})")
         if not 0 <= self.prefilter_sigma_px <= 5:
@@ -186,9 +199,16 @@ def _sample_once(
     found = search(image, tpl, cx + gx, cy + gy, radius)
     if found is None:
         return np.nan, np.nan, LOST, 0.0
-    ix, iy, best, at_edge, corr, peak = found
     observable = _observable_axis(sub, opt.min_conditioning)
+    coarse_second = 0.0
+    if found[3] and opt.pyramid_levels and sub.conditioning >= opt.min_conditioning:
+        far = pyramid_search(image, tpl, cx + gx, cy + gy, radius, opt.pyramid_levels)
+        if far is not None:
+            found, coarse_second = far
+    ix, iy, best, at_edge, corr, peak = found
     flags = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
+    if coarse_second >= opt.ambiguity:
+        flags |= AMBIGUOUS
     # along an edge the search's integer offset is arbitrary: stay where the subset was
     guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
     if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:

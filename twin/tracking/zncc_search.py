@@ -87,3 +87,50 @@ def search_template(
         flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
         borderMode=cv2.BORDER_REPLICATE,
     )
+
+
+def pyramid_search(
+    image: np.ndarray, template: np.ndarray, cx: int, cy: int, radius: int, levels: int
+) -> tuple[tuple, float] | None:
+    """Where ``template`` went when the ±``radius`` search hit its window's edge: the same
+    search on the image and template halved ``L`` times (L = 1 … ``levels``, reaching
+    ±radius·2^L), its peak refined at full resolution within ±(2^L + 1) px.
+
+    Returns
+    -------
+    (found, second) or None
+        ``found`` as :func:`search` returns it for the full-resolution refinement (not on
+        its window's edge), and ``second``, the best correlation outside the coarse peak's
+        basin relative to the coarse peak (ambiguity at the coarse level); None where no
+        level has its peak inside its window.
+    """
+    h, w = image.shape
+    half = template.shape[0] // 2
+    for level in range(1, levels + 1):
+        scale = 2**level
+        if template.shape[0] // scale < 5:
+            return None
+        reach = radius * scale + half + scale
+        xa, ya = max(cx - reach, 0), max(cy - reach, 0)
+        xb, yb = min(cx + reach + 1, w), min(cy + reach + 1, h)
+        crop = np.asarray(image[ya:yb, xa:xb], np.float32)
+        tpl = np.asarray(template, np.float32)
+        for _ in range(level):
+            crop, tpl = cv2.pyrDown(crop), cv2.pyrDown(tpl)
+        if crop.shape[0] < tpl.shape[0] or crop.shape[1] < tpl.shape[1]:
+            return None
+        corr = np.nan_to_num(cv2.matchTemplate(crop, tpl, cv2.TM_CCOEFF_NORMED), nan=-1.0)
+        _, best, _, (ix, iy) = cv2.minMaxLoc(corr)
+        if ix in (0, corr.shape[1] - 1) or iy in (0, corr.shape[0] - 1):
+            continue  # the motion is larger still: try a coarser level
+        # the coarse peak's template centre, in full-resolution frame pixels
+        px = xa + (ix + tpl.shape[1] / 2) * scale - 0.5
+        py = ya + (iy + tpl.shape[0] / 2) * scale - 0.5
+        qx, qy = round(px), round(py)
+        fine = search(image, template, qx, qy, scale + 1)
+        if fine is None or fine[3]:
+            continue
+        dx, dy = fine[0] + qx - cx, fine[1] + qy - cy
+        second = second_peak(corr, (ix, iy), None) / best if best > 0 else 1.0
+        return (dx, dy, *fine[2:]), second
+    return None
