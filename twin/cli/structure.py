@@ -80,3 +80,77 @@ def simulate_command(
     )
     for f in files:
         console.print(f"wrote {f}")
+
+
+structure_app = typer.Typer(
+    help="The structural model: its nodes (what markers, masses and sensors attach to).",
+    no_args_is_help=True,
+)
+
+
+@structure_app.command("nodes")
+def nodes_command(
+    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
+) -> None:
+    """Every named node of the scene's structure: position, held DOFs, springs, point
+    mass and the markers / contact sensors / taps on it (names a scene can refer to;
+    members split into segments name their inner nodes "N1-N2/k")."""
+    from twin.structure.build import build_model
+    from twin.structure.model import DOF_NAMES
+
+    sc = load_scene(scene)
+    with about_scene(scene):
+        model = build_model(sc)
+    users: dict[str, list[str]] = {}
+    for m in sc.markers:
+        if m.node is not None and not m.fiducial:
+            users.setdefault(m.node, []).append(f"marker {m.id}")
+    for i, c in enumerate(sc.contact_sensors):
+        users.setdefault(c.node, []).append(f"sensor {i}")
+    for n in sc.load.tap_nodes if sc.load is not None else ():
+        users.setdefault(n, []).append("tap")
+    masses: dict[int, float] = {}
+    for idx, kg in model.point_masses:
+        masses[idx] = masses.get(idx, 0.0) + kg
+    springs: dict[int, list[str]] = {}
+    for idx, dof, k in model.springs:
+        springs.setdefault(idx, []).append(f"{DOF_NAMES[dof]} {k:.3g}")
+    rows = []
+    for name, idx in sorted(model.node_names.items(), key=lambda kv: kv[1]):
+        held = model.supports.get(idx, (False,) * 6)
+        x, y, z = model.nodes[idx]
+        rows.append(
+            {
+                "name": name,
+                "x_m": x,
+                "y_m": y,
+                "z_m": z,
+                "held": [d for d, h in zip(DOF_NAMES, held, strict=True) if h],
+                "springs": springs.get(idx, []),
+                "mass_kg": masses.get(idx, 0.0),
+                "used_by": users.get(name, []),
+            }
+        )
+    if as_json:
+        print_json(rows)
+        return
+    unnamed = len(model.nodes) - len(rows)
+    table = Table(
+        title=f"{sc.name}: {len(rows)} named nodes"
+        + (f" (+{unnamed} unnamed inner nodes)" if unnamed else "")
+    )
+    for col in ("name", "x m", "y m", "z m", "held", "springs", "mass kg", "used by"):
+        table.add_column(col, justify="left" if col in ("name", "held", "used by") else "right")
+    for r in rows:
+        table.add_row(
+            r["name"],
+            f"{r['x_m']:.3f}",
+            f"{r['y_m']:.3f}",
+            f"{r['z_m']:.3f}",
+            " ".join(r["held"]) or "—",
+            ", ".join(r["springs"]) or "—",
+            f"{r['mass_kg']:.3g}" if r["mass_kg"] else "—",
+            ", ".join(r["used_by"]) or "—",
+        )
+    console.print(table)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from twin.errors import TwinError
 from twin.scene.models import Scene, Structure
 from twin.structure import sections as S
 from twin.structure.generators import TrussOptions, plate_girder, warren_truss
-from twin.structure.model import FEModel
+from twin.structure.model import DOF_NAMES, SUPPORTS, FEModel
 from twin.structure.modes import ModalBasis, modal_analysis, rayleigh_coefficients, rayleigh_ratios
 
 _SHAPES = {
@@ -18,33 +20,65 @@ _SHAPES = {
 }
 
 
-def _custom(st: Structure) -> FEModel:
-    model = FEModel(name="custom")
-    for n in st.nodes:
-        idx = model.add_node(n.xyz_m, n.name)
-        if n.support != "free":
-            model.support(idx, n.support)
-        if n.mass_kg:
-            model.add_mass(idx, n.mass_kg)
+def _materials(st: Structure) -> dict[str, S.Material]:
+    """The built-in materials and the scene's own (which may shadow them)."""
+    mats = dict(S.MATERIALS)
+    for m in st.materials:
+        mats[m.name] = S.Material(m.name, m.youngs_modulus_pa, m.shear_modulus, m.density_kg_m3)
+    return mats
+
+
+def _sections(st: Structure) -> dict[str, S.Section]:
+    """The scene's sections; a generic one's shear areas default to its area (they only
+    matter for Timoshenko beams)."""
     secs = {}
     for i, sec in enumerate(st.sections):
         try:
             if sec.shape == "generic":
-                secs[sec.name] = S.Section(sec.name, **sec.dims_m)
+                dims = dict(sec.dims_m)
+                for key in ("shear_area_y_m2", "shear_area_z_m2"):
+                    dims.setdefault(key, dims.get("area_m2", 0.0))
+                secs[sec.name] = S.Section(sec.name, **dims)
             else:
                 secs[sec.name] = _SHAPES[sec.shape](**sec.dims_m, name=sec.name)
         except TypeError as exc:
             raise TwinError(f"structure.sections[{i}].dims_m: {exc}") from None
-    for mb in st.members:
+    return secs
+
+
+def _custom(st: Structure) -> FEModel:
+    """The user's nodes, sections, materials and members; a member of k segments gets
+    inner nodes named "N1-N2/1" … "N1-N2/(k−1)"."""
+    model = FEModel(name="custom", lumped=st.mass_model == "lumped")
+    for n in st.nodes:
+        idx = model.add_node(n.xyz_m, n.name)
+        mask = np.array(SUPPORTS[n.support], bool)
+        mask[[DOF_NAMES.index(d) for d in n.restrain]] = True
+        if mask.any():
+            model.support(idx, tuple(bool(v) for v in mask))
+        for dof, stiffness in n.springs.items():
+            model.add_spring(idx, DOF_NAMES.index(dof), stiffness)
+        if n.mass_kg:
+            model.add_mass(idx, n.mass_kg)
+    secs, mats = _sections(st), _materials(st)
+    for i, mb in enumerate(st.members):
         a, b = model.node(mb.n1), model.node(mb.n2)
-        mat = S.MATERIALS[mb.material]
+        if a == b or np.allclose(model.coords[a], model.coords[b]):
+            raise TwinError(f"structure.members[{i}]: its two nodes are at the same place")
+        mat, sec = mats[mb.material], secs[mb.section]
+        line = None
+        if mb.added_mass_kg_per_m:
+            line = mat.density_kg_m3 * sec.area_m2 + mb.added_mass_kg_per_m
         pa, pb = model.coords[a], model.coords[b]
         prev = a
         for k in range(1, mb.segments):
-            mid = model.add_node(tuple(pa + (pb - pa) * k / mb.segments))
-            model.add_member(prev, mid, secs[mb.section], mat, kind=mb.kind)
+            name = f"{mb.n1}-{mb.n2}/{k}"
+            if name in model.node_names:
+                raise TwinError(f"structure.members[{i}]: node name {name!r} is taken")
+            mid = model.add_node(tuple(pa + (pb - pa) * k / mb.segments), name)
+            model.add_member(prev, mid, sec, mat, kind=mb.kind, mass_per_m=line)
             prev = mid
-        model.add_member(prev, b, secs[mb.section], mat, kind=mb.kind)
+        model.add_member(prev, b, sec, mat, kind=mb.kind, mass_per_m=line)
     return model
 
 
@@ -144,13 +178,49 @@ def _build(st: Structure) -> FEModel:
     return _custom(st)
 
 
+#: A mode whose ω² is below this fraction of the stiffest DOF's k/m is a rigid-body motion
+#: or a mechanism (the eigensolver's round-off, not a frequency).
+RIGID_BODY_FRACTION = 1e-9
+
+
+def rigid_body_problem(model: FEModel, basis: ModalBasis) -> str | None:
+    """A one-line explanation when the model's lowest mode is a rigid-body motion or a
+    mechanism (ω² ≈ 0: supports missing a DOF, or an unbraced joint), else None."""
+    k_mat, m_mat = model.assemble()
+    kd, md = k_mat.diagonal(), m_mat.diagonal()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = float(np.nanmax(np.where(md > 0, kd / md, np.nan)))
+    omega2 = basis.omega**2
+    zero = np.flatnonzero(omega2 < RIGID_BODY_FRACTION * scale)
+    if not len(zero):
+        return None
+    phi = basis.shapes[:, zero[0]].reshape(-1, 6)
+    energy = (md.reshape(-1, 6) * phi**2).sum(axis=0)
+    dof = DOF_NAMES[int(np.argmax(energy))]
+    return (
+        f"structure: {len(zero)} rigid-body or mechanism mode(s) (the lowest at "
+        f"{basis.frequencies_hz[zero[0]]:.2g} Hz, mostly {dof}): the supports leave the "
+        f"structure free to move — restrain {dof} at a support (node restrain = ['{dof}']) "
+        "or add a spring"
+    )
+
+
 def scene_modes(
     scene: Scene, model: FEModel | None = None, n_modes: int | None = None
 ) -> ModalBasis:
-    """Modes of the scene's structure with the scene's damping."""
+    """Modes of the scene's structure with the scene's damping.
+
+    Raises
+    ------
+    TwinError
+        When the structure has a rigid-body or mechanism mode (:func:`rigid_body_problem`).
+    """
     st = scene.structure
     model = model or build_model(scene)
     basis = modal_analysis(model, n_modes or st.modes, damping_ratio=st.damping_ratio)
+    problem = rigid_body_problem(model, basis)
+    if problem:
+        raise TwinError(problem)
     if st.rayleigh_hz is not None:
         alpha, beta = rayleigh_coefficients(
             st.rayleigh_hz[0], st.damping_ratio, st.rayleigh_hz[1], st.damping_ratio
