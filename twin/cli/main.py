@@ -11,6 +11,7 @@ import typer
 
 from twin import __version__
 from twin.cli import analysis as analysis_cli
+from twin.cli import calibrate as calibrate_cli
 from twin.cli import dataset as dataset_cli
 from twin.cli import optics as optics_cli
 from twin.cli import plan as plan_cli
@@ -43,6 +44,7 @@ app.command("track")(tracking_cli.track_command)
 app.command("score")(tracking_cli.score_command)
 app.command("analyze")(analysis_cli.analyze_command)
 app.command("plan")(plan_cli.plan_command)
+app.command("calibrate")(calibrate_cli.calibrate_command)
 app.command("sweep")(sweep_cli.sweep_command)
 
 

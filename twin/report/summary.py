@@ -100,6 +100,7 @@ class RunSummary:
         "fe_frequency_hz",
         "fe_kind",
         "mac",
+        "shape",
     )
 
     def worst(self, axis: str | None = None) -> AxisScore | None:

@@ -361,6 +361,9 @@ class StructureMember(_Model):
         description="aluminium, steel, concrete, or a name in structure.materials."
     )
     kind: Literal["frame", "bar"] = Field(default="frame", description="Frame or axial bar.")
+    group: str = Field(
+        default="", description="Member group (structure.stiffness_factors, twin calibrate)."
+    )
     segments: Annotated[int, Field(ge=1)] = Field(
         default=1,
         description="Elements per member; the inner nodes are named 'N1-N2/k' (k = 1 …).",
@@ -440,6 +443,11 @@ class Structure(_Model):
     )
     mass_model: Literal["consistent", "lumped"] = Field(
         default="consistent", description="Element mass matrices: consistent or lumped."
+    )
+    stiffness_factors: dict[str, Annotated[float, Field(gt=0.0)]] = Field(
+        default_factory=dict,
+        description="Stiffness multiplier per member group (e.g. {'lower chord' = 0.9}: a "
+        "10 % loss); `twin structure nodes` and `twin modes` name the groups.",
     )
 
     @model_validator(mode="after")

@@ -76,9 +76,9 @@ def _custom(st: Structure) -> FEModel:
             if name in model.node_names:
                 raise TwinError(f"structure.members[{i}]: node name {name!r} is taken")
             mid = model.add_node(tuple(pa + (pb - pa) * k / mb.segments), name)
-            model.add_member(prev, mid, sec, mat, kind=mb.kind, mass_per_m=line)
+            model.add_member(prev, mid, sec, mat, kind=mb.kind, mass_per_m=line, group=mb.group)
             prev = mid
-        model.add_member(prev, b, sec, mat, kind=mb.kind, mass_per_m=line)
+        model.add_member(prev, b, sec, mat, kind=mb.kind, mass_per_m=line, group=mb.group)
     return model
 
 
@@ -141,6 +141,14 @@ def build_model(scene: Scene) -> FEModel:
             f"(this machine solves up to {MAX_DOFS:,}): use fewer segments"
         )
     model = _build(st)
+    if st.stiffness_factors:
+        try:
+            model.scale_stiffness(dict(st.stiffness_factors))
+        except KeyError as exc:
+            raise TwinError(
+                f"structure.stiffness_factors: no member group {exc.args[0]!r} "
+                f"(the groups: {', '.join(model.groups) or 'none'})"
+            ) from None
     problems = reference_problems(scene, model)
     if problems:
         raise TwinError("; ".join(problems))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -33,6 +33,7 @@ class Member:
     group: str = ""
     mass_per_m: float | None = None  # override ρA, e.g. for a composite girder with its slab
     axial_factor: float = 1.0  # EA multiplier (slip of bolted connections)
+    stiffness_factor: float = 1.0  # the whole element stiffness × this (damage, updating)
 
 
 @dataclass
@@ -74,6 +75,30 @@ class FEModel:
 
     def support(self, node: int, kind: str | tuple[bool, ...]) -> None:
         self.supports[node] = SUPPORTS[kind] if isinstance(kind, str) else tuple(kind)
+
+    @property
+    def groups(self) -> list[str]:
+        """The member groups, in order of first appearance."""
+        return list(dict.fromkeys(mb.group for mb in self.members if mb.group))
+
+    def scale_stiffness(self, factors: dict[str, float]) -> None:
+        """Multiply the stiffness of every member of each named group (a stiffness loss,
+        or a model-updating parameter).
+
+        Raises
+        ------
+        KeyError
+            Naming a group no member belongs to.
+        """
+        unknown = sorted(set(factors) - set(self.groups))
+        if unknown:
+            raise KeyError(unknown[0])
+        self.members = [
+            replace(mb, stiffness_factor=mb.stiffness_factor * factors[mb.group])
+            if mb.group in factors
+            else mb
+            for mb in self.members
+        ]
 
     def add_spring(self, node: int, dof: int, stiffness: float) -> None:
         """A grounded spring (N/m or N·m/rad) on one DOF of a node."""
@@ -124,6 +149,8 @@ class FEModel:
                 common["timoshenko"] = self.timoshenko
             element = frame_element if mb.kind == "frame" else bar_element
             k, m = element(c[mb.n1], c[mb.n2], mb.section, mb.material, **common)
+            if mb.stiffness_factor != 1.0:
+                k = k * mb.stiffness_factor
             idx = np.r_[6 * mb.n1 : 6 * mb.n1 + 6, 6 * mb.n2 : 6 * mb.n2 + 6]
             rows.append(np.repeat(idx, 12))
             cols.append(np.tile(idx, 12))

@@ -1,0 +1,106 @@
+"""Model updating (``twin calibrate``): stiffness factors recovered from modes of a
+perturbed truss, the insensitive ones reported as unidentifiable, the CLI's files and
+errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from twin.analysis.updating import (
+    MeasuredMode,
+    Parameter,
+    calibrate,
+    fe_modes,
+    parse_parameter,
+    with_values,
+)
+from twin.errors import TwinError
+from twin.scene import load_scene
+
+TRUTH = {"lower chord": 0.8, "diagonal": 1.15, "upper strut": 0.9}
+
+
+def _measured(scene, n=9, noise=0.001, seed=0):
+    """Modes of the perturbed truss at the markers, frequencies scattered by 0.1 %."""
+    rng = np.random.default_rng(seed)
+    params = [Parameter(f"stiffness:{g}", 0.5, 1.5) for g in TRUTH]
+    f, s = fe_modes(with_values(scene, params, np.array(list(TRUTH.values()))), n)
+    out = []
+    for k in range(n):
+        shape = {
+            str(m.id): {"lateral": float(s[i, 0, k]), "vertical": float(s[i, 1, k])}
+            for i, m in enumerate(scene.markers)
+            if not m.fiducial
+        }
+        out.append(MeasuredMode(float(f[k]) * (1 + noise * rng.standard_normal()), None, shape))
+    return out
+
+
+def test_all_stiffness_scaled_scales_every_frequency_by_its_root():
+    sc = load_scene("dual_side_truss")
+    groups = [
+        "lower chord",
+        "upper chord",
+        "end post",
+        "vertical",
+        "diagonal",
+        "lower strut",
+        "upper strut",
+        "lateral bracing",
+    ]
+    params = [Parameter(f"stiffness:{g}", 0.1, 2.0) for g in groups]
+    f1, _ = fe_modes(sc, 6)
+    f2, _ = fe_modes(with_values(sc, params, np.full(len(groups), 0.81)), 6)
+    np.testing.assert_allclose(f2, 0.9 * f1, rtol=1e-9)  # ω ∝ √k, mass unchanged
+
+
+def test_three_perturbed_groups_are_recovered_and_an_insensitive_one_is_not_guessed():
+    sc = load_scene("dual_side_truss")
+    params = [Parameter(f"stiffness:{g}", 0.5, 1.5) for g in TRUTH]
+    params.append(Parameter("stiffness:vertical", 0.5, 1.5))
+    cal = calibrate(sc, _measured(sc), params)
+    for p, v, ok in zip(cal.params[:3], cal.values[:3], cal.identifiable[:3], strict=True):
+        assert ok and v == pytest.approx(TRUTH[p.group], rel=0.03), (p.name, v)
+    assert not cal.identifiable[3] and cal.values[3] == 1.0  # reported, left at its start
+    assert np.nanmax(np.abs(cal.after_hz / [m.frequency_hz for m in cal.measured] - 1)) < 0.005
+    assert cal.scene.structure.stiffness_factors["lower chord"] == pytest.approx(0.8, rel=0.03)
+
+
+def test_parameters_are_checked():
+    assert parse_parameter("stiffness:lower chord=0.5:1.5") == Parameter(
+        "stiffness:lower chord", 0.5, 1.5
+    )
+    with pytest.raises(TwinError, match="is not NAME=LOW:HIGH"):
+        parse_parameter("added_mass_kg")
+    with pytest.raises(TwinError, match="lower bound 2 is not below 1"):
+        parse_parameter("added_mass_kg=2:1")
+    sc = load_scene("dual_side_truss")
+    with pytest.raises(TwinError, match="not a numeric field of \\[structure\\]"):
+        calibrate(sc, _measured(sc, n=2), [Parameter("kind", 0, 1)])
+    with pytest.raises(TwinError, match="no member group 'deck'"):
+        calibrate(sc, _measured(sc, n=2), [Parameter("stiffness:deck", 0.5, 1.5)])
+
+
+def test_calibrate_command_writes_the_updated_scene(cli, tmp_path):
+    sc = load_scene("dual_side_truss")
+    modes = [
+        {"frequency_hz": m.frequency_hz, "shape": m.shape, "credible": True}
+        for m in _measured(sc, n=6)
+    ]
+    (tmp_path / "modes.json").write_text(json.dumps({"modes": modes}))
+    out = tmp_path / "updated.toml"
+    args = ["calibrate", "dual_side_truss", "--modes", str(tmp_path / "modes.json")]
+    res = cli(*args, "--param", "stiffness:lower chord=0.5:1.5", "--out", str(out), "--json")
+    assert res.code == 0, res.err
+    report = json.loads(res.out)
+    assert report["parameters"][0]["identifiable"] and len(report["modes"]) == 6
+    assert out.is_file() and out.with_suffix(".png").is_file()
+    assert load_scene(out).structure.stiffness_factors["lower chord"] == pytest.approx(
+        report["parameters"][0]["value"]
+    )
+    assert cli(*args).code == 2  # no --param
+    bad = cli("calibrate", "dual_side_truss", "--param", "added_mass_kg=0:1")
+    assert bad.code == 2 and "--modes / --tracks: give exactly one" in bad.err

@@ -1,0 +1,310 @@
+"""Model updating: fit scene parameters to identified modes (``twin calibrate``).
+
+The parameters are member-group stiffness factors (``stiffness:GROUP``, the scene's
+``structure.stiffness_factors``) or any numeric field of ``[structure]`` (added masses,
+joint factors, bracing areas …), each with bounds. The residuals are, per measured mode,
+the relative frequency error (f_FE − f)/f over its standard deviation and, where the mode
+has a shape, (1 − MAC) over 0.02; FE modes are paired to measured ones by MAC − |Δf/f|,
+each FE mode used once, and re-paired after each fit until the pairing stops changing.
+:func:`scipy.optimize.least_squares` (trust-region reflective, bounds) fits them; the
+parameter covariance is (JᵀJ)⁻¹ of the weighted residuals at the solution, and a parameter
+whose standard deviation exceeds :data:`UNIDENTIFIABLE_FRACTION` of its value (or that
+the modes do not move at all) is reported as unidentifiable, not as a number.
+
+References
+----------
+.. [1] M. I. Friswell and J. E. Mottershead, Finite Element Model Updating in Structural
+   Dynamics, Kluwer, 1995, ch. 7 (sensitivity-based updating, parameter variance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from twin.analysis.identify import FE_MATCH_TOLERANCE
+from twin.analysis.mac import mac
+from twin.errors import TwinError
+from twin.scene.models import Scene
+
+#: A parameter whose standard deviation exceeds this fraction of its value is not
+#: identified by the modes (reported as such).
+UNIDENTIFIABLE_FRACTION = 0.1
+#: Relative frequency standard deviation assumed where a mode gives none, and the least
+#: one believed where it does: SSI's pole spread (~0.02 %) leaves out the bias of the
+#: chain before it — the twin's own rendered, tracked and identified default scene sits
+#: within 0.24 % of its FE frequencies (issue 14), a 7-parameter fit trusting 0.02 % put
+#: a factor 21 % off at 3 σ.
+DEFAULT_FREQUENCY_STD = 0.005
+MIN_FREQUENCY_STD = 0.001
+#: Standard deviation of 1 − MAC (shape residual weight).
+MAC_STD = 0.02
+#: FE modes computed beyond the number measured (room to pair), and at most.
+EXTRA_MODES = 10
+MAX_MODES = 200
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One updating parameter: ``stiffness:GROUP`` or a numeric ``[structure]`` field."""
+
+    name: str
+    lower: float
+    upper: float
+
+    @property
+    def group(self) -> str | None:
+        return self.name.split(":", 1)[1] if self.name.startswith("stiffness:") else None
+
+
+@dataclass(frozen=True)
+class MeasuredMode:
+    """An identified mode: frequency, its standard deviation, shape at the markers."""
+
+    frequency_hz: float
+    frequency_std_hz: float | None = None
+    shape: dict[str, dict[str, float]] | None = None  # marker id → axis → component
+
+
+def parse_parameter(text: str) -> Parameter:
+    """``NAME=LOW:HIGH`` → :class:`Parameter` (one-line TwinError naming the mistake)."""
+    name, sep, bounds = text.rpartition("=")
+    lo, sep2, hi = bounds.partition(":")
+    try:
+        lower, upper = float(lo), float(hi)
+    except ValueError:
+        lower = upper = float("nan")
+    if not sep or not sep2 or not name or not np.isfinite([lower, upper]).all():
+        raise TwinError(
+            f"--param: {text!r} is not NAME=LOW:HIGH (e.g. 'stiffness:diagonal=0.5:1.5')"
+        )
+    if not lower < upper:
+        raise TwinError(f"--param {name}: the lower bound {lower:g} is not below {upper:g}")
+    return Parameter(name.strip(), lower, upper)
+
+
+def current_value(scene: Scene, p: Parameter) -> float:
+    """The parameter's value in ``scene`` (a group's factor defaults to 1)."""
+    st = scene.structure
+    if p.group is not None:
+        return float(st.stiffness_factors.get(p.group, 1.0))
+    value = getattr(st, p.name, None)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TwinError(f"--param {p.name}: not a numeric field of [structure] nor stiffness:GROUP")
+    return float(value)
+
+
+def with_values(scene: Scene, params: list[Parameter], values: np.ndarray) -> Scene:
+    """``scene`` with the parameters set to ``values``."""
+    st = scene.structure
+    factors = dict(st.stiffness_factors)
+    fields: dict[str, float] = {}
+    for p, v in zip(params, values, strict=True):
+        if p.group is not None:
+            factors[p.group] = float(v)
+        else:
+            fields[p.name] = type(getattr(st, p.name))(v) if p.name == "segments" else float(v)
+    new = st.model_copy(update={**fields, "stiffness_factors": factors})
+    return scene.model_copy(update={"structure": new})
+
+
+def fe_modes(scene: Scene, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies and marker shapes (markers, 3, modes) of the scene's FE model."""
+    from twin.structure.build import build_model, scene_modes
+    from twin.structure.kinematics import marker_shapes
+
+    model = build_model(scene)
+    basis = scene_modes(scene, model, n_modes=n_modes)
+    return basis.frequencies_hz, marker_shapes(model, basis.shapes, scene.markers)
+
+
+def _channels(scene: Scene, mode: MeasuredMode) -> tuple[list[tuple[int, int]], np.ndarray]:
+    """(marker index, axis index) of each shape component, and the components."""
+    index = {m.id: i for i, m in enumerate(scene.markers)}
+    rows = [
+        (index[int(mid)], a, comps[axis])
+        for mid, comps in (mode.shape or {}).items()
+        if int(mid) in index
+        for a, axis in enumerate(("lateral", "vertical"))
+        if axis in comps
+    ]
+    return [(i, a) for i, a, _ in rows], np.array([v for _, _, v in rows], float)
+
+
+def pair_modes(
+    scene: Scene, measured: list[MeasuredMode], freqs: np.ndarray, shapes: np.ndarray
+) -> list[int]:
+    """For each measured mode the FE mode maximising MAC − |f_FE/f − 1| (frequency alone
+    without a shape), each FE mode used at most once (greedy, best pairs first), none
+    further than :data:`~twin.analysis.identify.FE_MATCH_TOLERANCE` in frequency (−1:
+    unpaired, left out of the fit)."""
+    scores = np.full((len(measured), len(freqs)), -np.inf)
+    for i, mode in enumerate(measured):
+        chans, vec = _channels(scene, mode)
+        for k, f in enumerate(freqs):
+            closeness = -abs(f / mode.frequency_hz - 1)
+            shape = mac(vec, np.array([shapes[c, a, k] for c, a in chans])) if chans else 0.0
+            scores[i, k] = shape + closeness
+    pairs = [-1] * len(measured)
+    for flat in np.argsort(-scores, axis=None):
+        i, k = np.unravel_index(flat, scores.shape)
+        near = abs(freqs[k] / measured[i].frequency_hz - 1) <= FE_MATCH_TOLERANCE
+        if pairs[i] < 0 and k not in pairs and near:
+            pairs[i] = int(k)
+    return pairs
+
+
+def residuals(
+    scene: Scene,
+    measured: list[MeasuredMode],
+    freqs: np.ndarray,
+    shapes: np.ndarray,
+    pairs: list[int],
+) -> np.ndarray:
+    """Weighted residuals: (f_FE/f − 1)/σ_f per paired mode (σ_f at least
+    :data:`MIN_FREQUENCY_STD`), then (1 − MAC)/0.02 per paired mode with a shape."""
+    out = []
+    for mode, k in zip(measured, pairs, strict=True):
+        if k < 0:
+            continue
+        sigma = (mode.frequency_std_hz or 0.0) / mode.frequency_hz or DEFAULT_FREQUENCY_STD
+        out.append((freqs[k] / mode.frequency_hz - 1) / max(sigma, MIN_FREQUENCY_STD))
+    for mode, k in zip(measured, pairs, strict=True):
+        chans, vec = _channels(scene, mode)
+        if chans and k >= 0:
+            out.append((1 - mac(vec, np.array([shapes[c, a, k] for c, a in chans]))) / MAC_STD)
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The fit: parameters before/after, their standard deviations, the paired modes."""
+
+    params: list[Parameter]
+    start: np.ndarray
+    values: np.ndarray  # fitted where identifiable, else the start value
+    std: np.ndarray  # NaN where the modes do not move the parameter
+    identifiable: np.ndarray  # bool
+    measured: list[MeasuredMode]
+    before_hz: np.ndarray  # paired FE frequency per measured mode, start and end
+    after_hz: np.ndarray
+    mac_before: np.ndarray  # NaN without a shape
+    mac_after: np.ndarray
+    cost: tuple[float, float]  # ½Σr² at start and end
+    scene: Scene
+
+
+def _paired(scene, measured, freqs, shapes, pairs):
+    f = np.array([freqs[k] if k >= 0 else np.nan for k in pairs])
+    macs = []
+    for mode, k in zip(measured, pairs, strict=True):
+        chans, vec = _channels(scene, mode)
+        ok = chans and k >= 0
+        macs.append(mac(vec, np.array([shapes[c, a, k] for c, a in chans])) if ok else np.nan)
+    return f, np.array(macs)
+
+
+def _fit(model_at, measured: list[MeasuredMode], u: np.ndarray, pairs: list[int], rounds: int):
+    """Least squares from ``u`` (parameters mapped to [0, 1]), re-pairing the modes after
+    each fit until the pairing stops changing; the last fit and its pairing."""
+    for _ in range(rounds):
+
+        def fun(v: np.ndarray, pr: list[int] = pairs) -> np.ndarray:
+            sc_v, f_v, s_v = model_at(v)
+            return residuals(sc_v, measured, f_v, s_v, pr)
+
+        fit = least_squares(fun, u, bounds=(0.0, 1.0), diff_step=1e-4, x_scale="jac")
+        u = fit.x
+        sc, f, s = model_at(u)
+        new_pairs = pair_modes(sc, measured, f, s)
+        if new_pairs == pairs:
+            break
+        pairs = new_pairs
+    return fit, pairs
+
+
+def _parameter_std(fit, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Standard deviation of each parameter, (JᵀJ)⁻¹ of the weighted residuals at the
+    solution, and whether the modes move it at all (NaN std where not)."""
+    jac = fit.jac / span  # d r / d value
+    std = np.full(jac.shape[1], np.nan)
+    moved = np.linalg.norm(jac, axis=0) > 1e-9 * max(1.0, float(np.abs(fit.fun).max()))
+    if moved.any():
+        # (JᵀJ)⁻¹ by SVD, a near-null direction (parameters the modes move only together)
+        # giving a huge variance rather than being dropped as a pseudo-inverse would
+        _, sv, vt = np.linalg.svd(jac[:, moved], full_matrices=False)
+        cov = vt.T @ np.diag(1.0 / np.maximum(sv, 1e-150) ** 2) @ vt
+        std[moved] = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return std, moved
+
+
+def calibrate(
+    scene: Scene, measured: list[MeasuredMode], params: list[Parameter], rounds: int = 3
+) -> Calibration:
+    """Fit ``params`` of ``scene`` to ``measured`` modes (see the module's description).
+
+    Parameters
+    ----------
+    scene : Scene
+        The model to update (its structure; markers give the shape channels).
+    measured : list of MeasuredMode
+        Identified modes.
+    params : list of Parameter
+        What to fit, with bounds.
+    rounds : int
+        Fit–re-pair rounds at most.
+
+    Returns
+    -------
+    Calibration
+    """
+    if not measured:
+        raise TwinError("--modes: no measured mode to calibrate against")
+    n_modes = len(measured) + EXTRA_MODES
+    lo = np.array([p.lower for p in params])
+    hi = np.array([p.upper for p in params])
+    x0 = np.array([current_value(scene, p) for p in params])
+    x0 = np.clip(x0, lo, hi)
+    span = hi - lo
+
+    def model_at(u: np.ndarray):
+        sc = with_values(scene, params, lo + u * span)
+        return (sc, *fe_modes(sc, n_modes))
+
+    sc0, f0, s0 = model_at((x0 - lo) / span)
+    top = max(m.frequency_hz for m in measured) * (1 + FE_MATCH_TOLERANCE)
+    while f0.max() < top and n_modes < MAX_MODES:  # enough FE modes to pair the highest
+        n_modes = min(2 * n_modes, MAX_MODES)
+        sc0, f0, s0 = model_at((x0 - lo) / span)
+    pairs = pair_modes(sc0, measured, f0, s0)
+    if max(pairs) < 0:
+        raise TwinError("--modes: no measured mode lies within 25 % of an FE mode")
+    u = (x0 - lo) / span
+    start_cost = 0.5 * float(np.sum(residuals(sc0, measured, f0, s0, pairs) ** 2))
+    fit, pairs = _fit(model_at, measured, u, pairs, rounds)
+    values = lo + fit.x * span
+    std, moved = _parameter_std(fit, span)
+    rel = std / np.maximum(np.abs(values), 1e-12)
+    identifiable = moved & (rel <= UNIDENTIFIABLE_FRACTION)
+    # what is not identified is not guessed: the written model keeps its start value
+    values = np.where(identifiable, values, x0)
+    sc, f, s = model_at((values - lo) / span)
+    before, mac_b = _paired(sc0, measured, f0, s0, pair_modes(sc0, measured, f0, s0))
+    pairs = pair_modes(sc, measured, f, s)
+    after, mac_a = _paired(sc, measured, f, s, pairs)
+    return Calibration(
+        params,
+        x0,
+        values,
+        std,
+        identifiable,
+        measured,
+        before,
+        after,
+        mac_b,
+        mac_a,
+        (start_cost, 0.5 * float(np.sum(residuals(sc, measured, f, s, pairs) ** 2))),
+        sc,
+    )

@@ -1,0 +1,186 @@
+"""``twin calibrate``: update a scene's structure from identified modes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from twin.cli.common import about_scene, console, print_json, require
+from twin.errors import TwinError
+from twin.scene.io import load_scene
+
+
+def _measured(modes: Path | None, tracks: Path | None, fs_hz: float | None, scene) -> list:
+    """The measured modes: a JSON file (``twin run``'s summary.json, or the list
+    ``twin analyze --json`` prints), or identified here from a tracks table."""
+    from twin.analysis.updating import MeasuredMode
+
+    if (modes is None) == (tracks is None):
+        raise TwinError("--modes / --tracks: give exactly one")
+    if tracks is not None:
+        from twin.analysis.identify import analyse_tracks, read_tracks
+
+        require(fs_hz is not None and fs_hz > 0, "--fs", "the tracks' frame rate (Hz) is needed")
+        data, channels, _ = read_tracks(tracks)
+        found, _ = analyse_tracks(data, channels, fs_hz, scene=scene)
+        rows = [m.to_dict() for m in found.credible]
+    else:
+        try:
+            doc = json.loads(Path(modes).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise TwinError(f"{modes}: cannot read modes ({exc})") from None
+        rows = doc.get("modes") if isinstance(doc, dict) else doc
+        if not isinstance(rows, list):
+            raise TwinError(f"{modes}: no list of modes (a summary.json or twin analyze --json)")
+    out = []
+    for i, r in enumerate(rows):
+        try:
+            f = float(r["frequency_hz"])
+        except (KeyError, TypeError, ValueError):
+            raise TwinError(f"{modes or tracks}: modes[{i}].frequency_hz: missing") from None
+        if not f > 0:
+            raise TwinError(f"{modes or tracks}: modes[{i}].frequency_hz: must be > 0")
+        if r.get("credible", True):
+            out.append(MeasuredMode(f, r.get("frequency_std_hz"), r.get("shape")))
+    return out
+
+
+def _plot(cal, path: Path) -> Path:
+    """Frequency error and MAC of every measured mode, before and after the fit."""
+    from matplotlib.figure import Figure
+
+    from twin.fileio import save_figure
+
+    f = np.array([m.frequency_hz for m in cal.measured])
+    x = np.arange(len(f))
+    fig = Figure(figsize=(9, 3.6))
+    a1, a2 = fig.subplots(1, 2)
+    a1.bar(x - 0.2, (cal.before_hz / f - 1) * 100, 0.4, label="before")
+    a1.bar(x + 0.2, (cal.after_hz / f - 1) * 100, 0.4, label="after")
+    a1.axhline(0, color="k", lw=0.8)
+    a1.set_ylabel("FE − measured, %")
+    a1.legend()
+    a2.bar(x - 0.2, cal.mac_before, 0.4, label="before")
+    a2.bar(x + 0.2, cal.mac_after, 0.4, label="after")
+    a2.set_ylim(0, 1.05)
+    a2.set_ylabel("MAC")
+    for ax in (a1, a2):
+        ax.set_xticks(x, [f"{v:.2f}" for v in f], rotation=45)
+        ax.set_xlabel("measured mode, Hz")
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=120)
+
+
+def _report(cal) -> dict:
+    params = []
+    for p, s0, v, sd, ok in zip(
+        cal.params, cal.start, cal.values, cal.std, cal.identifiable, strict=True
+    ):
+        row = {"name": p.name, "start": float(s0), "lower": p.lower, "upper": p.upper}
+        if ok:
+            row |= {"value": float(v), "std": float(sd), "identifiable": True}
+        else:
+            why = (
+                "the modes do not move it"
+                if not np.isfinite(sd)
+                else f"std {sd:.3g} is {sd / max(abs(v), 1e-12):.0%} of the value"
+            )
+            row |= {"value": None, "std": None, "identifiable": False, "reason": why}
+        params.append(row)
+
+    def num(v: float) -> float | None:
+        return None if np.isnan(v) else float(v)
+
+    modes = [
+        {
+            "measured_hz": m.frequency_hz,
+            "before_hz": num(b),
+            "after_hz": num(a),
+            "mac_before": num(mb),
+            "mac_after": num(ma),
+        }
+        for m, b, a, mb, ma in zip(
+            cal.measured, cal.before_hz, cal.after_hz, cal.mac_before, cal.mac_after, strict=True
+        )
+    ]
+    return {"parameters": params, "modes": modes, "cost": list(cal.cost)}
+
+
+def calibrate_command(
+    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
+    param: Annotated[
+        list[str],
+        typer.Option(
+            "--param",
+            help="NAME=LOW:HIGH, repeatable: stiffness:GROUP (a member group's factor) or "
+            "a numeric [structure] field (added_mass_kg, joint_axial_factor, …).",
+        ),
+    ],
+    modes: Annotated[
+        Path | None,
+        typer.Option("--modes", help="Identified modes: summary.json or twin analyze --json."),
+    ] = None,
+    tracks: Annotated[
+        Path | None, typer.Option("--tracks", help="Or a tracks table to identify here.")
+    ] = None,
+    fs_hz: Annotated[float | None, typer.Option("--fs", help="Frame rate of --tracks.")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Write the updated scene here (TOML; a PNG beside it)."),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the fit as JSON.")] = False,
+) -> None:
+    """Fit structure parameters to identified modes (frequencies and MAC, scipy least
+    squares): before/after table, parameter ± std (or 'unidentifiable'), updated scene."""
+    from twin.analysis.updating import calibrate, parse_parameter
+    from twin.scene.io import save_scene
+
+    require(bool(param), "--param", "name at least one parameter to fit")
+    params = [parse_parameter(p) for p in param]
+    sc = load_scene(scene)
+    with about_scene(scene):
+        measured = _measured(modes, tracks, fs_hz, sc)
+        with console.status(f"fitting {len(params)} parameters to {len(measured)} modes"):
+            cal = calibrate(sc, measured, params)
+    report = _report(cal)
+    if out is not None:
+        save_scene(cal.scene, out)
+        report["plot"] = str(_plot(cal, out.with_suffix(".png")))
+        report["scene"] = str(out)
+    if as_json:
+        print_json(report)
+        return
+    table = Table(title=f"{sc.name}: {len(measured)} modes")
+    for col in ("measured Hz", "FE before", "Δ %", "FE after", "Δ %", "MAC after"):
+        table.add_column(col, justify="right")
+    for r in report["modes"]:
+        f = r["measured_hz"]
+        if r["after_hz"] is None:
+            table.add_row(f"{f:.3f}", "no FE mode within 25 %", "", "", "", "")
+            continue
+        table.add_row(
+            f"{f:.3f}",
+            f"{r['before_hz']:.3f}",
+            f"{(r['before_hz'] / f - 1) * 100:+.2f}",
+            f"{r['after_hz']:.3f}",
+            f"{(r['after_hz'] / f - 1) * 100:+.2f}",
+            "—" if r["mac_after"] is None else f"{r['mac_after']:.3f}",
+        )
+    console.print(table)
+    ptable = Table(title="parameters")
+    for col in ("parameter", "start", "fitted", "± std", "bounds"):
+        ptable.add_column(col, justify="left" if col == "parameter" else "right")
+    for r in report["parameters"]:
+        fitted = f"{r['value']:.4g}" if r["identifiable"] else "unidentifiable"
+        std = f"{r['std']:.2g}" if r["identifiable"] else r["reason"]
+        ptable.add_row(
+            r["name"], f"{r['start']:.4g}", fitted, std, f"{r['lower']:g}–{r['upper']:g}"
+        )
+    console.print(ptable)
+    if out is not None:
+        console.print(f"updated scene → {out} (plot {report['plot']})")
