@@ -104,3 +104,21 @@ def test_calibrate_command_writes_the_updated_scene(cli, tmp_path):
     assert cli(*args).code == 2  # no --param
     bad = cli("calibrate", "dual_side_truss", "--param", "added_mass_kg=0:1")
     assert bad.code == 2 and "--modes / --tracks: give exactly one" in bad.err
+
+
+def test_a_stiffness_loss_is_seen_or_not_by_the_layout(cli):
+    """10 % off the diagonals moves the second mode by −0.69 % (beyond 3 × 0.1 %); 10 %
+    off the verticals moves no mode by more than 0.05 % — the same verticals calibration
+    calls unidentifiable."""
+    from twin.analysis.damage import damage_changes
+
+    sc = load_scene("dual_side_truss")
+    diag = damage_changes(sc, "diagonal", 0.9, 4)
+    assert diag[1].change == pytest.approx(-0.0069, abs=5e-4) and diag[1].visible
+    assert all(c.damaged_hz < c.frequency_hz for c in diag)  # softer: every mode lower
+    vert = damage_changes(sc, "vertical", 0.9, 8)
+    assert max(abs(c.change) for c in vert) < 0.001 and not any(c.visible for c in vert)
+    res = cli("plan", "dual_side_truss", "--damage", "diagonal=0.9", "--json")
+    assert res.code == 0 and json.loads(res.out)["damage"][1]["visible"]
+    bad = cli("plan", "dual_side_truss", "--damage", "deck=0.9")
+    assert bad.code == 2 and "no member group 'deck'" in bad.err

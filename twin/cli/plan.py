@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from twin.cli.common import console, print_json
+from twin.cli.common import about_scene, console, print_json
 from twin.errors import TwinError
 from twin.scene.io import load_scene
 
@@ -47,6 +47,13 @@ def plan_command(
         Path | None, typer.Option("--write", help="Save the chosen set-up as a scene file.")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
+    damage: Annotated[
+        str | None,
+        typer.Option(
+            "--damage",
+            help="GROUP=FACTOR: can the markers see this member group's stiffness × FACTOR?",
+        ),
+    ] = None,
 ) -> None:
     """Focus distance and F-number that keep every marker within the permissible blur, the
     capacity of the sensor line, and per-marker predictions (diameter, blur, scaling
@@ -60,6 +67,7 @@ def plan_command(
     from twin.scene.io import save_scene
 
     sc = load_scene(scene)
+    changes = _damage(sc, damage, scene) if damage else None
     fls = _floats(focal_lengths, "--focal-lengths-m") if focal_lengths else None
     cams = tuple(_floats(c, "--camera-m", 3) for c in cameras) if cameras else None
     found = search_layout(sc, focal_lengths_m=fls, cameras_m=cams, offsets=offsets)
@@ -73,6 +81,8 @@ def plan_command(
         out["problems"] = found.best.problems
         out["camera_m"] = list(found.best.camera_m)
         out["candidates"] = rows
+        if changes is not None:
+            out["damage"] = [c.to_dict() for c in changes]
         print_json(out)
         _exit_on_problems(found)
         return
@@ -86,9 +96,52 @@ def plan_command(
     )
     _print_predictions(sc.name, p)
     _print_verdict(found)
+    if changes is not None:
+        _print_damage(damage, changes)
     if write is not None:
         console.print(f"wrote the chosen set-up to {write}")
     _exit_on_problems(found)
+
+
+def _damage(sc, spec: str, scene: Path) -> list:
+    """The mode changes a stiffness loss makes at the scene's markers."""
+    from twin.analysis.damage import damage_changes, parse_damage
+
+    group, factor = parse_damage(spec)
+    with about_scene(scene):
+        return damage_changes(sc, group, factor)
+
+
+def _print_damage(spec: str, changes: list) -> None:
+    """The FE modes before and after the damage, and whether an identification sees it."""
+    from twin.analysis.damage import VISIBLE_SIGMAS
+    from twin.analysis.updating import MAC_STD, MIN_FREQUENCY_STD
+
+    table = Table(title=f"--damage {spec}: the modes at the markers")
+    for col in ("mode", "intact Hz", "damaged Hz", "Δf %", "MAC", "visible"):
+        table.add_column(col, justify="right")
+    for c in changes:
+        table.add_row(
+            str(c.mode),
+            f"{c.frequency_hz:.3f}",
+            f"{c.damaged_hz:.3f}",
+            f"{100 * c.change:+.2f}",
+            f"{c.mac:.4f}",
+            "yes" if c.visible else "no",
+        )
+    console.print(table)
+    seen = [c for c in changes if c.visible]
+    limit = f"{VISIBLE_SIGMAS:g} × {100 * MIN_FREQUENCY_STD:g} % in frequency or "
+    limit += f"1 − MAC ≥ {VISIBLE_SIGMAS * MAC_STD:g}"
+    if seen:
+        big = max(seen, key=lambda c: abs(c.change))
+        console.print(
+            f"visible: {len(seen)} of {len(changes)} modes move beyond what an identification "
+            f"resolves ({limit}); the most, mode {big.mode} ({big.frequency_hz:.2f} Hz), "
+            f"by {100 * big.change:+.2f} %"
+        )
+    else:
+        console.print(f"not visible: no mode moves beyond {limit}")
 
 
 def _exit_on_problems(found: Search) -> None:
