@@ -171,3 +171,21 @@ def test_structure_nodes_lists_what_can_be_attached(cli, tmp_path):
     assert rows["s0-s1/20"]["used_by"] == ["marker 1"]
     res = cli("structure", "nodes", "cc_truss")
     assert res.code == 0 and "lower_right_4" in res.out
+
+
+def test_a_one_element_span_is_classified_by_its_end_rotations():
+    """A single element per span: no node translates in its bending modes (only the end
+    rotations move, and the roller lets a trace of axial sliding in) — the modes are
+    lateral (weak axis, 2.57 Hz) and vertical (5.14 Hz), not "axial"."""
+    from twin.structure import sections as S
+    from twin.structure.model import FEModel
+    from twin.structure.modes import modal_analysis
+
+    m = FEModel()
+    a, b = m.add_node((0, 0, 0), "a"), m.add_node((0, 0, 10), "b")
+    m.add_member(a, b, S.rectangle(0.1, 0.2), S.STEEL)
+    m.support(a, (True, True, True, False, False, True))
+    m.support(b, (True, True, False, False, False, False))
+    basis = modal_analysis(m, 3)
+    assert basis.kinds[:2] == ("lateral", "vertical")
+    assert basis.frequencies_hz[1] == pytest.approx(2 * basis.frequencies_hz[0], rel=1e-6)

@@ -79,18 +79,26 @@ def classify_modes(model: FEModel, shapes: np.ndarray, m_diag: np.ndarray) -> tu
 
     Nodes are grouped into stations along the bridge axis (same z within 1 mm). Each
     station's motion is split into a mean lateral, vertical and axial translation and a
-    rigid twist about its centroid; what is left is member-local motion. The kind is the
-    part with the most kinetic energy (mass-weighted squares).
+    rigid twist about its centroid; what is left is member-local motion. The rotary
+    inertia of the nodes counts too: rotation about the lateral axis (rx) is vertical
+    bending, about the vertical axis (ry) lateral bending, about the bridge axis (rz)
+    twist — so a coarse mesh whose bending mode lives in the end rotations (a one-element
+    span: no node translates) is not called "axial" from a trace of sliding. The kind is
+    the part with the most kinetic energy (mass-weighted squares).
     """
     xyz = model.coords
     mass = m_diag.reshape(-1, 6)[:, :3].mean(axis=1)
+    inertia = m_diag.reshape(-1, 6)[:, 3:5]  # rotary inertia about x and y
     spin = m_diag.reshape(-1, 6)[:, 5]  # rotary inertia about the bridge axis
     stations = np.round(xyz[:, 2], 3)
     kinds = []
     for phi in shapes.T:
         u = phi.reshape(-1, 6)[:, :3]
         energy = dict.fromkeys(KINDS, 0.0)
-        energy["torsional"] = float(spin @ phi.reshape(-1, 6)[:, 5] ** 2)
+        rot = phi.reshape(-1, 6)[:, 3:]
+        energy["torsional"] = float(spin @ rot[:, 2] ** 2)
+        energy["vertical"] = float(inertia[:, 0] @ rot[:, 0] ** 2)
+        energy["lateral"] = float(inertia[:, 1] @ rot[:, 1] ** 2)
         for s in np.unique(stations):
             idx = np.flatnonzero(stations == s)
             m = mass[idx]
