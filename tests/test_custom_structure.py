@@ -189,3 +189,18 @@ def test_a_one_element_span_is_classified_by_its_end_rotations():
     basis = modal_analysis(m, 3)
     assert basis.kinds[:2] == ("lateral", "vertical")
     assert basis.frequencies_hz[1] == pytest.approx(2 * basis.frequencies_hz[0], rel=1e-6)
+
+
+def test_added_rotary_inertia_sets_the_torsion_frequency():
+    """A deck's rotary inertia given on the members (μ b²/12 for 150 kg/m over 2 m): the
+    spans' torsion frequency is √(GJ / (ρ(I_y + I_z) + that)) / 2L."""
+    d = _girder()
+    extra = ADDED_KG_PER_M * 2.0**2 / 12
+    for mb in d["structure"]["members"]:
+        mb["added_rotary_inertia_kg_m"] = extra
+    sc = scene_from_dict(d)
+    basis = scene_modes(sc, build_model(sc))
+    g = E_PA / (2 * (1 + NU))
+    expected = np.sqrt(g * J / (RHO * (IY + IZ) + extra)) / (2 * SPAN_M)
+    twist = basis.frequencies_hz[[k == "torsional" for k in basis.kinds]]
+    assert twist[0] == pytest.approx(expected, rel=1e-3)

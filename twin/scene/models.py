@@ -371,7 +371,12 @@ class StructureMember(_Model):
     added_mass_kg_per_m: Annotated[float, Field(ge=0.0)] = Field(
         default=0.0,
         description="Line mass on the member beyond ρA (deck, ballast); its rotary inertia "
-        "taken in proportion to the section's.",
+        "taken in proportion to the section's unless added_rotary_inertia_kg_m is given.",
+    )
+    added_rotary_inertia_kg_m: Annotated[float, Field(ge=0.0)] | None = Field(
+        default=None,
+        description="Rotary inertia about the member axis beyond the section's own ρ(Iy+Iz), "
+        "kg·m²/m (e.g. a deck of mass μ and width b: μ b²/12).",
     )
 
 

@@ -66,9 +66,19 @@ def _custom(st: Structure) -> FEModel:
         if a == b or np.allclose(model.coords[a], model.coords[b]):
             raise TwinError(f"structure.members[{i}]: its two nodes are at the same place")
         mat, sec = mats[mb.material], secs[mb.section]
-        line = None
+        line, extra = None, {}
         if mb.added_mass_kg_per_m:
             line = mat.density_kg_m3 * sec.area_m2 + mb.added_mass_kg_per_m
+        if mb.added_rotary_inertia_kg_m is not None:
+            # the section's own rotary inertia, unscaled, plus the user's
+            if line is not None:
+                line_scale = line / (mat.density_kg_m3 * sec.area_m2)
+                own = mat.density_kg_m3 * (sec.iy_m4 + sec.iz_m4)
+                extra["added_polar_inertia_per_m"] = mb.added_rotary_inertia_kg_m - own * (
+                    line_scale - 1
+                )
+            else:
+                extra["added_polar_inertia_per_m"] = mb.added_rotary_inertia_kg_m
         pa, pb = model.coords[a], model.coords[b]
         prev = a
         for k in range(1, mb.segments):
@@ -76,9 +86,11 @@ def _custom(st: Structure) -> FEModel:
             if name in model.node_names:
                 raise TwinError(f"structure.members[{i}]: node name {name!r} is taken")
             mid = model.add_node(tuple(pa + (pb - pa) * k / mb.segments), name)
-            model.add_member(prev, mid, sec, mat, kind=mb.kind, mass_per_m=line, group=mb.group)
+            model.add_member(
+                prev, mid, sec, mat, kind=mb.kind, mass_per_m=line, group=mb.group, **extra
+            )
             prev = mid
-        model.add_member(prev, b, sec, mat, kind=mb.kind, mass_per_m=line, group=mb.group)
+        model.add_member(prev, b, sec, mat, kind=mb.kind, mass_per_m=line, group=mb.group, **extra)
     return model
 
 
