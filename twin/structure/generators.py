@@ -90,11 +90,17 @@ class _TrussBuilder:
     def member(
         self, a: int, b: int, section: Section, kind: str, group: str, segments: int = 1
     ) -> None:
-        """A member from node a to b, split into ``segments`` elements."""
+        """A member from node a to b, split into ``segments`` elements; the inner nodes
+        are named "A-B/k" after the end nodes (as a custom structure's are)."""
         pa, pb = np.asarray(self.model.nodes[a]), np.asarray(self.model.nodes[b])
+        names = {i: n for n, i in self.model.node_names.items() if i in (a, b)}
+        stem = f"{names[a]}-{names[b]}" if a in names and b in names else None
         ends = [a]
         ends += [
-            self.model.add_node(tuple(pa + (pb - pa) * s / segments)) for s in range(1, segments)
+            self.model.add_node(
+                tuple(pa + (pb - pa) * s / segments), f"{stem}/{s}" if stem else None
+            )
+            for s in range(1, segments)
         ]
         ends.append(b)
         for n1, n2 in pairwise(ends):
@@ -228,7 +234,9 @@ def warren_truss(
             t.model.support(t.node(side, "lower", k), options.supports)
     t.plates(deck_plates)
     if options.added_mass_kg > 0:
-        lower = [i for n, i in t.model.node_names.items() if n.startswith("lower_")]
+        lower = [
+            i for n, i in t.model.node_names.items() if n.startswith("lower_") and "/" not in n
+        ]
         for i in lower:
             t.model.add_mass(i, options.added_mass_kg / len(lower))
     return t.model
