@@ -122,3 +122,12 @@ def test_a_stiffness_loss_is_seen_or_not_by_the_layout(cli):
     assert res.code == 0 and json.loads(res.out)["damage"][1]["visible"]
     bad = cli("plan", "dual_side_truss", "--damage", "deck=0.9")
     assert bad.code == 2 and "no member group 'deck'" in bad.err
+
+
+def test_a_parameter_held_at_its_bound_is_not_reported_as_fitted():
+    """The lower chords are × 0.8; bounds 0.9–1.5 stop the fit at 0.9: reported as held at
+    the bound (the solver's own Jacobian is zero there, which read as "not moved")."""
+    sc = load_scene("dual_side_truss")
+    cal = calibrate(sc, _measured(sc, n=6), [Parameter("stiffness:lower chord", 0.9, 1.5)])
+    assert cal.at_bound[0] == -1 and not cal.identifiable[0]
+    assert np.isfinite(cal.std[0]) and cal.values[0] == 1.0  # left at the scene's value

@@ -194,6 +194,8 @@ class Calibration:
     mac_after: np.ndarray
     cost: tuple[float, float]  # ½Σr² at start and end
     scene: Scene
+    at_bound: np.ndarray  # −1 held at the lower bound, +1 at the upper, 0 inside
+    scene_values: np.ndarray  # the parameters in the scene before (the start is clipped)
 
 
 def _paired(scene, measured, freqs, shapes, pairs):
@@ -225,12 +227,25 @@ def _fit(model_at, measured: list[MeasuredMode], u: np.ndarray, pairs: list[int]
     return fit, pairs
 
 
-def _parameter_std(fit, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _jacobian(fun, u: np.ndarray, step: float = 1e-4) -> np.ndarray:
+    """d residuals / d u by one-sided differences pointing into [0, 1] (the trust-region
+    solver's own ``jac`` is zeroed for a parameter held at a bound)."""
+    r0 = fun(u)
+    cols = []
+    for j in range(len(u)):
+        h = step if u[j] + step <= 1.0 else -step
+        v = u.copy()
+        v[j] += h
+        cols.append((fun(v) - r0) / h)
+    return np.stack(cols, axis=1)
+
+
+def _parameter_std(jac_u: np.ndarray, fun_value: np.ndarray, span: np.ndarray):
     """Standard deviation of each parameter, (JᵀJ)⁻¹ of the weighted residuals at the
     solution, and whether the modes move it at all (NaN std where not)."""
-    jac = fit.jac / span  # d r / d value
+    jac = jac_u / span  # d r / d value
     std = np.full(jac.shape[1], np.nan)
-    moved = np.linalg.norm(jac, axis=0) > 1e-9 * max(1.0, float(np.abs(fit.fun).max()))
+    moved = np.linalg.norm(jac, axis=0) > 1e-9 * max(1.0, float(np.abs(fun_value).max()))
     if moved.any():
         # (JᵀJ)⁻¹ by SVD, a near-null direction (parameters the modes move only together)
         # giving a huge variance rather than being dropped as a pseudo-inverse would
@@ -265,8 +280,8 @@ def calibrate(
     n_modes = len(measured) + EXTRA_MODES
     lo = np.array([p.lower for p in params])
     hi = np.array([p.upper for p in params])
-    x0 = np.array([current_value(scene, p) for p in params])
-    x0 = np.clip(x0, lo, hi)
+    scene_values = np.array([current_value(scene, p) for p in params])
+    x0 = np.clip(scene_values, lo, hi)
     span = hi - lo
 
     def model_at(u: np.ndarray):
@@ -285,9 +300,16 @@ def calibrate(
     start_cost = 0.5 * float(np.sum(residuals(sc0, measured, f0, s0, pairs) ** 2))
     fit, pairs = _fit(model_at, measured, u, pairs, rounds)
     values = lo + fit.x * span
-    std, moved = _parameter_std(fit, span)
+
+    def fun(v: np.ndarray) -> np.ndarray:
+        sc_v, f_v, s_v = model_at(v)
+        return residuals(sc_v, measured, f_v, s_v, pairs)
+
+    std, moved = _parameter_std(_jacobian(fun, fit.x), fit.fun, span)
     rel = std / np.maximum(np.abs(values), 1e-12)
-    identifiable = moved & (rel <= UNIDENTIFIABLE_FRACTION)
+    # a value held at a bound is where the bounds stopped it, not what the modes say
+    at_bound = np.where(fit.x <= 1e-6, -1, np.where(fit.x >= 1 - 1e-6, 1, 0))
+    identifiable = moved & (rel <= UNIDENTIFIABLE_FRACTION) & (at_bound == 0)
     # what is not identified is not guessed: the written model keeps its start value
     values = np.where(identifiable, values, x0)
     sc, f, s = model_at((values - lo) / span)
@@ -307,4 +329,6 @@ def calibrate(
         mac_a,
         (start_cost, 0.5 * float(np.sum(residuals(sc, measured, f, s, pairs) ** 2))),
         sc,
+        at_bound,
+        scene_values,
     )

@@ -42,7 +42,9 @@ def _measured(modes: Path | None, tracks: Path | None, fs_hz: float | None, scen
         try:
             f = float(r["frequency_hz"])
         except (KeyError, TypeError, ValueError):
-            raise TwinError(f"{modes or tracks}: modes[{i}].frequency_hz: missing") from None
+            raise TwinError(
+                f"{modes or tracks}: modes[{i}].frequency_hz: missing or not a number"
+            ) from None
         if not f > 0:
             raise TwinError(f"{modes or tracks}: modes[{i}].frequency_hz: must be > 0")
         if r.get("credible", True):
@@ -76,21 +78,32 @@ def _plot(cal, path: Path) -> Path:
     return save_figure(fig, path, dpi=120)
 
 
+def _why(cal, i: int) -> str:
+    """Why parameter i is not reported as a number."""
+    p, sd = cal.params[i], cal.std[i]
+    if cal.at_bound[i]:
+        side, bound = ("lower", p.lower) if cal.at_bound[i] < 0 else ("upper", p.upper)
+        return f"held at its {side} bound {bound:g}: the modes want it beyond; widen the bounds"
+    if not np.isfinite(sd):
+        return "the modes do not move it"
+    return f"std {sd:.3g} is {sd / max(abs(cal.values[i]), 1e-12):.0%} of the value"
+
+
 def _report(cal) -> dict:
     params = []
-    for p, s0, v, sd, ok in zip(
-        cal.params, cal.start, cal.values, cal.std, cal.identifiable, strict=True
-    ):
-        row = {"name": p.name, "start": float(s0), "lower": p.lower, "upper": p.upper}
-        if ok:
+    for i, p in enumerate(cal.params):
+        v, sd = cal.values[i], cal.std[i]
+        row = {
+            "name": p.name,
+            "scene": float(cal.scene_values[i]),
+            "start": float(cal.start[i]),
+            "lower": p.lower,
+            "upper": p.upper,
+        }
+        if cal.identifiable[i]:
             row |= {"value": float(v), "std": float(sd), "identifiable": True}
         else:
-            why = (
-                "the modes do not move it"
-                if not np.isfinite(sd)
-                else f"std {sd:.3g} is {sd / max(abs(v), 1e-12):.0%} of the value"
-            )
-            row |= {"value": None, "std": None, "identifiable": False, "reason": why}
+            row |= {"value": None, "std": None, "identifiable": False, "reason": _why(cal, i)}
         params.append(row)
 
     def num(v: float) -> float | None:
@@ -178,9 +191,8 @@ def calibrate_command(
     for r in report["parameters"]:
         fitted = f"{r['value']:.4g}" if r["identifiable"] else "unidentifiable"
         std = f"{r['std']:.2g}" if r["identifiable"] else r["reason"]
-        ptable.add_row(
-            r["name"], f"{r['start']:.4g}", fitted, std, f"{r['lower']:g}–{r['upper']:g}"
-        )
+        start = f"{r['scene']:.4g}" + (f" → {r['start']:.4g}" if r["start"] != r["scene"] else "")
+        ptable.add_row(r["name"], start, fitted, std, f"{r['lower']:g}–{r['upper']:g}")
     console.print(ptable)
     if out is not None:
         console.print(f"updated scene → {out} (plot {report['plot']})")
