@@ -152,6 +152,18 @@ def test_springs_lumped_mass_and_bad_tables(tmp_path):
     with pytest.raises(TwinError, match="give exactly one of shear_modulus_pa, poissons_ratio"):
         scene_from_dict(bad)
     bad = _girder()
+    bad["structure"]["nodes"][1]["name"] = "s0"
+    with pytest.raises(TwinError, match=r"nodes\[1\]\.name: duplicate node name 's0'"):
+        scene_from_dict(bad)
+    bad = _girder()
+    bad["structure"]["sections"][0]["dims_m"] = {"area_m2": 0.01}
+    with pytest.raises(TwinError, match="generic section needs .* missing iy_m4, iz_m4, j_m4"):
+        build_model(scene_from_dict(bad))
+    bad = _girder()
+    bad["structure"]["nodes"].append({"name": "s0-s1/3", "xyz_m": [5.0, 5.0, 5.0]})
+    with pytest.raises(TwinError, match="node name 's0-s1/3' is taken"):
+        build_model(scene_from_dict(bad))
+    bad = _girder()
     bad["structure"]["members"][0]["material"] = "titanium"
     with pytest.raises(TwinError, match=r"members\[0\]\.material: 'titanium' is neither"):
         scene_from_dict(bad)

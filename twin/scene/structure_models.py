@@ -220,6 +220,11 @@ class Structure(_Model):
         if self.kind == "custom":
             if not self.nodes or not self.members:
                 raise ValueError("members: a custom structure needs nodes and members")
+            seen: set[str] = set()
+            for i, n in enumerate(self.nodes):
+                if n.name in seen:
+                    raise ValueError(f"nodes[{i}].name: duplicate node name {n.name!r}")
+                seen.add(n.name)
             names = {n.name for n in self.nodes}
             secs = {s.name for s in self.sections}
             mats = {m.name for m in self.materials} | set(BUILT_IN_MATERIALS)

@@ -20,6 +20,10 @@ _SHAPES = {
 }
 
 
+#: What a generic section must give (its shear areas default to its area).
+GENERIC_KEYS = ("area_m2", "iy_m4", "iz_m4", "j_m4")
+
+
 def _materials(st: Structure) -> dict[str, S.Material]:
     """The built-in materials and the scene's own (which may shadow them)."""
     mats = dict(S.MATERIALS)
@@ -36,6 +40,12 @@ def _sections(st: Structure) -> dict[str, S.Section]:
         try:
             if sec.shape == "generic":
                 dims = dict(sec.dims_m)
+                missing = [k for k in GENERIC_KEYS if k not in dims]
+                if missing:
+                    raise TwinError(
+                        f"structure.sections[{i}].dims_m: a generic section needs "
+                        f"{', '.join(GENERIC_KEYS)} (missing {', '.join(missing)})"
+                    )
                 for key in ("shear_area_y_m2", "shear_area_z_m2"):
                     dims.setdefault(key, dims.get("area_m2", 0.0))
                 secs[sec.name] = S.Section(sec.name, **dims)
