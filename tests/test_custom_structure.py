@@ -157,7 +157,7 @@ def test_springs_lumped_mass_and_bad_tables(tmp_path):
         scene_from_dict(bad)
     bad = _girder()
     bad["structure"]["sections"][0]["dims_m"] = {"area_m2": 0.01}
-    with pytest.raises(TwinError, match="generic section needs .* missing iy_m4, iz_m4, j_m4"):
+    with pytest.raises(TwinError, match=r"generic section needs .* \(missing iy_m4, iz_m4, j_m4\)"):
         build_model(scene_from_dict(bad))
     bad = _girder()
     bad["structure"]["nodes"].append({"name": "s0-s1/3", "xyz_m": [5.0, 5.0, 5.0]})
