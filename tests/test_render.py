@@ -203,6 +203,58 @@ def test_sensor_model():
     )
 
 
+def test_linear_shift_moves_the_centroid_exactly():
+    """A blurred disk moved by the fast path's bilinear shift: its intensity centroid moves
+    by the shift to 1e-4 px at every fraction, as cv2.warpAffine's bilinear warp (the
+    previous fast path, whole crops) does; the compiled kernel gives the NumPy sums."""
+    import cv2
+
+    from twin.render.frames import _shifted_mean, linear_shift
+
+    yy, xx = np.mgrid[0:64, 0:64]
+    disk = np.clip(9.5 - np.hypot(xx - 31.3, yy - 30.8), 0, 1).astype(np.float32)
+
+    def centroid(img):
+        return np.array([(img * xx).sum(), (img * yy).sum()]) / img.sum()
+
+    c0 = centroid(disk)
+    for f in np.linspace(0.011, 0.989, 29):
+        d = np.array([2 + f, -1.0 - 0.7 * f])
+        moved = linear_shift(disk, *d)
+        np.testing.assert_allclose(centroid(moved) - c0, d, atol=1e-4)
+        m = np.float32([[1, 0, d[0]], [0, 1, d[1]]])
+        cv = cv2.warpAffine(disk, m, disk.shape[::-1], flags=cv2.INTER_LINEAR)
+        np.testing.assert_allclose(moved, cv, atol=2e-3)  # the same bilinear warp
+    shifts = np.array([[0.3, -0.2], [1.7, 0.45], [-2.25, 3.5]])
+    mean = sum(linear_shift(disk, *d) for d in shifts) / 3
+    np.testing.assert_allclose(_shifted_mean(disk, shifts), mean, rtol=1e-5, atol=1e-6)
+
+
+def test_boxed_read_out_is_the_explicit_one():
+    """Explicit noise only in the boxes' pixels that differ from the background, all boxes
+    in one read-out, the compiled read-out: the same DNs as drawing every pixel of a box
+    explicitly (pixels at the background get the background's exact distribution)."""
+    import twin.render.sensor_model as sm
+
+    s = SensorResponse(1.21e7, 13500, 13, 2)
+    img = np.zeros((40, 50), np.float32)
+    img[5:15, 5:20] = np.linspace(0.01, 0.3, 150, dtype=np.float32).reshape(10, 15)
+    img[20:30, 30:45] = 0.2
+    boxes = [(5, 5, 10, 15), (20, 30, 10, 15)]
+    a = s.expose(img, 0.002, np.random.default_rng(3), boxes=boxes)
+    explicit = s.expose(img, 0.002, np.random.default_rng(4))
+    assert (a[img == 0] <= 4).all()  # the background: dark level 2 ± read noise
+    lit = img > 0
+    assert abs(a[lit].astype(float).mean() - explicit[lit].astype(float).mean()) < 2.0
+    kernel = sm._read_out_kernel
+    try:
+        sm._read_out_kernel = lambda: None
+        b = s.expose(img, 0.002, np.random.default_rng(3), boxes=boxes)
+    finally:
+        sm._read_out_kernel = kernel
+    np.testing.assert_array_equal(a, b)  # compiled and NumPy read-outs: the same DNs
+
+
 def test_image_irradiance_falls_as_one_over_f_number_squared():
     sc = load_scene("dual_side_truss")
     f16 = sc.model_copy(update={"lens": sc.lens.model_copy(update={"f_number": 16.0})})

@@ -16,7 +16,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from types import ModuleType
 
-import cv2
 import numpy as np
 
 from twin.errors import TwinError
@@ -96,6 +95,56 @@ def marker_positions_at(gt: GroundTruth, times_s: np.ndarray) -> np.ndarray:
     return gt.marker_rest_m[None] + disp
 
 
+def _shift_int(a: np.ndarray, s: int, axis: int) -> np.ndarray:
+    """``a`` moved by the whole number ``s`` of pixels along ``axis``, zeros shifted in."""
+    out = np.zeros_like(a)
+    n = a.shape[axis]
+    if abs(s) >= n:
+        return out
+    src = [slice(None)] * 2
+    dst = [slice(None)] * 2
+    src[axis] = slice(max(-s, 0), n - max(s, 0))
+    dst[axis] = slice(max(s, 0), n - max(-s, 0))
+    out[tuple(dst)] = a[tuple(src)]
+    return out
+
+
+def linear_shift(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """``image`` moved right by ``dx`` and down by ``dy`` px by separable linear
+    interpolation with exact weights (zeros shifted in): each output pixel is
+    (1 − f)·I(x − i) + f·I(x − i − 1) per axis, i and f the whole and fractional parts of
+    the shift — which moves the intensity centroid by exactly (dx, dy) (the bilinear warp
+    ``cv2.warpAffine`` did on whole crops before; the fast path now moves only the window
+    the content reaches, in the compiled :func:`_shifted_mean`)."""
+    out = np.asarray(image, np.float32)
+    for axis, d in ((1, dx), (0, dy)):
+        i = int(np.floor(d))
+        f = np.float32(d - i)
+        a = _shift_int(out, i, axis)
+        out = a if f == 0 else (1 - f) * a + f * _shift_int(out, i + 1, axis)
+    return out
+
+
+def _shifted_mean(window: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+    """Mean of :func:`linear_shift` of ``window`` over the (dx, dy) rows of ``shifts``:
+    the compiled kernel (:mod:`twin.render.shift_kernels`), else NumPy (the same sums)."""
+    try:
+        from twin.render.shift_kernels import shifted_mean
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return sum(linear_shift(window, dx, dy) for dx, dy in shifts) / len(shifts)
+    image = np.ascontiguousarray(window, np.float32)
+    return shifted_mean(image, np.ascontiguousarray(shifts, np.float64))
+
+
+def _content_box(image: np.ndarray) -> tuple[int, int, int, int]:
+    """(row0, col0, row1, col1) of the pixels brighter than zero (the whole crop if none)."""
+    rows = np.flatnonzero(image.any(axis=1))
+    cols = np.flatnonzero(image.any(axis=0))
+    if not len(rows):
+        return 0, 0, image.shape[0], image.shape[1]
+    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
 @dataclass
 class FrameRenderer:
     """Produces the ROI frames of a scene from its ground truth."""
@@ -110,6 +159,9 @@ class FrameRenderer:
         self.roi = self.scene.sensor.roi_box
         self.camera = camera_model(self.scene)
         self.chains = [mirror_chain(self.scene, m) for m in self.scene.markers]
+        self._content = [_content_box(a.image) for a in self.appearances]
+        #: (k, id(frame), boxes): where radiance_fast put light in its last frame
+        self._drawn: tuple[int, int, list] | None = None
 
     def _blank(self) -> np.ndarray:
         _, _, w, h = self.roi
@@ -140,6 +192,7 @@ class FrameRenderer:
             axis=1,
         )  # (markers, samples, 2)
         mid = len(times) // 2
+        boxes = []
         for j, app in enumerate(self.appearances):
             uvs = uv_all[j]
             shift = np.abs(uvs - np.asarray(app.rest_uv_px)).max()
@@ -154,24 +207,23 @@ class FrameRenderer:
             # linear interpolation moves a blurred disk's centroid exactly; a printed texture
             # is shifted exactly (band-limited, by its Fourier phase): no interpolation
             # kernel that a tracker could share with the generator (no inverse crime)
-            printed = self.scene.markers[j].kind == "printed"
-            acc = None
-            for uv in uvs:
-                dx, dy = uv[0] - app.rest_uv_px[0], uv[1] - app.rest_uv_px[1]
-                if printed:
-                    img = fourier_shift(app.image, dx, dy)
-                else:
-                    m = np.float32([[1, 0, dx], [0, 1, dy]])
-                    img = cv2.warpAffine(
-                        app.image,
-                        m,
-                        app.image.shape[::-1],
-                        flags=cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_CONSTANT,
-                        borderValue=0,
-                    )
-                acc = img if acc is None else acc + img
-            self._add(frame, acc / len(uvs) if len(uvs) > 1 else acc, app.crop.u0, app.crop.v0)
+            d = uvs - np.asarray(app.rest_uv_px)
+            if self.scene.markers[j].kind == "printed":
+                acc = sum(fourier_shift(app.image, dx, dy) for dx, dy in d) / len(d)
+                r0, c0, r1, c1 = 0, 0, app.image.shape[0], app.image.shape[1]
+            else:
+                # only the window the moved content can reach: its box widened by the motion
+                b0, b1, b2, b3 = self._content[j]
+                lo, hi = np.floor(d.min(axis=0)).astype(int), np.ceil(d.max(axis=0)).astype(int)
+                r0, c0 = max(b0 + min(lo[1], 0) - 1, 0), max(b1 + min(lo[0], 0) - 1, 0)
+                r1 = min(b2 + max(hi[1], 0) + 1, app.image.shape[0])
+                c1 = min(b3 + max(hi[0], 0) + 1, app.image.shape[1])
+                acc = _shifted_mean(app.image[r0:r1, c0:c1], d)
+            self._add(frame, acc, app.crop.u0 + c0, app.crop.v0 + r0)
+            boxes.append(
+                (app.crop.v0 + r0 - self.roi[1], app.crop.u0 + c0 - self.roi[0], r1 - r0, c1 - c0)
+            )
+        self._drawn = (k, id(frame), boxes)
         return frame
 
     def radiance_full(self, mi: ModuleType, gt: GroundTruth, k: int, *, spp: int) -> np.ndarray:
@@ -200,12 +252,19 @@ class FrameRenderer:
         return frame
 
     def expose(self, radiance: np.ndarray, k: int) -> np.ndarray:
-        """The sensor's read-out of frame k (its own seeded noise stream)."""
+        """The sensor's read-out of frame k (its own seeded noise stream). Explicit noise
+        is drawn only where light was put: for a frame just made by :meth:`radiance_fast`,
+        the windows its markers reached; otherwise the markers' crops; everything else
+        from the background's exact distribution."""
         rng = np.random.default_rng([self.seed, k])
         ru, rv, _, _ = self.roi
-        boxes = [
-            (a.crop.v0 - rv, a.crop.u0 - ru, a.crop.height, a.crop.width) for a in self.appearances
-        ]
+        if self._drawn is not None and self._drawn[:2] == (k, id(radiance)):
+            boxes = self._drawn[2]  # the fast path's own: only where it put light
+        else:
+            boxes = [
+                (a.crop.v0 - rv, a.crop.u0 - ru, a.crop.height, a.crop.width)
+                for a in self.appearances
+            ]
         return self.sensor.expose(
             radiance,
             self.scene.camera.exposure_s,

@@ -9,6 +9,16 @@ import numpy as np
 from twin.scene.models import Scene, default_gain_dn_per_e, saturation_level_dn
 
 
+def _read_out_kernel():
+    """The compiled read-out (:func:`twin.render.shift_kernels.read_out`), None without
+    Numba (then NumPy does the same operations)."""
+    try:
+        from twin.render.shift_kernels import read_out
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return None
+    return read_out
+
+
 @dataclass(frozen=True)
 class SensorResponse:
     """How a pixel turns scene radiance into a digital number.
@@ -68,6 +78,20 @@ class SensorResponse:
         is not already hidden by the 13 e⁻ read noise."""
         lam = np.asarray(mean_e, dtype=np.float32)
         z = rng.standard_normal(lam.shape, dtype=np.float32)
+        kernel = _read_out_kernel()
+        if kernel is not None and lam.ndim == 1:
+            out = np.empty(lam.shape, self.dtype)
+            f32 = np.float32
+            return kernel(
+                lam,
+                z,
+                f32(self.read_noise_e**2),
+                f32(self.full_well_e),
+                f32(self.gain_dn_per_e),
+                f32(self.dark_level_dn),
+                f32(self.saturation_dn),
+                out,
+            )
         e = lam + np.sqrt(lam + np.float32(self.read_noise_e**2)) * z
         np.minimum(e, np.float32(self.full_well_e), out=e)  # read noise may go below 0 e⁻
         dn = np.rint(e * np.float32(self.gain_dn_per_e) + np.float32(self.dark_level_dn))
@@ -104,37 +128,59 @@ class SensorResponse:
         background's DN distribution: every pixel starts at the most likely level and a
         Poisson number of uniformly placed "hits" (mean −N·ln(1 − p), p the probability of
         any other level) re-draws the hit pixels from the other levels, which makes each
-        pixel independent with exactly that distribution (Poissonisation). Only the boxes
-        get explicit noise. Without boxes every pixel is explicit.
+        pixel independent with exactly that distribution (Poissonisation). Only the pixels
+        of the boxes brighter (or darker) than the background get explicit noise, in one
+        read-out. Without boxes every pixel is explicit.
         """
         scale = np.float32(self.electrons_per_radiance_s * exposure_s)
         if boxes is None:
             return self._read_out(np.clip(radiance, 0.0, None) * scale, rng)
-        levels, mode, p_other, others = self._background(float(background) * float(scale))
+        levels, mode, p_other, cdf = self._background(float(background) * float(scale))
         out = np.full(radiance.shape, mode, dtype=self.dtype)
         if p_other > 0:
             n = out.size
             hits = rng.poisson(-n * np.log1p(-p_other))
             flat = out.reshape(-1)
-            flat[rng.integers(0, n, size=hits)] = rng.choice(levels, size=hits, p=others)
+            where = rng.integers(0, n, size=hits, dtype=np.int64)
+            flat[where] = levels[np.searchsorted(cdf, rng.random(hits), side="right")]
         h, w = radiance.shape
+        regions = []
         for r0, c0, bh, bw in boxes:
             r0, c0 = max(r0, 0), max(c0, 0)
             r1, c1 = min(r0 + bh, h), min(c0 + bw, w)
             if r1 > r0 and c1 > c0:
-                out[r0:r1, c0:c1] = self._read_out(radiance[r0:r1, c0:c1] * scale, rng)
+                regions.append((r0, r1, c0, c1))
+        if regions:
+            # one read-out for every pixel of the boxes that is not at the background
+            # radiance (those already hold an exact background draw from above)
+            bg = np.float32(background)
+            masks = [radiance[a:b, c:d] != bg for a, b, c, d in regions]
+            lam = np.concatenate(
+                [radiance[a:b, c:d][m] for (a, b, c, d), m in zip(regions, masks, strict=True)]
+            )
+            dn = self._read_out(lam * scale, rng)
+            at = 0
+            for (a, b, c, d), m in zip(regions, masks, strict=True):
+                size = int(m.sum())
+                out[a:b, c:d][m] = dn[at : at + size]
+                at += size
         return out
 
     def _background(self, mean_e: float) -> tuple[np.ndarray, int, float, np.ndarray]:
-        """Levels other than the mode, the mode, P(not mode) and the conditional p's."""
+        """Levels other than the mode, the mode, P(not mode) and the cumulative
+        conditional probabilities of those levels (for inverse-CDF draws)."""
         key = round(mean_e, 6)
         cache = self.__dict__.setdefault("_bg", {})
         if key not in cache:
             dist = self.level_distribution(mean_e)
             mode = int(np.argmax(dist))
-            levels = np.array([i for i in range(len(dist)) if i != mode], dtype=self.dtype)
-            rest = np.delete(dist, mode)
+            keep = [i for i in range(len(dist)) if i != mode and dist[i] > 0]
+            levels = np.array(keep, dtype=self.dtype)  # levels that can occur (short cdf)
+            rest = dist[keep]
             p_other = float(rest.sum())
             cond = rest / p_other if p_other > 0 else rest
-            cache[key] = (levels, mode, p_other, cond)
+            cdf = np.cumsum(cond)
+            if len(cdf):
+                cdf[-1] = 1.0  # round-off must not leave a draw past the last level
+            cache[key] = (levels, mode, p_other, cdf)
         return cache[key]
