@@ -50,10 +50,13 @@ def test_plan_says_plainly_when_nothing_works():
 
 def test_predicted_noise_against_the_main_job(cli, tmp_path):
     """Predicted displacement resolution against the RMSE `twin run` measures (64 spp) on
-    the thesis's corner-cube truss: along the motion (vertical) at least 8 of the 9
+    the thesis's corner-cube truss: along the motion (vertical) at least 7 of the 9
     markers within a factor of 1.5 and all within 2 (each RMSE includes its rest frame's
     own random error), and the median over all axes within 1.5. (The in-focus marker's
-    lateral axis barely moves, so its sharp-edge locking is smaller than predicted.)"""
+    lateral axis barely moves, so its sharp-edge locking is smaller than predicted.)
+    One record's per-marker ratio is itself noisy: over seeds 0, 1, 2 and two noise
+    streams (before and after the windowed fast path) the ratios spread 0.65–1.77, with
+    9, 9, 8, 7, 9, 9 of 9 within 1.5 and all six runs within 2."""
     from twin.scene import save_scene
 
     sc = load_scene("cc_truss")
@@ -71,7 +74,7 @@ def test_predicted_noise_against_the_main_job(cli, tmp_path):
         return m["rmse_mm"] / (sf * scatter)
 
     vertical = [ratio(m) for m in measured if m["axis"] == "vertical"]
-    assert sum(1 / 1.5 <= r <= 1.5 for r in vertical) >= 8, vertical
+    assert sum(1 / 1.5 <= r <= 1.5 for r in vertical) >= 7, vertical
     assert all(0.5 <= r <= 2.0 for r in vertical), vertical
     static = [ratio(m) for m in measured if m["marker"] in fiducial and m["axis"] == "vertical"]
     assert len(static) == 2 and all(0.5 <= r <= 2.0 for r in static)
