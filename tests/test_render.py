@@ -246,13 +246,13 @@ def test_boxed_read_out_is_the_explicit_one():
     assert (a[img == 0] <= 4).all()  # the background: dark level 2 ± read noise
     lit = img > 0
     assert abs(a[lit].astype(float).mean() - explicit[lit].astype(float).mean()) < 2.0
-    kernel = sm._read_out_kernel
+    kernels = sm._read_out_kernel, sm._scatter_kernel
     try:
-        sm._read_out_kernel = lambda: None
+        sm._read_out_kernel = sm._scatter_kernel = lambda: None
         b = s.expose(img, 0.002, np.random.default_rng(3), boxes=boxes)
     finally:
-        sm._read_out_kernel = kernel
-    np.testing.assert_array_equal(a, b)  # compiled and NumPy read-outs: the same DNs
+        sm._read_out_kernel, sm._scatter_kernel = kernels
+    np.testing.assert_array_equal(a, b)  # compiled and NumPy paths: the same DNs
 
 
 def test_image_irradiance_falls_as_one_over_f_number_squared():

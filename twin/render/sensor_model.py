@@ -19,6 +19,15 @@ def _read_out_kernel():
     return read_out
 
 
+def _scatter_kernel():
+    """The compiled inverse-CDF scatter of the background's hits, None without Numba."""
+    try:
+        from twin.render.shift_kernels import scatter_levels
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return None
+    return scatter_levels
+
+
 @dataclass(frozen=True)
 class SensorResponse:
     """How a pixel turns scene radiance into a digital number.
@@ -142,7 +151,12 @@ class SensorResponse:
             hits = rng.poisson(-n * np.log1p(-p_other))
             flat = out.reshape(-1)
             where = rng.integers(0, n, size=hits, dtype=np.int64)
-            flat[where] = levels[np.searchsorted(cdf, rng.random(hits), side="right")]
+            u = rng.random(hits)
+            kernel = _scatter_kernel()
+            if kernel is not None:
+                kernel(flat, where, u, cdf, levels)
+            else:  # pragma: no cover - numba is a dependency
+                flat[where] = levels[np.searchsorted(cdf, u, side="right")]
         h, w = radiance.shape
         regions = []
         for r0, c0, bh, bw in boxes:

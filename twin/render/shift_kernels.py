@@ -61,3 +61,15 @@ def read_out(lam, z, read_var, full_well, gain, dark, saturation, out):  # pragm
             dn = saturation
         out[i] = dn
     return out
+
+
+@numba.njit(cache=True)
+def scatter_levels(flat, where, u, cdf, levels):  # pragma: no cover - compiled
+    """``flat[where[i]]`` = the level whose cumulative probability interval holds
+    ``u[i]`` (inverse CDF by a linear scan: the background has a handful of levels)."""
+    last = cdf.shape[0] - 1
+    for i in range(where.shape[0]):
+        k = 0
+        while k < last and u[i] >= cdf[k]:
+            k += 1
+        flat[where[i]] = levels[k]
