@@ -1,6 +1,8 @@
 """Rendering benchmarks (CPU, llvm_ad_mono).
 
-Run: ``.venv/bin/python benchmarks/bench_render.py``. Prints
+Run: ``.venv/bin/python benchmarks/bench_render.py [--variant llvm|cuda|auto]`` (llvm by
+default; on a GPU machine run it with ``--variant cuda`` and again with ``llvm`` for the
+baseline). Prints
 - ``crop_spp_N``: seconds per physically rendered 150×150 corner-cube crop at N spp,
   against the 16-spp crop as the baseline;
 - ``fast_path_fps``: frames per second of the fast path (render once, move exactly, motion
@@ -14,7 +16,8 @@ from __future__ import annotations
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from twin.backend import load_mitsuba
+from twin.backend import choose_variant, load_mitsuba
+from twin.errors import TwinError
 from twin.optics.view import camera_model
 from twin.render.appearance import render_crop
 from twin.render.frames import FrameRenderer
@@ -38,7 +41,16 @@ def _frame(k: int) -> int:
 
 
 def main() -> None:
-    mi = load_mitsuba("llvm_ad_mono")
+    import argparse
+
+    parser = argparse.ArgumentParser(description="rendering benchmarks")
+    parser.add_argument("--variant", default="llvm", choices=("llvm", "cuda", "auto"))
+    try:
+        variant = choose_variant(parser.parse_args().variant)
+    except TwinError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    print(f"variant: {variant}")
+    mi = load_mitsuba(variant)
     sc = load_scene("dual_side_truss")
     mk = sc.markers[4]
     uv = camera_model(sc).project(mk.position_m)

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from twin import backend
-from twin.errors import BackendError
+from twin.errors import BackendError, TwinError
 
 
 def test_llvm_major_from_names():
@@ -78,3 +78,22 @@ def test_backend_command_with_a_bad_path_is_one_line():
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
     assert "DRJIT_LIBLLVM_PATH=/nonexistent/libLLVM.so.19 does not exist" in proc.stderr
+
+
+def test_variant_choice_never_needs_a_gpu(cli, tmp_path):
+    """llvm is the default; auto takes CUDA only where a device is present; cuda without
+    one is refused in one line (this machine has none: the selection is what CI checks)."""
+    from twin.backend import choose_variant, cuda_device_count
+
+    assert choose_variant() == "llvm_ad_mono"
+    assert choose_variant("auto", cuda_devices=0) == "llvm_ad_mono"
+    assert choose_variant("auto", cuda_devices=2) == "cuda_ad_mono"
+    assert choose_variant("cuda", cuda_devices=1) == "cuda_ad_mono"
+    with pytest.raises(TwinError, match="--variant cuda: no CUDA device here"):
+        choose_variant("cuda", cuda_devices=0)
+    with pytest.raises(TwinError, match="is not llvm, cuda or auto"):
+        choose_variant("metal")
+    assert cuda_device_count() >= 0
+    if cuda_device_count() == 0:
+        res = cli("render", "cc_truss", "--out", str(tmp_path / "r"), "--variant", "cuda")
+        assert res.code == 2 and "no CUDA device here" in res.err

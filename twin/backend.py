@@ -124,6 +124,57 @@ def load_mitsuba(variant: str = "llvm_ad_mono") -> ModuleType:
     return mi
 
 
+#: The renderer variants a user names (``--variant``) and the Mitsuba variant of each.
+VARIANTS = {"llvm": "llvm_ad_mono", "cuda": "cuda_ad_mono"}
+
+
+def cuda_device_count() -> int:
+    """CUDA devices the driver reports (0 without a driver or a device), asked of
+    ``libcuda`` directly so that nothing of Dr.Jit is imported."""
+    import ctypes
+
+    for name in ("libcuda.so.1", "libcuda.so", "nvcuda.dll"):
+        try:
+            lib = ctypes.CDLL(name)
+        except OSError:
+            continue
+        count = ctypes.c_int(0)
+        try:
+            if lib.cuInit(0) != 0 or lib.cuDeviceGetCount(ctypes.byref(count)) != 0:
+                return 0
+        except AttributeError:  # pragma: no cover - not a CUDA driver
+            return 0
+        return int(count.value)
+    return 0
+
+
+def choose_variant(request: str = "llvm", *, cuda_devices: int | None = None) -> str:
+    """The Mitsuba variant for ``request``: ``llvm`` (the CPU; the default), ``cuda``
+    (refused in one line without a CUDA device) or ``auto`` (``cuda`` where a device is
+    present, else ``llvm``).
+
+    Parameters
+    ----------
+    request : {"llvm", "cuda", "auto"}
+        What the user asked for (``--variant``).
+    cuda_devices : int, optional
+        Devices present (default: :func:`cuda_device_count`).
+
+    Returns
+    -------
+    str
+        ``llvm_ad_mono`` or ``cuda_ad_mono``.
+    """
+    if request not in (*VARIANTS, "auto"):
+        raise TwinError(f"--variant: {request!r} is not llvm, cuda or auto")
+    if request == "llvm":
+        return VARIANTS["llvm"]
+    devices = cuda_device_count() if cuda_devices is None else cuda_devices
+    if request == "cuda" and devices == 0:
+        raise TwinError("--variant cuda: no CUDA device here; use --variant llvm (or auto)")
+    return VARIANTS["cuda"] if devices > 0 else VARIANTS["llvm"]
+
+
 #: Share of this machine's memory one job may plan to use.
 MEMORY_SHARE = 0.5
 

@@ -107,16 +107,19 @@ def run_command(
 
 @app.command("backend")
 def backend_command() -> None:
-    """Check that Dr.Jit's LLVM backend and Mitsuba work here; print the libLLVM used."""
-    from twin.backend import load_mitsuba
+    """Check that Dr.Jit's LLVM backend and Mitsuba work here; print the libLLVM used and
+    the variant ``--variant auto`` would pick (CUDA where a device is present)."""
+    from twin.backend import choose_variant, cuda_device_count, load_mitsuba
 
     mi = load_mitsuba("llvm_ad_mono")
     import drjit as dr
 
     value = dr.llvm.Float([1.0, 2.0, 3.0]) * 2.0
+    devices = cuda_device_count()
     console.print(
         f"libLLVM: {os.environ['DRJIT_LIBLLVM_PATH']}\nmitsuba {mi.__version__} "
-        f"variant {mi.variant()}; test kernel gave {list(value)}"
+        f"variant {mi.variant()}; test kernel gave {list(value)}\nCUDA devices: {devices}; "
+        f"--variant auto → {choose_variant('auto', cuda_devices=devices)}"
     )
 
 

@@ -26,6 +26,10 @@ def render_command(
     workers: Annotated[int, typer.Option("--workers", help="Processes for the fast path.")] = min(
         2, os.cpu_count() or 1
     ),
+    variant: Annotated[
+        str,
+        typer.Option("--variant", help="Mitsuba backend: llvm (CPU), cuda, or auto (GPU if any)."),
+    ] = "llvm",
 ) -> None:
     """Render the scene's frames to DIR/frames/*.png with the ground truth beside them.
 
@@ -36,7 +40,9 @@ def render_command(
     from twin.jobs.render import render_run
     from twin.render.params import RenderParams
 
-    params = RenderParams.from_options(spp=spp, seed=seed, mode=mode, frames=frames)
+    params = RenderParams.from_options(
+        spp=spp, seed=seed, mode=mode, frames=frames, variant=variant
+    )
     note_low_spp(spp)
     require(workers >= 1, "--workers", f"must be >= 1 (got {workers})")
     sc = load_scene(scene)

@@ -112,7 +112,9 @@ def render_run(
     frame_dir.mkdir(parents=True, exist_ok=True)
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
-    mi, renderer = staged_renderer(scene, gt, spp=params.spp, seed=params.seed, progress=progress)
+    mi, renderer = staged_renderer(
+        scene, gt, spp=params.spp, seed=params.seed, progress=progress, variant=params.variant
+    )
     if params.mode == "fast" and workers > 1:
         written: Iterable[int] = _frames_in_pool(renderer, gt, indices, frame_dir, workers)
     else:

@@ -34,6 +34,9 @@ class RenderParams(BaseModel):
         ``full`` re-renders every frame.
     frames : str, optional
         ``START:STOP`` range of frames (default: all).
+    variant : {"llvm", "cuda", "auto"}
+        Mitsuba's backend: the CPU (default), a CUDA GPU, or the GPU where one is present
+        (:func:`twin.backend.choose_variant`).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
@@ -42,6 +45,7 @@ class RenderParams(BaseModel):
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     mode: Literal["fast", "full"] = "fast"
     frames: str | None = None
+    variant: Literal["llvm", "cuda", "auto"] = "llvm"
 
     @classmethod
     def from_options(cls, **options: object) -> RenderParams:

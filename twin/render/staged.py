@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from types import ModuleType
 
-from twin.backend import load_mitsuba, require_memory
+from twin.backend import choose_variant, load_mitsuba, require_memory
 from twin.render.appearance import motion_margin_px, render_appearances
 from twin.render.frames import FrameRenderer
 from twin.scene.models import Scene
@@ -59,8 +59,10 @@ def staged_renderer(
     spp: int,
     seed: int = 0,
     progress: Callable[[str, int, int], None] | None = None,
+    variant: str = "llvm",
 ) -> tuple[ModuleType, FrameRenderer]:
-    """Mitsuba (``llvm_ad_mono``) and the frame renderer of a record.
+    """Mitsuba (``llvm_ad_mono``, or what ``variant`` picks:
+    :func:`twin.backend.choose_variant`) and the frame renderer of a record.
 
     Parameters
     ----------
@@ -85,7 +87,7 @@ def staged_renderer(
     require_memory(
         2 * w * h * (4 * 3 + 2), "sensor.roi", f"one {w} × {h} px frame", "read out a smaller ROI"
     )
-    mi = load_mitsuba("llvm_ad_mono")
+    mi = load_mitsuba(choose_variant(variant))
     renderer = frame_renderer(
         mi,
         scene,
