@@ -105,7 +105,9 @@ def with_values(scene: Scene, params: list[Parameter], values: np.ndarray) -> Sc
         if p.group is not None:
             factors[p.group] = float(v)
         else:
-            fields[p.name] = type(getattr(st, p.name))(v) if p.name == "segments" else float(v)
+            # an integer field stays an integer (rounded); every other field is a float
+            whole = isinstance(getattr(st, p.name), int)
+            fields[p.name] = round(float(v)) if whole else float(v)
     new = st.model_copy(update={**fields, "stiffness_factors": factors})
     return scene.model_copy(update={"structure": new})
 
@@ -208,15 +210,21 @@ def _paired(scene, measured, freqs, shapes, pairs):
     return f, np.array(macs)
 
 
+def _residual_fn(model_at, measured: list[MeasuredMode], pairs: list[int]):
+    """The residuals as a function of the parameters mapped to [0, 1], pairing fixed."""
+
+    def fun(v: np.ndarray) -> np.ndarray:
+        sc_v, f_v, s_v = model_at(v)
+        return residuals(sc_v, measured, f_v, s_v, pairs)
+
+    return fun
+
+
 def _fit(model_at, measured: list[MeasuredMode], u: np.ndarray, pairs: list[int], rounds: int):
     """Least squares from ``u`` (parameters mapped to [0, 1]), re-pairing the modes after
     each fit until the pairing stops changing; the last fit and its pairing."""
     for _ in range(rounds):
-
-        def fun(v: np.ndarray, pr: list[int] = pairs) -> np.ndarray:
-            sc_v, f_v, s_v = model_at(v)
-            return residuals(sc_v, measured, f_v, s_v, pr)
-
+        fun = _residual_fn(model_at, measured, pairs)
         fit = least_squares(fun, u, bounds=(0.0, 1.0), diff_step=1e-4, x_scale="jac")
         u = fit.x
         sc, f, s = model_at(u)
@@ -300,12 +308,8 @@ def calibrate(
     start_cost = 0.5 * float(np.sum(residuals(sc0, measured, f0, s0, pairs) ** 2))
     fit, pairs = _fit(model_at, measured, u, pairs, rounds)
     values = lo + fit.x * span
-
-    def fun(v: np.ndarray) -> np.ndarray:
-        sc_v, f_v, s_v = model_at(v)
-        return residuals(sc_v, measured, f_v, s_v, pairs)
-
-    std, moved = _parameter_std(_jacobian(fun, fit.x), fit.fun, span)
+    jac = _jacobian(_residual_fn(model_at, measured, pairs), fit.x)
+    std, moved = _parameter_std(jac, fit.fun, span)
     rel = std / np.maximum(np.abs(values), 1e-12)
     # a value held at a bound is where the bounds stopped it, not what the modes say
     at_bound = np.where(fit.x <= 1e-6, -1, np.where(fit.x >= 1 - 1e-6, 1, 0))

@@ -23,7 +23,7 @@ from twin.optics.camera import CameraModel
 from twin.optics.mirrors import unfold_points
 from twin.optics.view import camera_model, mirror_chain
 from twin.render.appearance import MarkerAppearance, render_crop, virtual_position
-from twin.render.sensor_model import SensorResponse
+from twin.render.sensor_model import SensorResponse, compiled
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
 
@@ -128,9 +128,8 @@ def linear_shift(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
 def _shifted_mean(window: np.ndarray, shifts: np.ndarray) -> np.ndarray:
     """Mean of :func:`linear_shift` of ``window`` over the (dx, dy) rows of ``shifts``:
     the compiled kernel (:mod:`twin.render.shift_kernels`), else NumPy (the same sums)."""
-    try:
-        from twin.render.shift_kernels import shifted_mean
-    except ImportError:  # pragma: no cover - numba is a dependency
+    shifted_mean = compiled("shifted_mean")
+    if shifted_mean is None:  # pragma: no cover - numba is a dependency
         return sum(linear_shift(window, dx, dy) for dx, dy in shifts) / len(shifts)
     image = np.ascontiguousarray(window, np.float32)
     return shifted_mean(image, np.ascontiguousarray(shifts, np.float64))

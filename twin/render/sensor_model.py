@@ -9,23 +9,22 @@ import numpy as np
 from twin.scene.models import Scene, default_gain_dn_per_e, saturation_level_dn
 
 
-def _read_out_kernel():
-    """The compiled read-out (:func:`twin.render.shift_kernels.read_out`), None without
-    Numba (then NumPy does the same operations)."""
+def compiled(name: str):
+    """A kernel of :mod:`twin.render.shift_kernels` (Numba, compiled on first use), or
+    None without Numba (then the callers run the same operations in NumPy)."""
     try:
-        from twin.render.shift_kernels import read_out
+        from twin.render import shift_kernels
     except ImportError:  # pragma: no cover - numba is a dependency
         return None
-    return read_out
+    return getattr(shift_kernels, name)
+
+
+def _read_out_kernel():
+    return compiled("read_out")
 
 
 def _scatter_kernel():
-    """The compiled inverse-CDF scatter of the background's hits, None without Numba."""
-    try:
-        from twin.render.shift_kernels import scatter_levels
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return None
-    return scatter_levels
+    return compiled("scatter_levels")
 
 
 @dataclass(frozen=True)

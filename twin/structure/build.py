@@ -79,16 +79,9 @@ def _custom(st: Structure) -> FEModel:
         line, extra = None, {}
         if mb.added_mass_kg_per_m:
             line = mat.density_kg_m3 * sec.area_m2 + mb.added_mass_kg_per_m
-        if mb.added_rotary_inertia_kg_m is not None:
-            # the section's own rotary inertia, unscaled, plus the user's
-            if line is not None:
-                line_scale = line / (mat.density_kg_m3 * sec.area_m2)
-                own = mat.density_kg_m3 * (sec.iy_m4 + sec.iz_m4)
-                extra["added_polar_inertia_per_m"] = mb.added_rotary_inertia_kg_m - own * (
-                    line_scale - 1
-                )
-            else:
-                extra["added_polar_inertia_per_m"] = mb.added_rotary_inertia_kg_m
+        if mb.added_rotary_inertia_kg_m is not None:  # the section's own plus the user's
+            own = mat.density_kg_m3 * (sec.iy_m4 + sec.iz_m4)
+            extra["polar_inertia_per_m"] = own + mb.added_rotary_inertia_kg_m
         pa, pb = model.coords[a], model.coords[b]
         prev = a
         for k in range(1, mb.segments):
@@ -213,10 +206,10 @@ def _build(st: Structure) -> FEModel:
 RIGID_BODY_FRACTION = 1e-9
 
 
-def rigid_body_problem(model: FEModel, basis: ModalBasis) -> str | None:
-    """A one-line explanation when the model's lowest mode is a rigid-body motion or a
+def rigid_body_problem(basis: ModalBasis, k_mat, m_mat) -> str | None:
+    """A one-line explanation when the lowest mode of ``basis`` (of the model whose
+    assembled stiffness and mass are ``k_mat``, ``m_mat``) is a rigid-body motion or a
     mechanism (ω² ≈ 0: supports missing a DOF, or an unbraced joint), else None."""
-    k_mat, m_mat = model.assemble()
     kd, md = k_mat.diagonal(), m_mat.diagonal()
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = float(np.nanmax(np.where(md > 0, kd / md, np.nan)))
@@ -247,8 +240,11 @@ def scene_modes(
     """
     st = scene.structure
     model = model or build_model(scene)
-    basis = modal_analysis(model, n_modes or st.modes, damping_ratio=st.damping_ratio)
-    problem = rigid_body_problem(model, basis)
+    k_mat, m_mat = model.assemble()
+    basis = modal_analysis(
+        model, n_modes or st.modes, damping_ratio=st.damping_ratio, matrices=(k_mat, m_mat)
+    )
+    problem = rigid_body_problem(basis, k_mat, m_mat)
     if problem:
         raise TwinError(problem)
     if st.rayleigh_hz is not None:

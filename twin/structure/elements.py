@@ -171,7 +171,7 @@ def frame_element(
     lumped: bool = False,
     timoshenko: bool = False,
     axial_factor: float = 1.0,
-    added_polar_inertia_per_m: float = 0.0,
+    polar_inertia_per_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Global stiffness and mass (12×12 each) of a space-frame member from p1 to p2.
 
@@ -187,10 +187,9 @@ def frame_element(
         See :func:`frame_mass_local` and :func:`frame_stiffness_local`.
     axial_factor : float
         Scales EA.
-    added_polar_inertia_per_m : float
-        Rotary inertia about the member axis beyond the section's own, kg·m²/m (a deck or
-        ballast off the axis); without it the rotary inertia is ρ(I_y + I_z) scaled by
-        ``mass_per_m`` / ρA.
+    polar_inertia_per_m : float, optional
+        Rotary inertia about the member axis, kg·m²/m (a section with a deck or ballast
+        off its axis); default ρ(I_y + I_z) scaled by ``mass_per_m`` / ρA.
 
     Returns
     -------
@@ -211,7 +210,9 @@ def frame_element(
     mpl = material.density_kg_m3 * section.area_m2 if mass_per_m is None else mass_per_m
     scale = mpl / (material.density_kg_m3 * section.area_m2) if section.area_m2 else 0.0
     ip = material.density_kg_m3 * (section.iy_m4 + section.iz_m4) * scale
-    m = t.T @ frame_mass_local(length, mpl, ip + added_polar_inertia_per_m, lumped=lumped) @ t
+    if polar_inertia_per_m is not None:
+        ip = polar_inertia_per_m
+    m = t.T @ frame_mass_local(length, mpl, ip, lumped=lumped) @ t
     return k, m
 
 

@@ -34,7 +34,7 @@ class Member:
     mass_per_m: float | None = None  # override ρA, e.g. for a composite girder with its slab
     axial_factor: float = 1.0  # EA multiplier (slip of bolted connections)
     stiffness_factor: float = 1.0  # the whole element stiffness × this (damage, updating)
-    added_polar_inertia_per_m: float = 0.0  # kg·m²/m about the member axis, frames only
+    polar_inertia_per_m: float | None = None  # kg·m²/m about the axis (frames; None: ρ(Iy+Iz))
 
 
 @dataclass
@@ -148,7 +148,7 @@ class FEModel:
             )
             if mb.kind == "frame":
                 common["timoshenko"] = self.timoshenko
-                common["added_polar_inertia_per_m"] = mb.added_polar_inertia_per_m
+                common["polar_inertia_per_m"] = mb.polar_inertia_per_m
             element = frame_element if mb.kind == "frame" else bar_element
             k, m = element(c[mb.n1], c[mb.n2], mb.section, mb.material, **common)
             if mb.stiffness_factor != 1.0:

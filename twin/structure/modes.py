@@ -121,7 +121,9 @@ def classify_modes(model: FEModel, shapes: np.ndarray, m_diag: np.ndarray) -> tu
     return tuple(kinds)
 
 
-def modal_analysis(model: FEModel, n_modes: int = 20, damping_ratio: float = 0.02) -> ModalBasis:
+def modal_analysis(
+    model: FEModel, n_modes: int = 20, damping_ratio: float = 0.02, *, matrices=None
+) -> ModalBasis:
     """Lowest modes of a model: the generalised eigenproblem K φ = ω² M φ.
 
     Parameters
@@ -132,6 +134,8 @@ def modal_analysis(model: FEModel, n_modes: int = 20, damping_ratio: float = 0.0
         How many modes.
     damping_ratio : float
         Modal damping assigned to every mode.
+    matrices : (K, M), optional
+        ``model.assemble()``'s result, when the caller already has it.
 
     Returns
     -------
@@ -144,7 +148,7 @@ def modal_analysis(model: FEModel, n_modes: int = 20, damping_ratio: float = 0.0
     ----------
     .. [1] R. B. Lehoucq, D. C. Sorensen and C. Yang, ARPACK Users' Guide, SIAM, 1998.
     """
-    k_mat, m_mat = model.assemble()
+    k_mat, m_mat = matrices if matrices is not None else model.assemble()
     free = model.free_dofs(k_mat)
     kf = k_mat[free][:, free]
     mf = m_mat[free][:, free]
