@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.analysis.mac import mac
+from twin.analysis.mac import mac, pairing_score
 from twin.analysis.updating import MAC_STD, MIN_FREQUENCY_STD, Parameter, fe_modes, with_values
 from twin.errors import TwinError
 from twin.scene.models import Scene
@@ -73,7 +73,7 @@ def damage_changes(scene: Scene, group: str, factor: float, n_modes: int = 10) -
     out = []
     for k in range(len(f0)):
         macs = [mac(vec(s0, k), vec(s1, j)) for j in range(len(f1))]
-        j = int(np.argmax([m - abs(f1[j] / f0[k] - 1) for j, m in enumerate(macs)]))
+        j = int(np.argmax([pairing_score(m, f1[j], f0[k]) for j, m in enumerate(macs)]))
         change = float(f1[j] / f0[k] - 1)
         visible = (
             abs(change) >= VISIBLE_SIGMAS * MIN_FREQUENCY_STD

@@ -268,12 +268,12 @@ def _matched(
     away in frequency — on few, collinear channels MAC alone cannot tell modes apart
     (the field girder's seven guardrail targets "matched" 10.40 Hz to FE 4.05 Hz, MAC
     0.88)."""
-    from twin.analysis.mac import mac
+    from twin.analysis.mac import mac, pairing_score
 
     macs = [mac(measured, vectors[:, k]) for k in range(len(fe.kinds))]
     best = max(
         range(len(fe.kinds)),
-        key=lambda k: macs[k] - abs(fe.frequencies_hz[k] / entry.frequency_hz - 1),
+        key=lambda k: pairing_score(macs[k], fe.frequencies_hz[k], entry.frequency_hz),
     )
     if abs(fe.frequencies_hz[best] / entry.frequency_hz - 1) > FE_MATCH_TOLERANCE:
         return replace(entry, fe_frequency_hz=None, fe_kind=None, mac=None)

@@ -48,3 +48,10 @@ def mac_matrix(shapes_a: np.ndarray, shapes_b: np.ndarray) -> np.ndarray:
             for i in range(shapes_a.shape[1])
         ]
     )
+
+
+def pairing_score(mac_value: float, f_hz: float, f_ref_hz: float) -> float:
+    """How well a mode at ``f_hz`` with shape agreement ``mac_value`` pairs with one at
+    ``f_ref_hz``: MAC − |f / f_ref − 1| (the one rule FE comparison, model updating and
+    the damage check pair modes by)."""
+    return mac_value - abs(f_hz / f_ref_hz - 1)

@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twin.analysis.identify import FE_MATCH_TOLERANCE
-from twin.analysis.mac import mac
+from twin.analysis.mac import mac, pairing_score
 from twin.errors import TwinError
 from twin.scene.models import Scene
 
@@ -146,9 +146,8 @@ def pair_modes(
     for i, mode in enumerate(measured):
         chans, vec = _channels(scene, mode)
         for k, f in enumerate(freqs):
-            closeness = -abs(f / mode.frequency_hz - 1)
             shape = mac(vec, np.array([shapes[c, a, k] for c, a in chans])) if chans else 0.0
-            scores[i, k] = shape + closeness
+            scores[i, k] = pairing_score(shape, f, mode.frequency_hz)
     pairs = [-1] * len(measured)
     for flat in np.argsort(-scores, axis=None):
         i, k = np.unravel_index(flat, scores.shape)
