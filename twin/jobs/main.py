@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,14 +25,14 @@ from twin.analysis.identify import (
 )
 from twin.backend import choose_variant
 from twin.errors import TwinError
-from twin.fileio import atomic_text, write_png
+from twin.fileio import atomic_text
+from twin.jobs.background import Background
 from twin.jobs.folder import claim_folder, finish_folder
+from twin.jobs.render_track import render_and_track, workers_asked
 from twin.jobs.track import write_tracks
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.plan.checks import measurability_problems, require_measurable
-from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
-from twin.render.staged import staged_renderer
 from twin.report.summary import FEMode, MarkerOptics, OpticsSummary, RunSummary
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
@@ -41,8 +41,7 @@ from twin.structure.modes import ModalBasis
 from twin.structure.simulate import simulate
 from twin.structure.truth import GroundTruth, save_ground_truth
 from twin.tracking.convert import displacements_m
-from twin.tracking.rois import Roi, overlapping, rois_from_scene
-from twin.tracking.track import track_scene_frames
+from twin.tracking.rois import Roi, overlapping
 from twin.tracking.tracks import AXES, Tracks
 from twin.validate.plots import plot_tracked_vs_true
 from twin.validate.score import score_tracks, unscored_problems
@@ -75,82 +74,6 @@ def eq_4_1_fiducial(scene: Scene) -> int | None:
     fiducials = [m.id for m in scene.markers if m.fiducial]
     printed = all(m.kind == "printed" for m in scene.markers)
     return fiducials[0] if printed and len(fiducials) == 1 else None
-
-
-def _rendered_frames(
-    renderer: FrameRenderer, gt: GroundTruth, out: Path, sample_every: int, step: Progress
-) -> Iterator[tuple[int, np.ndarray]]:
-    """Frames of the fast path, every ``sample_every``-th one also written as PNG."""
-    n = len(gt.times_s)
-    for k in range(n):
-        frame = renderer.frame_fast(gt, k)
-        if k % sample_every == 0:
-            write_png(out / "frames" / f"frame_{k:06d}.png", frame)
-        step("frames → tracking", k + 1, n)
-        yield k, frame
-
-
-def _render_and_track(
-    scene: Scene, gt: GroundTruth, out: Path, params: RenderParams, sample_every: int, step
-) -> tuple[Tracks, list[Roi]]:
-    _, renderer = staged_renderer(
-        scene, gt, spp=params.spp, seed=params.seed, progress=step, variant=params.variant
-    )
-    rois = rois_from_scene(scene)
-    workers = _frame_workers(len(gt.times_s))
-    if workers > 1:
-        frames = _parallel_frames(renderer, gt, rois, out, sample_every, step, workers)
-    else:
-        frames = _rendered_frames(renderer, gt, out, sample_every, step)
-    return track_scene_frames(scene, frames, rois), rois
-
-
-def _workers_asked() -> int | None:
-    """``TWIN_FRAME_WORKERS`` (≥ 1; 1 renders here), None where it is not set."""
-    env = os.environ.get("TWIN_FRAME_WORKERS")
-    if env is None:
-        return None
-    try:
-        n = int(env)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise TwinError(f"TWIN_FRAME_WORKERS: {env!r} is not a whole number ≥ 1")
-    return n
-
-
-def _frame_workers(n_frames: int) -> int:
-    """Processes that render the frames: two where there are two cores and a record long
-    enough to pay for their start, unless ``TWIN_FRAME_WORKERS`` says otherwise."""
-    asked = _workers_asked()
-    if asked is not None:
-        return asked
-    return 2 if (os.cpu_count() or 1) >= 2 and n_frames >= 480 else 1
-
-
-def _parallel_frames(
-    renderer: FrameRenderer,
-    gt: GroundTruth,
-    rois: list[Roi],
-    out: Path,
-    sample_every: int,
-    step: Progress,
-    workers: int,
-) -> Iterator[tuple[int, np.ndarray]]:
-    """As :func:`_rendered_frames`, the frames drawn by ``workers`` processes (the
-    trackers' ROIs exact, the sampled frames whole)."""
-    from twin.jobs.parallel_frames import parallel_frames
-
-    n = len(gt.times_s)
-
-    def sample(k: int, frame: np.ndarray) -> None:
-        write_png(out / "frames" / f"frame_{k:06d}.png", frame)
-
-    for k, frame in parallel_frames(
-        renderer, gt, range(n), rois, workers=workers, whole_every=sample_every, on_whole=sample
-    ):
-        step("frames → tracking", k + 1, n)
-        yield k, frame
 
 
 def _channels(scene: Scene, d_m: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
@@ -301,21 +224,21 @@ def run_scene(
     if not force:
         require_measurable(scene)  # before anything is rendered or written
     choose_variant(params.variant)  # a CUDA request without a device: refused before writing
-    _workers_asked()  # so is a bad TWIN_FRAME_WORKERS
+    workers_asked()  # so is a bad TWIN_FRAME_WORKERS
     out = claim_folder(out_dir, "run", scene)
     step = _quiet(progress)
     layout = scene_layout(scene)
     gt, model, basis = _structure(scene, out, step)
-    tracks, rois = _render_and_track(scene, gt, out, params, sample_every, step)
+    tracks, rois = render_and_track(scene, gt, out, params, sample_every, step)
     fiducial = eq_4_1_fiducial(scene)
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
-    write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial)
-    _score_plots(out, tracks, d_m, gt, scene, scores)
+    figures = Background(_figures, out, tracks, d_m, gt, scene, scores, model, basis)
+    write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
     step("analysis", 1, 1)
-    views, views_note = _views(scene, model, basis, out)
+    views, views_note = _figures_done(figures, (out, tracks, d_m, gt, scene, scores, model, basis))
     traffic = _traffic(scene, gt, d_m, out, step)
     if traffic is not None:
         analysis.field_plots += [out / name for name in traffic["plots"]]
@@ -337,6 +260,31 @@ def run_scene(
     _write_outputs(out, summary, layout, rois, views, analysis)
     finish_folder(out)
     return summary
+
+
+def _figures(
+    out: Path,
+    tracks: Tracks,
+    d_m: np.ndarray,
+    gt: GroundTruth,
+    scene: Scene,
+    scores: list,
+    model: FEModel,
+    basis: ModalBasis,
+) -> tuple[list[Path], str | None]:
+    """The figures that do not wait for the modal analysis: score plots and 3-D views."""
+    _score_plots(out, tracks, d_m, gt, scene, scores)
+    return _views(scene, model, basis, out)
+
+
+def _figures_done(figures: Background, args: tuple) -> tuple[list[Path], str | None]:
+    """:func:`_figures`' answer from the background; drawn here again where the child
+    process died (a crash in a native plotting library) rather than losing the run."""
+    try:
+        return figures.result()
+    except TwinError as exc:
+        log.warning("%s; drawing the figures in this process", exc)
+        return _figures(*args)
 
 
 def _score_plots(

@@ -5,6 +5,10 @@ ROI windows of most frames (the whole frame only where the caller wants it, e.g.
 a PNG sample); here they are put back into a blank frame at the same place. The tracker
 sees exactly the pixels it would read from the whole frame (each frame's noise is seeded
 by its own index, so which process draws it does not matter).
+
+For binarised-moment tracking (:func:`parallel_moments`) the worker measures the frame it
+has just drawn with the same compiled kernel and sends back only the moments: no pixels
+cross between processes, the main process only gathers.
 """
 
 from __future__ import annotations
@@ -14,9 +18,11 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from twin.errors import TwinError
 from twin.render.frames import FrameRenderer
 from twin.structure.truth import GroundTruth
 from twin.tracking.rois import Roi
+from twin.tracking.track import check_rois_fit, measure_binary, roi_table, saturation_level
 
 #: Frames per task: enough to amortise the pickling, few enough to keep both workers busy.
 CHUNK = 48
@@ -38,9 +44,33 @@ def _shape(renderer: FrameRenderer) -> tuple[int, int]:
     return h, w
 
 
-def _init(renderer: FrameRenderer, gt: GroundTruth, rois: list[Roi], whole_every: int) -> None:
+def _init(
+    renderer: FrameRenderer,
+    gt: GroundTruth,
+    rois: list[Roi],
+    whole_every: int,
+    measure: tuple[float, int] | None = None,
+) -> None:
     boxes = _boxes(rois, _shape(renderer))
     _WORKER.update(renderer=renderer, gt=gt, boxes=boxes, whole_every=whole_every)
+    if measure is not None:
+        _WORKER.update(table=roi_table(rois), measure=measure)
+
+
+def _measure(ks: list[int]) -> tuple[list[int], tuple[np.ndarray, ...], dict[int, np.ndarray]]:
+    """Frames ks drawn and measured here: their moments, and the whole sampled frames."""
+    r, gt, every, table = (_WORKER[n] for n in ("renderer", "gt", "whole_every", "table"))
+    threshold_dn, saturation = _WORKER["measure"]
+    parts, whole = [], {}
+    for k in ks:
+        frame = r.frame_fast(gt, k)
+        if k % every == 0:
+            whole[k] = frame.copy()
+        res = measure_binary(frame[None], table, threshold_dn, saturation, serial=True)
+        if res is None:
+            raise TwinError("the compiled moment kernel cannot run in a worker process")
+        parts.append(res)
+    return ks, tuple(np.concatenate([p[i] for p in parts]) for i in range(4)), whole
 
 
 def _render(ks: list[int]) -> list[tuple[int, np.ndarray | list[np.ndarray]]]:
@@ -92,3 +122,31 @@ def parallel_frames(
                 if on_whole is not None and isinstance(item, np.ndarray):
                     on_whole(k, frame)
                 yield k, frame
+
+
+def parallel_moments(
+    renderer: FrameRenderer,
+    gt: GroundTruth,
+    indices: range,
+    rois: list[Roi],
+    *,
+    threshold_dn: float,
+    saturation_dn: int | None,
+    workers: int,
+    whole_every: int,
+    on_whole: Callable[[int, np.ndarray], None] | None = None,
+) -> Iterator[tuple[list[int], tuple[np.ndarray, ...]]]:
+    """(frame indices, (x, y, M00, flags)) in order, batch by batch — what
+    :func:`twin.tracking.track.measure_binary` gives on the frames — drawn and measured
+    by ``workers`` processes; every ``whole_every``-th frame is also passed whole to
+    ``on_whole``. Feed it to :func:`twin.tracking.track.collect_tracks`."""
+    check_rois_fit(_shape(renderer), rois, indices[0] if len(indices) else 0)
+    sat = saturation_level(np.dtype(renderer.sensor.dtype), saturation_dn)
+    tasks = [list(indices[i : i + CHUNK]) for i in range(0, len(indices), CHUNK)]
+    init = (renderer, gt, rois, whole_every, (threshold_dn, sat))
+    with ProcessPoolExecutor(workers, initializer=_init, initargs=init) as pool:
+        for ks, res, whole in pool.map(_measure, tasks):
+            if on_whole is not None:
+                for k in sorted(whole):
+                    on_whole(k, whole[k])
+            yield ks, res

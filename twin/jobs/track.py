@@ -3,7 +3,6 @@ table, score the run against its ground truth."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 from collections.abc import Callable
@@ -75,26 +74,30 @@ class _Tidy(NamedTuple):
 
 
 def _write_csv(tmp: str, table: _Tidy) -> None:
+    """The tidy table as CSV (the csv module's dialect: ``\r\n`` rows, nothing here
+    needs quoting), formatted row by row from Python lists rather than cell by cell."""
     tracks, frame_rate_hz, d_px, d_m = table
+    t, m = tracks.x_px.shape
+    pos = np.stack([tracks.x_px, tracks.y_px], axis=-1).reshape(t, m * 2).tolist()
+    px = None if d_px is None else d_px.reshape(t, m * 2).tolist()
+    mm = None if d_m is None else (d_m * 1e3).reshape(t, m * 2).tolist()
+    names: dict[int, str] = {}
+    flags = [[names.setdefault(f, flag_names(f)) for f in row] for row in tracks.flags.tolist()]
+    keys = [f"{int(mid)},{axis}" for mid in tracks.marker_ids for axis in AXES]
     with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["time_s", "frame", "marker", "axis", "position_px", "px", "mm", "flags"])
-        for t, k in enumerate(tracks.frame_index):
-            for j, mid in enumerate(tracks.marker_ids):
-                for a, axis in enumerate(AXES):
-                    pos = (tracks.x_px if a == 0 else tracks.y_px)[t, j]
-                    w.writerow(
-                        [
-                            f"{k / frame_rate_hz:.6f}" if frame_rate_hz else "",
-                            int(k),
-                            int(mid),
-                            axis,
-                            f"{pos:.4f}",
-                            "" if d_px is None else f"{d_px[t, j, a]:.4f}",
-                            "" if d_m is None else f"{d_m[t, j, a] * 1e3:.5f}",
-                            flag_names(int(tracks.flags[t, j])),
-                        ]
-                    )
+        fh.write("time_s,frame,marker,axis,position_px,px,mm,flags\r\n")
+        for i, k in enumerate(tracks.frame_index.tolist()):
+            head = f"{k / frame_rate_hz:.6f},{k}," if frame_rate_hz else f",{k},"
+            p_row = px[i] if px is not None else None
+            m_row = mm[i] if mm is not None else None
+            fh.write(
+                "".join(
+                    f"{head}{key},{pos[i][c]:.4f},"
+                    f"{'' if p_row is None else f'{p_row[c]:.4f}'},"
+                    f"{'' if m_row is None else f'{m_row[c]:.5f}'},{flags[i][c // 2]}\r\n"
+                    for c, key in enumerate(keys)
+                )
+            )
 
 
 def _write_parquet(path: Path, tidy: _Tidy) -> None:

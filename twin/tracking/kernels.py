@@ -22,15 +22,22 @@ import numpy as np
 NARROW_MAX_ROWS = 255
 
 
-@lru_cache(maxsize=2)
-def _kernel(narrow: bool = False):
+@lru_cache(maxsize=4)
+def _kernel(narrow: bool = False, serial: bool = False):
     import numba
 
     col_t = np.uint8 if narrow else np.int32
     wcol_t = np.uint16 if narrow else np.int32
 
-    @numba.njit(parallel=True, cache=True, fastmath=False, boundscheck=False)
+    # serial: no threading layer at all, the one a forked worker process may use (GNU
+    # OpenMP refuses to run in a child forked after the parent started its threads)
+    @numba.njit(parallel=not serial, cache=True, fastmath=False, boundscheck=False)
     def moments(frames, rois, threshold_dn, saturation):  # pragma: no cover - compiled
+        # Numba's disk cache keys a closure on its code and its cells, not on the njit
+        # options: naming `serial` here makes it a cell, so the serial and the parallel
+        # kernel are cached apart (without it one would be loaded for the other)
+        if serial:
+            pass
         n = len(frames)  # a (n, H, W) array or a typed list of (H, W) frames
         m = rois.shape[0]
         out = np.zeros((n, m, 3), np.float64)
@@ -80,7 +87,14 @@ def _kernel(narrow: bool = False):
     return moments
 
 
-def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold_dn: float, saturation: int):
+def batch_moments(
+    frames: np.ndarray,
+    rois: np.ndarray,
+    threshold_dn: float,
+    saturation: int,
+    *,
+    serial: bool = False,
+):
     """Binarised moments and flags of a batch of frames, by a compiled kernel.
 
     Parameters
@@ -94,6 +108,8 @@ def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold_dn: float, sat
         Binarisation level θ [Eq. (3.7)].
     saturation : int
         Level counted as saturated.
+    serial : bool
+        One thread, no threading layer (for forked worker processes).
 
     Returns
     -------
@@ -111,7 +127,7 @@ def batch_moments(frames: np.ndarray, rois: np.ndarray, threshold_dn: float, sat
         dtype = frames.dtype
     narrow = dtype == np.uint8 and int(rois[:, 3].max()) <= NARROW_MAX_ROWS
     try:
-        kernel = _kernel(narrow)
+        kernel = _kernel(narrow, serial)
         from numba.typed import List
     except ImportError:
         return None

@@ -35,27 +35,60 @@ def _stack(frame: np.ndarray, rois: list[Roi]) -> np.ndarray:
     return np.stack([frame[r.y0 : r.y0 + r.height, r.x0 : r.x0 + r.width] for r in rois])
 
 
+def check_rois_fit(shape: tuple[int, ...], rois: list[Roi], k: int = 0) -> None:
+    """Raise a TwinError naming the marker when an ROI lies outside a frame of ``shape``
+    (rows, columns); ``k`` is the frame named in the message."""
+    for r in rois:
+        if r.x0 < 0 or r.y0 < 0 or r.y0 + r.height > shape[0] or r.x0 + r.width > shape[1]:
+            raise TwinError(
+                f"frame {k}: ROI of marker {r.marker_id} lies outside the "
+                f"{shape[1]}×{shape[0]} frame"
+            )
+
+
 def _check_fit(buf: list[tuple[int, np.ndarray]], rois: list[Roi], seen: set) -> None:
     """Raise when an ROI lies outside a frame (each frame shape checked once)."""
     for k, frame in buf:
-        if frame.shape in seen:
-            continue
-        for r in rois:
-            if r.y0 + r.height > frame.shape[0] or r.x0 + r.width > frame.shape[1]:
-                raise TwinError(
-                    f"frame {k}: ROI of marker {r.marker_id} lies outside the "
-                    f"{frame.shape[1]}×{frame.shape[0]} frame"
-                )
-        seen.add(frame.shape)
+        if frame.shape not in seen:
+            check_rois_fit(frame.shape, rois, k)
+            seen.add(frame.shape)
 
 
-def _fast_moments(
-    frames: list[np.ndarray], roi_table: np.ndarray, threshold_dn: float, saturation: int
+def measure_binary(
+    frames: np.ndarray | list[np.ndarray],
+    roi_table: np.ndarray,
+    threshold_dn: float,
+    saturation: int,
+    *,
+    serial: bool = False,
 ) -> tuple[np.ndarray, ...] | None:
-    """Binarised centroids of a chunk by the compiled kernel, or None where it cannot run."""
+    """Binarised-moment centroids [Eqs. (3.7)–(3.11)] of a batch of frames by the compiled
+    kernel.
+
+    Parameters
+    ----------
+    frames : (n, H, W) ndarray or list of (H, W) ndarray
+        8- or 16-bit frames.
+    roi_table : (M, 4) ndarray
+        Rows (x0, y0, width, height), as :func:`roi_table` gives them.
+    threshold_dn : float
+        Binarisation level θ [Eq. (3.7)].
+    saturation : int
+        Level counted as saturated (:func:`saturation_level`).
+    serial : bool
+        The kernel on one thread without a threading layer (what a forked worker process
+        must use).
+
+    Returns
+    -------
+    tuple of ndarray or None
+        (x, y, M00, flags), each (n, M), x/y inside the ROI; None where the kernel cannot
+        run (no Numba, mixed or non-integer pixel types). What :func:`track` computes per
+        chunk, for callers that draw the frames elsewhere and send back only these.
+    """
     if len({f.dtype for f in frames}) != 1 or frames[0].dtype not in (np.uint8, np.uint16):
         return None
-    fast = batch_moments(frames, roi_table, threshold_dn, saturation)
+    fast = batch_moments(frames, roi_table, threshold_dn, saturation, serial=serial)
     if fast is None:
         return None
     mom, fl2 = fast
@@ -119,6 +152,38 @@ class _Collected:
         self.frames.extend(index)
 
 
+def saturation_level(dtype: np.dtype, saturation_dn: int | None) -> int:
+    """The level a pixel of ``dtype`` counts as saturated at: ``saturation_dn`` (the
+    scene sensor's) capped at the type's full scale, or the full scale (255 or 65535)."""
+    full_scale = 255 if np.dtype(dtype) == np.uint8 else 65535
+    return full_scale if saturation_dn is None else min(int(saturation_dn), full_scale)
+
+
+def roi_table(rois: list[Roi]) -> np.ndarray:
+    """(x0, y0, width, height) of each ROI as an (M, 4) int64 array."""
+    return np.array([[r.x0, r.y0, r.width, r.height] for r in rois], dtype=np.int64)
+
+
+def collect_tracks(
+    batches: Iterable[tuple[list[int], tuple[np.ndarray, ...]]],
+    rois: list[Roi],
+    progress: Callable[[int], None] | None = None,
+) -> Tracks:
+    """Tracks from measured batches: (frame indices, (x, y, M00, flags)) in frame order,
+    x/y inside each ROI (as :func:`measure_binary` gives them). Flags size jumps against
+    the first frame's area and puts the ROI offsets back."""
+    table = roi_table(rois)
+    out = _Collected((table[:, 0].astype(float), table[:, 1].astype(float)))
+    for index, res in batches:
+        out.add(index, *res)
+        if progress:
+            progress(len(index))
+    if not out.frames:
+        raise TwinError("no frames to track")
+    x, y, d, fl = (np.concatenate([p[i] for p in out.parts]) for i in range(4))
+    return Tracks(np.array(out.frames), np.array([r.marker_id for r in rois]), x, y, d, fl)
+
+
 def track(
     frames: Iterable[tuple[int, np.ndarray]],
     rois: list[Roi],
@@ -161,24 +226,20 @@ def track(
     for i, r in enumerate(rois):
         by_size.setdefault((r.height, r.width), []).append(i)
     groups = [np.array(v) for v in by_size.values()]
-    roi_table = np.array([[r.x0, r.y0, r.width, r.height] for r in rois], dtype=np.int64)
-    seen: set[tuple[int, ...]] = set()
-    out = _Collected((roi_table[:, 0].astype(float), roi_table[:, 1].astype(float)))
-    for buf in _chunks(frames, chunk):
-        _check_fit(buf, rois, seen)
-        imgs = [f for _, f in buf]
-        full_scale = 255 if imgs[0].dtype == np.uint8 else 65535
-        sat = full_scale if saturation_dn is None else min(int(saturation_dn), full_scale)
-        res = _fast_moments(imgs, roi_table, threshold_dn, sat) if method == "binary" else None
-        if res is None:
-            res = _numpy_moments(imgs, rois, groups, threshold_dn, method, sat)
-        out.add([k for k, _ in buf], *res)
-        if progress:
-            progress(len(buf))
-    if not out.frames:
-        raise TwinError("no frames to track")
-    x, y, d, fl = (np.concatenate([p[i] for p in out.parts]) for i in range(4))
-    return Tracks(np.array(out.frames), np.array([r.marker_id for r in rois]), x, y, d, fl)
+    table = roi_table(rois)
+
+    def measured() -> Iterable[tuple[list[int], tuple[np.ndarray, ...]]]:
+        seen: set[tuple[int, ...]] = set()
+        for buf in _chunks(frames, chunk):
+            _check_fit(buf, rois, seen)
+            imgs = [f for _, f in buf]
+            sat = saturation_level(imgs[0].dtype, saturation_dn)
+            res = measure_binary(imgs, table, threshold_dn, sat) if method == "binary" else None
+            if res is None:
+                res = _numpy_moments(imgs, rois, groups, threshold_dn, method, sat)
+            yield [k for k, _ in buf], res
+
+    return collect_tracks(measured(), rois, progress)
 
 
 def _chunks(
