@@ -1,7 +1,7 @@
 """The main job: structure → render → track → score → analyse, with a summary and a report.
 
 ``run_scene`` keeps frames in memory between rendering and tracking (writing only a sample
-of them as PNG), so a 10 s, 240 fps, 18-marker run takes about half a minute here. Each
+of them as PNG), so a 10 s, 240 fps, 18-marker run takes about 13 s here. Each
 stage is a function of its own below; ``run_scene`` only strings them together.
 """
 
