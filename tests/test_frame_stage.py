@@ -162,3 +162,34 @@ def test_tracks_csv_is_the_csv_modules_table_byte_for_byte(tmp_path, with_data):
         ("0.050000,12,9,lateral,nan,", ",12,9,lateral,nan,")
     )
     assert rows[1 + 2 * (4 * m)].endswith("lost|saturated")
+
+
+class _DyingRenderer(FrameRenderer):
+    """A renderer whose worker process dies at its first frame (as one killed for memory)."""
+
+    def frame_fast(self, gt, k):
+        os._exit(9)
+
+
+@two_cores
+def test_a_worker_that_dies_is_a_one_line_error(pair_renderer):
+    from twin.jobs.parallel_frames import parallel_frames, parallel_moments
+
+    sc, gt, fr = pair_renderer
+    dying = _DyingRenderer(sc, fr.appearances, seed=5)
+    rois = rois_from_scene(sc)
+    with pytest.raises(TwinError, match=r"a frame worker process died.*TWIN_FRAME_WORKERS=1"):
+        list(
+            parallel_moments(
+                dying,
+                gt,
+                range(60),
+                rois,
+                threshold_dn=10.0,
+                saturation_dn=None,
+                workers=2,
+                whole_every=25,
+            )
+        )
+    with pytest.raises(TwinError, match="a frame worker process died"):
+        list(parallel_frames(dying, gt, range(60), rois, workers=2, whole_every=25))

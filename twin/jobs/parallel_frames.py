@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -42,6 +44,20 @@ def _shape(renderer: FrameRenderer) -> tuple[int, int]:
     """(rows, columns) of the renderer's frames (its ROI)."""
     _, _, w, h = renderer.roi
     return h, w
+
+
+@contextmanager
+def _pool(workers: int, init: tuple) -> Iterator[ProcessPoolExecutor]:
+    """The worker processes; one that dies (killed for memory, a crash in native code)
+    is a one-line TwinError, not a traceback."""
+    try:
+        with ProcessPoolExecutor(workers, initializer=_init, initargs=init) as pool:
+            yield pool
+    except BrokenProcessPool:
+        raise TwinError(
+            "a frame worker process died (killed for memory or crashed); "
+            "TWIN_FRAME_WORKERS=1 draws the frames in this one process"
+        ) from None
 
 
 def _init(
@@ -113,9 +129,7 @@ def parallel_frames(
     shape = _shape(renderer)
     boxes = _boxes(rois, shape)
     tasks = [list(indices[i : i + CHUNK]) for i in range(0, len(indices), CHUNK)]
-    with ProcessPoolExecutor(
-        workers, initializer=_init, initargs=(renderer, gt, rois, whole_every)
-    ) as pool:
+    with _pool(workers, (renderer, gt, rois, whole_every)) as pool:
         for batch in pool.map(_render, tasks):
             for k, item in batch:
                 frame = _whole(item, boxes, shape, dtype)
@@ -144,7 +158,7 @@ def parallel_moments(
     sat = saturation_level(np.dtype(renderer.sensor.dtype), saturation_dn)
     tasks = [list(indices[i : i + CHUNK]) for i in range(0, len(indices), CHUNK)]
     init = (renderer, gt, rois, whole_every, (threshold_dn, sat))
-    with ProcessPoolExecutor(workers, initializer=_init, initargs=init) as pool:
+    with _pool(workers, init) as pool:
         for ks, res, whole in pool.map(_measure, tasks):
             if on_whole is not None:
                 for k in sorted(whole):
