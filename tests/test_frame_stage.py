@@ -70,37 +70,31 @@ def test_moments_measured_in_worker_processes_are_the_tracks_of_one_process(pair
     assert all(np.array_equal(f, fr.frame_fast(gt, k)) for k, f in whole.items())
 
 
-def test_an_roi_outside_the_frame_is_refused_before_workers_start(pair_renderer):
+def _moments(renderer, gt, frames, rois) -> list:
+    """Every batch :func:`parallel_moments` gives on two workers (θ = 10 DN)."""
     from twin.jobs.parallel_frames import parallel_moments
 
+    return list(
+        parallel_moments(
+            renderer,
+            gt,
+            frames,
+            rois,
+            threshold_dn=10.0,
+            saturation_dn=None,
+            workers=2,
+            whole_every=25,
+        )
+    )
+
+
+def test_an_roi_outside_the_frame_is_refused_before_workers_start(pair_renderer):
     _, gt, fr = pair_renderer
     bad = [Roi(4, 740, 10, 64, 64)]  # the frame is 752 wide, 2048 high
     with pytest.raises(TwinError, match="ROI of marker 4 lies outside the 752×2048 frame"):
-        next(
-            parallel_moments(
-                fr,
-                gt,
-                range(10),
-                bad,
-                threshold_dn=10.0,
-                saturation_dn=None,
-                workers=2,
-                whole_every=5,
-            )
-        )
+        _moments(fr, gt, range(10), bad)
     with pytest.raises(TwinError, match="ROI of marker 7"):
-        next(
-            parallel_moments(
-                fr,
-                gt,
-                range(10),
-                [Roi(7, -3, 10, 64, 64)],
-                threshold_dn=10.0,
-                saturation_dn=None,
-                workers=2,
-                whole_every=5,
-            )
-        )
+        _moments(fr, gt, range(10), [Roi(7, -3, 10, 64, 64)])
 
 
 def _fail(message: str) -> None:
@@ -173,23 +167,12 @@ class _DyingRenderer(FrameRenderer):
 
 @two_cores
 def test_a_worker_that_dies_is_a_one_line_error(pair_renderer):
-    from twin.jobs.parallel_frames import parallel_frames, parallel_moments
+    from twin.jobs.parallel_frames import parallel_frames
 
     sc, gt, fr = pair_renderer
     dying = _DyingRenderer(sc, fr.appearances, seed=5)
     rois = rois_from_scene(sc)
     with pytest.raises(TwinError, match=r"a frame worker process died.*TWIN_FRAME_WORKERS=1"):
-        list(
-            parallel_moments(
-                dying,
-                gt,
-                range(60),
-                rois,
-                threshold_dn=10.0,
-                saturation_dn=None,
-                workers=2,
-                whole_every=25,
-            )
-        )
+        _moments(dying, gt, range(60), rois)
     with pytest.raises(TwinError, match="a frame worker process died"):
         list(parallel_frames(dying, gt, range(60), rois, workers=2, whole_every=25))
