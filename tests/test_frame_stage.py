@@ -112,6 +112,24 @@ def test_background_work_runs_in_a_child_and_gives_back_its_answer_or_error():
         Background(os._exit, 3).result()  # a crash in a native library looks like this
 
 
+def _answer_in_a_daemon(queue) -> None:  # pragma: no cover - runs in the child
+    queue.put(Background(os.getpid).result() == os.getpid())
+
+
+def test_background_work_in_a_daemonic_process_runs_inline():
+    """A daemonic process (a Dask or multiprocessing pool worker) may not start children:
+    there the work runs in the process itself rather than failing."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_answer_in_a_daemon, args=(queue,), daemon=True)
+    proc.start()
+    assert queue.get(timeout=60) is True
+    proc.join(timeout=60)
+    assert proc.exitcode == 0
+
+
 def _reference_csv(path, tracks, fs, d_px, d_m) -> None:
     """The table as the csv module writes it, cell by cell (what write_tracks did)."""
     with open(path, "w", newline="") as fh:

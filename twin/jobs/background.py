@@ -33,12 +33,17 @@ def _child(conn, fn: Callable[..., Any], args: tuple) -> None:  # pragma: no cov
 
 class Background:
     """``fn(*args)`` in a forked child; :meth:`result` waits for it (and re-raises what it
-    raised). With ``inline`` (or no ``fork`` / one core) it runs in :meth:`result`."""
+    raised). With ``inline`` (or no ``fork``, one core, or in a daemonic process, which may
+    not start children) it runs in :meth:`result`."""
 
     def __init__(self, fn: Callable[..., Any], *args: Any, inline: bool | None = None) -> None:
         self._fn, self._args = fn, args
         if inline is None:
-            inline = (os.cpu_count() or 1) < 2 or "fork" not in mp.get_all_start_methods()
+            inline = (
+                (os.cpu_count() or 1) < 2
+                or "fork" not in mp.get_all_start_methods()
+                or mp.current_process().daemon  # a daemonic process may not have children
+            )
         self._proc = None
         if not inline:
             ctx = mp.get_context("fork")

@@ -9,6 +9,7 @@ windows. Either way the tracks are the ones one process would make, bit for bit.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -57,6 +58,8 @@ def frame_workers(n_frames: int) -> int:
     asked = workers_asked()
     if asked is not None:
         return asked
+    if multiprocessing.current_process().daemon:  # e.g. a Dask worker: no child processes
+        return 1
     return 2 if (os.cpu_count() or 1) >= 2 and n_frames >= MIN_PARALLEL_FRAMES else 1
 
 
