@@ -12,19 +12,23 @@ and each path's RMS against the true image motion (the mean over the sub-exposur
 of the projected centre); and, over all markers, the RMS at rest (where the fast path is
 exact: the full path's own Monte Carlo noise) and while moving. The fast path's claim is
 ≤ 0.02 px (tests/test_render.py checks three frames at 384 spp).
-Usage: ``python experiments/fast_vs_full.py [--out DIR]`` (about 20 min on 2 cores) →
+Usage: ``python experiments/fast_vs_full.py [--out DIR] [--variant llvm|cuda|auto]``
+(12 min on 2 cores with llvm) →
 ``fast_vs_full.csv``, ``fast_vs_full.png``.
 """
 
 from __future__ import annotations
 
+import argparse
 import time
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from _common import console, output_dir, print_table, save_figure, write_csv
+from _common import console, print_table, save_figure, write_csv
 
-from twin.backend import load_mitsuba
+from twin.backend import choose_variant, load_mitsuba
+from twin.errors import TwinError
 from twin.render.appearance import render_appearances, virtual_position
 from twin.render.frames import FrameRenderer, camera_at, marker_positions_at, sub_exposure_times
 from twin.scene import load_scene
@@ -63,9 +67,24 @@ def true_motion(sc, gt, fr: FrameRenderer, k: int) -> np.ndarray:
     return uv / len(times)
 
 
+def _args() -> tuple[Path, str]:
+    """``--out DIR`` (default out/fast_vs_full) and ``--variant llvm|cuda|auto``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out") / "fast_vs_full")
+    parser.add_argument("--variant", default="llvm", choices=("llvm", "cuda", "auto"))
+    args = parser.parse_args()
+    try:
+        variant = choose_variant(args.variant)
+    except TwinError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    args.out.mkdir(parents=True, exist_ok=True)
+    return args.out, variant
+
+
 def main() -> None:
-    out = output_dir(__doc__.splitlines()[0], "fast_vs_full")
-    mi = load_mitsuba()
+    out, variant = _args()
+    mi = load_mitsuba(variant)
+    console.print(f"variant: {variant}")
     sc = load_scene("dual_side_truss")
     gt, _, _ = simulate(sc)
     fr = FrameRenderer(sc, render_appearances(mi, sc, spp=SPP, seed=11), seed=11)
