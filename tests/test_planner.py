@@ -93,6 +93,16 @@ def test_plan_command(cli):
         "peak_dn",
         "resolution_mm",
     } <= set(data["markers"][0])
+    # an indoor scene without [atmosphere]: no haze figure, the reason instead (not 0.0)
+    row = data["markers"][0]
+    assert row["haze_mm"] is None and "no [atmosphere]" in row["haze_note"]
+    assert row["resolution_mm"] > 0
+    text = cli("plan", "dual_side_truss")
+    assert "haze mm -: no [atmosphere] in the scene" in text.out
+    field = json.loads(cli("plan", "field_girder", "--json").out)["markers"]
+    assert all(r["haze_note"] is None for r in field)
+    assert all(r["haze_mm"] > 0.03 for r in field[1:])  # the overcast default, 1e-15
+    assert field[0]["haze_mm"] == 0.0  # the Eq. 4.1 fiducial, less itself
 
 
 def test_search_picks_the_thesis_lens_for_the_dual_side_truss():

@@ -198,18 +198,21 @@ def _print_predictions(name: str, p: Plan) -> None:
             f"{r['sf_vertical_mm_per_px']:.4f}",
             f"{r['peak_dn']:.0f}" + (" sat" if r["saturated"] else ""),
             f"{r['resolution_mm']:.4f}",
-            f"{r['haze_mm']:.4f}",
+            "-" if r["haze_mm"] is None else f"{r['haze_mm']:.4f}",
             f"{r['gain_uncertainty_percent']:.2f}",
         )
     console.print(table)
-    worse = [r["id"] for r in p.markers if r["haze_mm"] > 1.2 * r["haze_without_fiducial_mm"]]
+    if p.markers and p.markers[0]["haze_mm"] is None:
+        console.print(f"haze mm -: {escape(p.markers[0]['haze_note'])}")
+    hazy_rows = [r for r in p.markers if r["haze_mm"] is not None]
+    worse = [r["id"] for r in hazy_rows if r["haze_mm"] > 1.2 * r["haze_without_fiducial_mm"]]
     if worse:
         console.print(
             f"the Eq. 4.1 fiducial adds its own heat haze to {len(worse)} markers "
             f"({', '.join(map(str, worse))}): its line of sight does not share their "
             "turbulence (haze only near the lens is shared)"
         )
-    hazy = [r["id"] for r in p.markers if r["haze_mm"] > r["noise_resolution_mm"]]
+    hazy = [r["id"] for r in hazy_rows if r["haze_mm"] > r["noise_resolution_mm"]]
     if hazy:
         console.print(
             f"heat haze dominates the resolution of {len(hazy)} of {len(p.markers)} markers "

@@ -161,11 +161,19 @@ def plan(scene: Scene, *, f_numbers: tuple[float, ...] = F_NUMBERS) -> Plan:
     return Plan(focus, f_num, lens.focal_length_m, float(near), float(far), rows, problems)
 
 
+#: Why a plan has no heat-haze figure.
+NO_ATMOSPHERE = (
+    "no [atmosphere] in the scene: heat haze not simulated (outdoors it can dominate the "
+    "resolution; docs/haze.md)"
+)
+
+
 def predictions(scene: Scene) -> list[dict]:
     """Per marker for the scene as it is: blur, apparent diameter [Eq. (3.5)] and the
     binarised diameter at θ = 10 DN, scaling factors, peak brightness (DN) and whether it
-    saturates, the displacement resolution the twin expects (mm) and the calibrated
-    gain's 1σ uncertainty from the scene's ``[calibration]`` budget (%)."""
+    saturates, the displacement resolution the twin expects (mm), the heat haze's share of it
+    (``haze_mm``: None with ``haze_note`` where the scene has no ``[atmosphere]``) and the
+    calibrated gain's 1σ uncertainty from the scene's ``[calibration]`` budget (%)."""
     lay = scene_layout(scene)
     rows = []
     bright = marker_brightness(scene, layout=lay)
@@ -173,6 +181,9 @@ def predictions(scene: Scene) -> list[dict]:
     gain = scene_gain_uncertainty(scene, paths)
     haze = scene_haze_error_rad(scene) * paths * 1e3  # mm at the marker, per axis
     alone = scene_haze_error_rad(scene, fiducial=False) * paths * 1e3
+    # without an [atmosphere] no haze is simulated: no number (the air is not known to be
+    # still), and the resolution is the tracking's scatter alone
+    simulated = scene.atmosphere is not None and scene.atmosphere.active
     for m, mk, b, g, h, a in zip(
         lay.markers, scene.markers, bright, gain, haze, alone, strict=True
     ):
@@ -193,8 +204,9 @@ def predictions(scene: Scene) -> list[dict]:
                 # the tracking's scatter and, where the scene has an atmosphere, the heat
                 # haze's image motion (independent: added in quadrature)
                 "noise_resolution_mm": noise,
-                "haze_mm": float(h),
-                "haze_without_fiducial_mm": float(a),
+                "haze_mm": float(h) if simulated else None,
+                "haze_without_fiducial_mm": float(a) if simulated else None,
+                "haze_note": None if simulated else NO_ATMOSPHERE,
                 "resolution_mm": float(np.hypot(noise, h)),
                 # the calibrated gain's 1σ ([calibration] budget): accuracy beside noise
                 "gain_uncertainty_percent": 100 * float(g),
