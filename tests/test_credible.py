@@ -99,3 +99,24 @@ def test_harmonics_of_a_stronger_mode_are_artefacts():
     assert verdicts[2].artefact
     # a frame-rate sub-multiple (240 fps / 4 = 60 Hz)
     assert assess_modes([mode(60.2)], 240.0, [1.0])[0].artefact
+
+
+def test_a_record_without_modes_says_why_nothing_was_found(low_snr_runs):
+    """White noise in every channel: SSI-cov gives no mode at all, and the answer says why
+    (the stabilisation diagram's best effort), where a record with modes gives no reason."""
+    from twin.analysis.identify import Identification
+    from twin.analysis.ssi import Pole
+
+    y = np.random.default_rng(0).normal(size=(2400, 6))
+    found = identify_modes(y, [(i, "vertical") for i in range(6)], 240.0)
+    assert found.modes == []
+    why = found.none_reason()
+    assert why.startswith("SSI-cov found no mode: no frequency holds a stable pole at 5 or more")
+    assert low_snr_runs[0][1].none_reason() is None
+    shape = np.ones(3, complex)
+    few = [[Pole(o, 2.0 + 0.001 * o, 0.02, shape, stable=o < 3)] for o in range(1, 31)]
+    assert "the most: 2 at 2 Hz, of 2 stable poles in all" in Identification([], few).none_reason()
+    none = [[Pole(o, 2.0, 0.02, shape)] for o in range(1, 31)]
+    assert Identification([], none).none_reason() == (
+        "SSI-cov found no mode: no stable pole at any of the 30 orders"
+    )

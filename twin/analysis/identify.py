@@ -10,7 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from twin.analysis.credible import assess_modes
-from twin.analysis.ssi import Mode, Pole, modal_phase_collinearity, ssi_cov
+from twin.analysis.ssi import (
+    MIN_CLUSTER_POLES,
+    Mode,
+    Pole,
+    cluster_modes,
+    modal_phase_collinearity,
+    ssi_cov,
+)
 from twin.errors import TwinError
 from twin.scene.models import Scene
 
@@ -93,6 +100,22 @@ class Identification:
     def other(self) -> list[IdentifiedMode]:
         """The rest ("other poles"), each with the reason it is not credible."""
         return [m for m in self.modes if not m.credible]
+
+    def none_reason(self) -> str | None:
+        """Why SSI-cov gave no mode at all (not even one that is not credible), from the
+        stabilisation diagram; None when it gave one."""
+        if self.modes:
+            return None
+        stable = sum(p.stable for ps in self.poles for p in ps)
+        if not stable:
+            return f"SSI-cov found no mode: no stable pole at any of the {len(self.poles)} orders"
+        best = max(cluster_modes(self.poles, min_poles=1), key=lambda m: m.poles)
+        return (
+            f"SSI-cov found no mode: no frequency holds a stable pole at {MIN_CLUSTER_POLES} "
+            f"or more of the {len(self.poles)} model orders (the most: {best.poles} at "
+            f"{best.frequency_hz:.3g} Hz, of {stable} stable poles in all) — too short or "
+            "too noisy a record for this analysis"
+        )
 
 
 #: A channel is analysed when more than this fraction of its samples is valid.

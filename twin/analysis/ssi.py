@@ -19,6 +19,9 @@ import scipy.linalg as sla
 from twin.analysis.mac import mac
 from twin.errors import TwinError
 
+#: Fewest stable poles (of different model orders) that make a cluster a mode.
+MIN_CLUSTER_POLES = 5
+
 
 class Pole(NamedTuple):
     """One pole of the order-``order`` model (a tuple: thousands are made per record)."""
@@ -291,7 +294,7 @@ def cluster_modes(
     *,
     tolerance: float = 0.01,
     min_mac: float = 0.8,
-    min_poles: int = 5,
+    min_poles: int = MIN_CLUSTER_POLES,
 ) -> list[Mode]:
     """Group stable poles that agree in frequency *and* shape into modes.
 
@@ -391,7 +394,12 @@ def _summarise(group: list[Pole], orders: int) -> Mode:
 
 
 def ssi_cov(
-    y: np.ndarray, fs_hz: float, *, block_rows: int = 40, max_order: int = 60, min_poles: int = 5
+    y: np.ndarray,
+    fs_hz: float,
+    *,
+    block_rows: int = 40,
+    max_order: int = 60,
+    min_poles: int = MIN_CLUSTER_POLES,
 ) -> tuple[list[Mode], list[list[Pole]]]:
     """Covariance-driven stochastic subspace identification with stabilisation.
 

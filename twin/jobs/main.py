@@ -101,6 +101,8 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
     try:
         found, _ = analyse_tracks(data, chans, fs, scene=scene, start_s=start)
         modes, poles = found.modes, found.poles
+        if found.none_reason():
+            notes.append(found.none_reason())
         error_file.unlink(missing_ok=True)
     except (TwinError, np.linalg.LinAlgError, ValueError) as exc:
         # an analysis that finds nothing must not lose the run: say why, go on
