@@ -178,8 +178,10 @@ def test_bad_input_one_line(tmp_path, dataset, cli):
     assert r.code == 2 and "not a twin dataset" in r.err
     bad = tmp_path / "bad_frames"
     r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(bad), "--frames", "5:2")
-    assert r.code == 2 and "--frames: '5:2' is outside" in r.err
+    assert r.code == 2 and "--frames: '5:2' holds no frame (STOP 2 ≤ START 5)" in r.err
     assert not bad.exists()  # nothing written, so the corrected call is not refused
+    r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(bad), "--frames", "0:99999")
+    assert r.code == 2 and "--frames: '0:99999' is outside the record's 0:" in r.err
     r = cli("dataset", "verify", str(tmp_path / "busy"))
     assert r.code == 2 and "manifest.json: missing" in r.err
     r = cli("dataset", "info", str(tmp_path / "busy"))

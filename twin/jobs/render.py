@@ -53,6 +53,8 @@ def parse_frames(spec: str | None, total: int) -> range:
         stop = int(b) if b else total
     except ValueError:
         raise TwinError(f"--frames: {spec!r} is not START:STOP") from None
+    if stop <= start:
+        raise TwinError(f"--frames: {spec!r} holds no frame (STOP {stop} ≤ START {start})")
     if not 0 <= start < stop <= total:
         raise TwinError(f"--frames: {spec!r} is outside the record's 0:{total} frames")
     return range(start, stop)
