@@ -41,6 +41,30 @@ def test_periscope_unfolding_adds_the_mirror_separation():
     assert miss.inside_apertures == (True, False) and not miss.ok
 
 
+def test_folding_a_vector_back_is_the_inverse_of_unfolding_it():
+    """Two mirrors 0.57° from parallel (the dual-side periscope) are a rotation by 1.15°:
+    the real direction of a virtual one turns the other way, so taking the forward map for
+    the inverse misses by 2.29° — the error the explicit-mirror check had (its cube was
+    tilted by 2.29°, losing 12.5 % of its light and moving its image by ~1.2 px)."""
+    from twin.optics.mirrors import fold_vectors, unfold_vectors
+    from twin.optics.view import mirror_chain
+
+    sc = load_scene("dual_side_truss")
+    chain = mirror_chain(sc, sc.markers[9])  # the half mirror, then the plate mirror
+    v = np.array([0.05, -0.05, -1.0]) / np.linalg.norm([0.05, -0.05, -1.0])
+    real = fold_vectors(v, chain)
+    np.testing.assert_allclose(unfold_vectors(real, chain), v, atol=1e-12)
+    np.testing.assert_allclose(fold_vectors(unfold_vectors(v, chain), chain), v, atol=1e-12)
+    n1, n2 = (m.unit_normal for m in chain)
+    turn_deg = 2 * np.degrees(np.arccos(min(abs(n1 @ n2), 1.0)))  # twice the planes' angle
+    wrong = unfold_vectors(v, chain)  # the forward map used as if it were the inverse
+    miss = np.degrees(np.arccos(wrong @ real))
+    assert turn_deg == pytest.approx(1.146, abs=0.001)
+    assert miss == pytest.approx(2 * turn_deg, rel=3e-3)  # v is 3° off the rotation's plane
+    one = [chain[0]]  # a single reflection is its own inverse
+    np.testing.assert_allclose(fold_vectors(v, one), unfold_vectors(v, one), atol=1e-15)
+
+
 def test_dual_side_scene_reproduces_thesis_paths():
     """§3.3.2: paths 7.095–11.229 m (right) and 7.594–11.729 m (left)."""
     layout = scene_layout(load_scene("dual_side_truss"))

@@ -323,7 +323,8 @@ def test_printed_targets_in_daylight(mi):
 def test_explicit_mirrors_confirm_the_unfolding(mi):
     """Markers 9 and 17 rendered with the splitter and plate mirror as geometry appear where
     the unfolded render puts them, once Mitsuba's known ray offsets at the mirrors
-    (predicted_offset_shift_px, ~9 px) are added; same size; similar brightness."""
+    (predicted_offset_shift_px, ~9 px) are added, to 0.15 px; same size; 3.9 % dimmer
+    (docs/rendering.md: not yet explained)."""
     from twin.render.appearance import marker_crops
     from twin.render.explicit import explicit_mirror_crop, predicted_offset_shift_px
 
@@ -338,13 +339,15 @@ def test_explicit_mirrors_confirm_the_unfolding(mi):
         residual = (
             centroid(explicit, crop) - centroid(unfolded, crop) - predicted_offset_shift_px(sc, mk)
         )
-        assert abs(residual[1]) < 0.15 and abs(residual[0]) < 2.0, residual
+        # the cube mapped back by the inverse of the unfolding: the column remainder of
+        # ~1.2 px (the forward map's 2.29° tilt) is gone
+        assert abs(residual[1]) < 0.15 and abs(residual[0]) < 0.25, residual
         sizes = []
         for img in (unfolded, explicit):
             plateau = np.median(img[img > 0.5 * img.max()])
             sizes.append(2 * np.sqrt((img > 0.3 * plateau).sum() / np.pi))
         assert sizes[1] == pytest.approx(sizes[0], abs=2.5)
-        assert explicit.sum() == pytest.approx(unfolded.sum(), rel=0.2)
+        assert explicit.sum() == pytest.approx(0.961 * unfolded.sum(), rel=0.02)  # docs
 
 
 def test_fast_path_refuses_a_marker_leaving_its_crop(mi, moving_pair):

@@ -112,6 +112,16 @@ def unfold_vectors(vectors: ArrayLike, mirrors: list[PlaneMirror]) -> np.ndarray
     return v
 
 
+def fold_vectors(vectors: ArrayLike, mirrors: list[PlaneMirror]) -> np.ndarray:
+    """The real vector whose virtual image through ``mirrors`` is ``vectors``: the inverse
+    of :func:`unfold_vectors` (the reflections in the other order: two reflections are a
+    rotation by twice the angle between the mirrors, and its inverse turns the other way)."""
+    v = np.asarray(vectors, dtype=float)
+    for m in mirrors:
+        v = m.reflect_vectors(v)
+    return v
+
+
 def virtual_camera(camera_m: ArrayLike, mirrors: list[PlaneMirror]) -> np.ndarray:
     """Position of the camera mirrored into the marker's space: R_k(…R₁(c))."""
     c = np.asarray(camera_m, dtype=float)

@@ -14,7 +14,7 @@ from types import ModuleType
 
 import numpy as np
 
-from twin.optics.mirrors import trace_through, unfold_points, unfold_vectors
+from twin.optics.mirrors import fold_vectors, trace_through, unfold_points
 from twin.optics.view import camera_model, mirror_chain
 from twin.render import geometry
 from twin.render.mitsuba_scene import SCENE_SCALE, CropSpec, marker_scene_dict
@@ -52,9 +52,11 @@ def explicit_mirror_crop(
         mat = np.array(d[key]["to_world"].matrix, dtype=float)
         mat[:3, 3] += shift
         d[key]["to_world"] = mi.ScalarTransform4f(mat.tolist())
-    # The cube turned to face the mirror: map its axis back through the mirrors.
+    # The cube turned to face the mirror: its orientation mapped back through the mirrors
+    # (the inverse of the unfolding; the forward map tilted it by twice the fold's 1.15°
+    # rotation, 2.29°, which cost 12.5 % of its light and moved its image ~1.2 px)
     mat = np.array(d["marker"]["to_world"].matrix, dtype=float)
-    mat[:3, :3] = np.column_stack([unfold_vectors(mat[:3, c], chain) for c in range(3)])
+    mat[:3, :3] = np.column_stack([fold_vectors(mat[:3, c], chain) for c in range(3)])
     if np.linalg.det(mat[:3, :3]) < 0:  # keep a proper rotation (an even number of flips)
         mat[:3, 0] *= -1
     d["marker"]["to_world"] = mi.ScalarTransform4f(mat.tolist())
