@@ -350,6 +350,26 @@ def test_explicit_mirrors_confirm_the_unfolding(mi):
         assert explicit.sum() == pytest.approx(0.961 * unfolded.sum(), rel=0.02)  # docs
 
 
+def test_an_led_seen_through_explicit_mirrors_is_as_bright_as_unfolded(mi):
+    """Self-luminous (no coaxial return path): the splitter and plate mirror as geometry pass
+    exactly R·R_plate of the light, the factor the unfolded render applies — so the 3.9 %
+    the coaxial cube loses in the explicit render is on its way back, not the camera's."""
+    from twin.render.appearance import marker_crops
+    from twin.render.explicit import explicit_mirror_crop
+
+    base = load_scene("dual_side_truss")
+    ill = base.illumination.model_copy(update={"kind": "self_luminous"})
+    led = base.markers[9].model_copy(update={"kind": "led"})
+    markers = tuple(led if m.id == 9 else m for m in base.markers)
+    sc = base.model_copy(update={"illumination": ill, "markers": markers})
+    crop = marker_crops(sc)[9]
+    unfolded = render_crop(
+        mi, sc, led, virtual_position(sc, led, led.position_m), crop, spp=64, seed=1
+    )
+    explicit = explicit_mirror_crop(mi, sc, led, crop, spp=64, seed=1)
+    assert explicit.sum() == pytest.approx(unfolded.sum(), rel=0.005)
+
+
 def test_fast_path_refuses_a_marker_leaving_its_crop(mi, moving_pair):
     from twin.errors import TwinError
     from twin.render.appearance import motion_margin_px

@@ -49,6 +49,8 @@ def explicit_mirror_crop(
     # Camera and coaxial source: at the real camera relative to the real marker.
     shift = (virtual - real) * k
     for key in ("sensor", "coaxial_light"):
+        if key not in d:  # an LED or a printed target: no coaxial source
+            continue
         mat = np.array(d[key]["to_world"].matrix, dtype=float)
         mat[:3, 3] += shift
         d[key]["to_world"] = mi.ScalarTransform4f(mat.tolist())
