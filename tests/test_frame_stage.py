@@ -4,14 +4,17 @@ table: the same numbers and bytes as one process makes, and clear failures."""
 from __future__ import annotations
 
 import csv
+import functools
 import os
 
+import cv2
 import numpy as np
 import pytest
 
 from twin.backend import load_mitsuba
 from twin.errors import TwinError
 from twin.jobs.background import Background
+from twin.jobs.render_track import write_sample
 from twin.jobs.track import write_tracks
 from twin.render.appearance import render_appearances
 from twin.render.frames import FrameRenderer
@@ -36,7 +39,9 @@ def pair_renderer():
 
 
 @two_cores
-def test_moments_measured_in_worker_processes_are_the_tracks_of_one_process(pair_renderer):
+def test_moments_measured_in_worker_processes_are_the_tracks_of_one_process(
+    pair_renderer, tmp_path
+):
     from twin.jobs.parallel_frames import parallel_moments
 
     sc, gt, fr = pair_renderer
@@ -47,7 +52,6 @@ def test_moments_measured_in_worker_processes_are_the_tracks_of_one_process(pair
     here = track(
         ((k, fr.frame_fast(gt, k)) for k in ks), rois, saturation_dn=sc.sensor.saturation_dn
     )
-    whole: dict[int, np.ndarray] = {}
     got = collect_tracks(
         parallel_moments(
             fr,
@@ -58,7 +62,7 @@ def test_moments_measured_in_worker_processes_are_the_tracks_of_one_process(pair
             saturation_dn=sc.sensor.saturation_dn,
             workers=2,
             whole_every=50,
-            on_whole=lambda k, f: whole.setdefault(k, f),
+            on_whole=functools.partial(write_sample, tmp_path),
         ),
         rois,
     )
@@ -66,8 +70,11 @@ def test_moments_measured_in_worker_processes_are_the_tracks_of_one_process(pair
     for name in ("x_px", "y_px", "diameter_px", "flags"):
         np.testing.assert_array_equal(getattr(got, name), getattr(here, name))
     assert np.ptp(got.y_px[:, 0]) > 0.1 and not got.flags.any()  # tracked, and it moves
-    assert sorted(whole) == [100, 150, 200]
-    assert all(np.array_equal(f, fr.frame_fast(gt, k)) for k, f in whole.items())
+    written = sorted(tmp_path.iterdir())  # the workers wrote the samples themselves
+    assert [p.name for p in written] == [f"frame_{k:06d}.png" for k in (100, 150, 200)]
+    for p in written:
+        png = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        assert np.array_equal(png, fr.frame_fast(gt, int(p.stem[6:])))
 
 
 def _moments(renderer, gt, frames, rois) -> list:

@@ -409,17 +409,19 @@ def test_frame_fast_and_the_compiled_read_out_are_the_numpy_paths_bit_for_bit(
     assert any(np.any(a != a.flat[0]) for a in new)  # the frames hold markers
 
 
-def test_frames_from_worker_processes_are_exact_inside_the_rois(mi, moving_pair):
-    """Two processes draw the frames; the tracker's ROIs (and the whole sampled frames)
-    are what this process draws."""
+def test_frames_from_worker_processes_are_exact_inside_the_rois(mi, moving_pair, tmp_path):
+    """Two processes draw the frames; the tracker's ROIs are what this process draws, and
+    the sampled frames the workers write as PNG are the whole frames."""
+    import functools
+
     from twin.jobs.parallel_frames import parallel_frames
+    from twin.jobs.render_track import write_sample
     from twin.tracking.rois import rois_from_scene
 
     sc, gt = moving_pair
     apps = render_appearances(mi, sc, spp=16, seed=5)
     fr = FrameRenderer(sc, apps, seed=5)
     rois = rois_from_scene(sc)
-    whole = []
     got = list(
         parallel_frames(
             fr,
@@ -428,14 +430,17 @@ def test_frames_from_worker_processes_are_exact_inside_the_rois(mi, moving_pair)
             rois,
             workers=2,
             whole_every=25,
-            on_whole=lambda k, f: whole.append(k),
+            on_whole=functools.partial(write_sample, tmp_path),
         )
     )
-    assert [k for k, _ in got] == list(range(100, 160)) and whole == [100, 125, 150]
+    assert [k for k, _ in got] == list(range(100, 160))
+    names = [f"frame_{k:06d}.png" for k in (100, 125, 150)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == names
     for k, frame in got:
         here = fr.frame_fast(gt, k)
-        if k in whole:
-            assert np.array_equal(frame, here)
+        if k % 25 == 0:
+            png = cv2.imread(str(tmp_path / f"frame_{k:06d}.png"), cv2.IMREAD_UNCHANGED)
+            assert np.array_equal(png, here)
         for r in rois:
             box = (slice(r.y0, r.y0 + r.height), slice(r.x0, r.x0 + r.width))
             assert np.array_equal(frame[box], here[box])

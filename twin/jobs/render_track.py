@@ -4,11 +4,13 @@ kept as a PNG sample.
 On two or more cores a long record is drawn by two worker processes
 (:mod:`twin.jobs.parallel_frames`): for binarised-moment tracking they measure the frames
 themselves and send back only the moments; for DIC (printed targets) they send the ROI
-windows. Either way the tracks are the ones one process would make, bit for bit.
+windows; they write the PNG samples themselves. Either way the tracks are the ones one
+process would make, bit for bit.
 """
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator
@@ -87,9 +89,7 @@ def render_and_track(
     n = len(gt.times_s)
     workers = frame_workers(n)
 
-    def sample(k: int, frame: np.ndarray) -> None:
-        write_png(out / "frames" / f"frame_{k:06d}.png", frame)
-
+    sample = functools.partial(write_sample, out / "frames")  # picklable: runs in workers
     if workers > 1 and _moments_in_workers(scene):
         from twin.jobs.parallel_frames import parallel_moments
 
@@ -110,6 +110,11 @@ def render_and_track(
     else:
         frames = _rendered_frames(renderer, gt, sample, sample_every, step)
     return track_scene_frames(scene, frames, rois, threshold_dn=THRESHOLD_DN), rois
+
+
+def write_sample(folder: Path, k: int, frame: np.ndarray) -> None:
+    """Frame k as ``folder/frame_NNNNNN.png`` (atomically)."""
+    write_png(folder / f"frame_{k:06d}.png", frame)
 
 
 def _counted(
