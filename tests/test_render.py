@@ -324,7 +324,8 @@ def test_explicit_mirrors_confirm_the_unfolding(mi):
     """Markers 9 and 17 rendered with the splitter and plate mirror as geometry appear where
     the unfolded render puts them, once Mitsuba's known ray offsets at the mirrors
     (predicted_offset_shift_px, ~9 px) are added, to 0.15 px; same size; 3.9 % dimmer
-    (docs/rendering.md: not yet explained)."""
+    (0.961 = T² + R of the prism face's Fresnel terms: the internal double pass that the
+    unfolded render also returns is lost, docs/rendering.md)."""
     from twin.render.appearance import marker_crops
     from twin.render.explicit import explicit_mirror_crop, predicted_offset_shift_px
 
