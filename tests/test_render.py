@@ -445,3 +445,40 @@ def test_frames_from_worker_processes_are_exact_inside_the_rois(mi, moving_pair,
         for r in rois:
             box = (slice(r.y0, r.y0 + r.height), slice(r.x0, r.x0 + r.width))
             assert np.array_equal(frame[box], here[box])
+
+
+def test_a_tilted_corner_cube_returns_what_eckhardts_model_says(mi):
+    """The rendered cube's flux against its mounting tilt follows the Fresnel paths and
+    Eckhardt's effective area of a circular cube corner (twin.optics.retro), and the
+    planner's predicted peak follows the render."""
+    from twin.optics.retro import cube_corner_effective_area, cube_corner_return, fresnel_normal
+    from twin.plan.brightness import marker_brightness
+    from twin.render.geometry import N_BK7
+
+    assert fresnel_normal(1.5) == pytest.approx(0.04)  # ((1.5 − 1)/(1.5 + 1))²
+    assert cube_corner_effective_area(0.0, N_BK7) == 1.0
+    assert cube_corner_return(0.0, 1.5) == pytest.approx(0.96**2 + 0.04 + 0.96 * 0.04 * 0.96)
+    sc = single_marker_scene(9.0, "corner_cube")
+    mk = sc.markers[0]
+    uv = camera_model(sc).project(mk.position_m)
+    crop = crop_around(uv, 150)
+    sensor = SensorResponse.from_scene(sc)
+
+    def tilted(deg):
+        m = mk.model_copy(update={"mount_tilt_deg": deg})
+        return sc.model_copy(update={"markers": (m,)}), m
+
+    flux = {}
+    for deg in (0.0, 1.0, 2.29, 5.0):
+        s, m = tilted(deg)
+        img = render_crop(mi, s, m, m.position_m, crop, spp=64, seed=2)
+        flux[deg] = img.sum()
+        predicted = marker_brightness(s)[0].peak_dn
+        rendered = float(np.percentile(sensor.mean_dn(img, s.camera.exposure_s), 99))
+        assert rendered == pytest.approx(predicted, rel=0.02), (deg, rendered, predicted)
+    for deg in (1.0, 2.29, 5.0):
+        expected = cube_corner_return(np.radians(deg), N_BK7, 1.000277) / cube_corner_return(
+            0.0, N_BK7, 1.000277
+        )
+        assert flux[deg] / flux[0.0] == pytest.approx(expected, abs=0.006), deg
+    assert flux[5.0] < flux[2.29] < flux[1.0] < 0.91 * flux[0.0]  # the glint is gone at 1°

@@ -2,7 +2,8 @@
 the diameter the binarisation will see.
 
 A marker's image is its in-focus disk (radiance L times the splitters' and mirrors'
-photometric factor) convolved with the blur-circle pillbox: the peak is L·min(1, (a/b)²)
+photometric factor, and for a solid corner cube what it returns at its mounting tilt,
+:mod:`twin.optics.retro`) convolved with the blur-circle pillbox: the peak is L·min(1, (a/b)²)
 for a disk of radius a and a blur circle of radius b (:mod:`twin.optics.psf`). The sensor
 turns it into DN (:class:`twin.render.sensor_model.SensorResponse`); a marker saturates
 when its peak plus four standard deviations of shot and read noise reaches the
@@ -18,7 +19,10 @@ import numpy as np
 
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.psf import binarised_diameter, defocused_disk_profile
+from twin.optics.retro import cube_corner_return
 from twin.render.appearance import photometric_factor
+from twin.render.geometry import N_BK7
+from twin.render.mitsuba_scene import AIR_IOR
 from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Scene
 
@@ -30,6 +34,15 @@ MIN_PEAK_DN = 30.0
 SATURATION_MARGIN_SIGMA = 4.0
 #: The tracker's default binarisation level θ (DN), for the predicted binarised diameter.
 DEFAULT_THRESHOLD_DN = 10.0
+
+
+def _returned(marker) -> float:
+    """What a solid corner cube returns of the coaxial light at its mounting tilt
+    (:func:`twin.optics.retro.cube_corner_return`: 0.998 facing, 0.92–0.82 at 0.1–5°); 1
+    for the other kinds."""
+    if marker.kind != "corner_cube":
+        return 1.0
+    return cube_corner_return(np.radians(marker.mount_tilt_deg), N_BK7, AIR_IOR)
 
 
 def peak_sigma_dn(peak_dn: float, sensor: SensorResponse) -> float:
@@ -94,7 +107,7 @@ def marker_brightness(
     dark = sensor.dark_level_dn
     out = []
     for m, mk in zip(lay.markers, scene.markers, strict=True):
-        radiance = scene.illumination.radiance * photometric_factor(scene, mk)
+        radiance = scene.illumination.radiance * photometric_factor(scene, mk) * _returned(mk)
         disk_r = max(m.apparent_diameter_px - m.blur_px, 1e-9) / 2
         blur_r = m.blur_px / 2
         fraction = float(defocused_disk_profile(np.zeros(1), disk_r, blur_r)[0])

@@ -256,6 +256,18 @@ def _printed(mi: ModuleType, marker: Marker, pose: object, radiance: float) -> d
     }
 
 
+def _facing(rel_cam: np.ndarray, up: np.ndarray, tilt_deg: float) -> np.ndarray:
+    """The marker's face normal: towards the camera, turned ``tilt_deg`` about the vertical
+    (the camera's up projected off the line of sight)."""
+    u = rel_cam / np.linalg.norm(rel_cam)
+    if tilt_deg == 0:
+        return u
+    side = np.cross(up, u)
+    side /= np.linalg.norm(side)
+    a = np.radians(tilt_deg)
+    return np.cos(a) * u + np.sin(a) * side
+
+
 def marker_scene_dict(
     mi: ModuleType,
     scene: Scene,
@@ -307,7 +319,7 @@ def marker_scene_dict(
     k = SCENE_SCALE
     rel_cam = (cam - virtual_position_m) * k
     m4 = np.eye(4)
-    m4[:3, :3] = geometry.orientation_to(rel_cam / np.linalg.norm(rel_cam)) * k
+    m4[:3, :3] = geometry.orientation_to(_facing(rel_cam, up, marker.mount_tilt_deg)) * k
     pose = mi_transform(m4)
     d: dict = {
         "type": "scene",

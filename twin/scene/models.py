@@ -276,6 +276,15 @@ class Marker(_Model):
         default=(), description="Mirrors the camera sees it through, in order from the camera."
     )
     fiducial: bool = Field(default=False, description="Static reference (abutment) marker.")
+    mount_tilt_deg: Annotated[float, Field(ge=0.0, le=30.0)] = Field(
+        default=0.0,
+        description=(
+            "Angle (degrees) the marker's face is turned from facing the camera, about the "
+            "vertical, as mounted by hand. 0 renders it facing exactly: a solid corner cube "
+            "then also returns its front face's reflection (~8 % more light than at 0.1° "
+            "or more; twin.optics.retro)."
+        ),
+    )
 
     @property
     def position_m(self) -> np.ndarray:
