@@ -447,38 +447,63 @@ def test_frames_from_worker_processes_are_exact_inside_the_rois(mi, moving_pair,
             assert np.array_equal(frame[box], here[box])
 
 
+def _dimmed(kind: str):
+    """A single marker at 9 m, its source at a fifth of cc_truss's (below saturation)."""
+    sc = single_marker_scene(9.0, kind)
+    ill = sc.illumination.model_copy(update={"radiance": 0.2 * sc.illumination.radiance})
+    return sc.model_copy(update={"illumination": ill})
+
+
+def _tilted_renders(mi, sc, tilts):
+    """Per tilt: the rendered flux, the median plateau (DN) and the planner's peak (DN)."""
+    from twin.plan.brightness import marker_brightness
+
+    mk = sc.markers[0]
+    crop = crop_around(camera_model(sc).project(mk.position_m), 150)
+    sensor = SensorResponse.from_scene(sc)
+    out = {}
+    for deg in tilts:
+        m = mk.model_copy(update={"mount_tilt_deg": deg})
+        s = sc.model_copy(update={"markers": (m,)})
+        img = render_crop(mi, s, m, m.position_m, crop, spp=64, seed=2)
+        dn = sensor.mean_dn(img[img > 0.5 * img.max()], s.camera.exposure_s)
+        out[deg] = (float(img.sum()), float(np.median(dn)), marker_brightness(s)[0].peak_dn)
+    return out
+
+
 def test_a_tilted_corner_cube_returns_what_eckhardts_model_says(mi):
     """The rendered cube's flux against its mounting tilt follows the Fresnel paths and
-    Eckhardt's effective area of a circular cube corner (twin.optics.retro), and the
-    planner's predicted peak follows the render."""
+    Eckhardt's effective area of a circular cube corner (twin.optics.retro); its plateau,
+    and the planner's predicted peak, fall from T² + R + T·R·T to T² as the front face's
+    reflections stop coming back."""
     from twin.optics.retro import cube_corner_effective_area, cube_corner_return, fresnel_normal
-    from twin.plan.brightness import marker_brightness
     from twin.render.geometry import N_BK7
 
     assert fresnel_normal(1.5) == pytest.approx(0.04)  # ((1.5 − 1)/(1.5 + 1))²
     assert cube_corner_effective_area(0.0, N_BK7) == 1.0
     assert cube_corner_return(0.0, 1.5) == pytest.approx(0.96**2 + 0.04 + 0.96 * 0.04 * 0.96)
-    sc = single_marker_scene(9.0, "corner_cube")
-    mk = sc.markers[0]
-    uv = camera_model(sc).project(mk.position_m)
-    crop = crop_around(uv, 150)
-    sensor = SensorResponse.from_scene(sc)
-
-    def tilted(deg):
-        m = mk.model_copy(update={"mount_tilt_deg": deg})
-        return sc.model_copy(update={"markers": (m,)}), m
-
-    flux = {}
-    for deg in (0.0, 1.0, 2.29, 5.0):
-        s, m = tilted(deg)
-        img = render_crop(mi, s, m, m.position_m, crop, spp=64, seed=2)
-        flux[deg] = img.sum()
-        predicted = marker_brightness(s)[0].peak_dn
-        rendered = float(np.percentile(sensor.mean_dn(img, s.camera.exposure_s), 99))
-        assert rendered == pytest.approx(predicted, rel=0.02), (deg, rendered, predicted)
+    got = _tilted_renders(mi, _dimmed("corner_cube"), (0.0, 1.0, 2.29, 5.0))
+    for deg, (_, plateau, planned) in got.items():
+        assert plateau == pytest.approx(planned, rel=0.015), (deg, plateau, planned)
     for deg in (1.0, 2.29, 5.0):
         expected = cube_corner_return(np.radians(deg), N_BK7, 1.000277) / cube_corner_return(
             0.0, N_BK7, 1.000277
         )
-        assert flux[deg] / flux[0.0] == pytest.approx(expected, abs=0.006), deg
-    assert flux[5.0] < flux[2.29] < flux[1.0] < 0.91 * flux[0.0]  # the glint is gone at 1°
+        assert got[deg][0] / got[0.0][0] == pytest.approx(expected, abs=0.006), deg
+
+
+def test_a_hollow_corner_cube_returns_three_aluminium_reflections(mi):
+    """Three aluminium mirrors at 54.74° (Rakić's n, k at 550 nm): 0.758 of the light, not
+    all of it as the planner took before; tilted, the same plateau on Eckhardt's area
+    without refraction."""
+    from twin.optics.retro import cube_corner_effective_area, hollow_cube_return
+
+    assert hollow_cube_return(0.0) == pytest.approx(0.7584, abs=5e-4)
+    got = _tilted_renders(mi, _dimmed("hollow_corner_cube"), (0.0, 3.0))
+    for deg, (_, plateau, planned) in got.items():
+        assert plateau == pytest.approx(planned, rel=0.015), (deg, plateau, planned)
+    # the flux falls a little slower than the circular model without refraction (0.921
+    # against 0.904 at 3°; not explained — the faces' reflectance changing with the
+    # tilt is neglected there)
+    ratio = got[3.0][0] / got[0.0][0]
+    assert ratio == pytest.approx(cube_corner_effective_area(np.radians(3.0), 1.0), abs=0.025)

@@ -1,4 +1,4 @@
-"""How much of the light a solid corner-cube prism sends back, against its tilt.
+"""How much of the light a corner cube sends back, against its tilt.
 
 A cube facing the light returns three paths: the retroreflection through the front face
 (T² of its Fresnel transmission), the front face's own reflection (R) and the light the
@@ -7,17 +7,27 @@ exit face reflects back inside, which the cube returns once more (T·R·T) — t
 the face is normal to the line of sight within about the source's angular radius (~0.07°
 for the twin's coaxial source at 7 m); tilted further, the retroreflection alone remains,
 on the part of the aperture whose reflections close: Eckhardt's effective area of a
-circular cube corner.
+circular cube corner. A hollow cube (three aluminium mirrors) has no front face: it
+returns R_Al³ — each face meets an axial ray at 54.74° — on the same effective area with no
+refraction.
 
 References
 ----------
 H. D. Eckhardt, "Simple model of corner reflector phenomena", Applied Optics 10(7),
 1559–1566 (1971).
+A. D. Rakić, "Algorithm for the determination of intrinsic optical constants of metal
+films: application to aluminum", Applied Optics 34(22), 4755–4767 (1995).
 """
 
 from __future__ import annotations
 
+import cmath
 import math
+
+#: Complex refractive index of aluminium at 550 nm (Rakić 1995).
+AL_IOR_550NM = complex(0.958, 6.69)
+#: Angle between a cube corner's axis and each face's normal, arccos(1/√3).
+CUBE_FACE_INCIDENCE_RAD = math.acos(1 / math.sqrt(3))
 
 
 def fresnel_normal(n_in: float, n_out: float = 1.0) -> float:
@@ -39,13 +49,41 @@ def cube_corner_effective_area(incidence_rad: float, n_glass: float) -> float:
     return max(eta, 0.0)
 
 
-def cube_corner_return(tilt_rad: float, n_glass: float, n_air: float = 1.0) -> float:
-    """Light a solid cube returns to a coaxial source, relative to a perfect retroreflector
-    of its aperture: T² + R + T·R·T facing the source exactly (``tilt_rad`` 0), else
-    T²·η(tilt) (:func:`cube_corner_effective_area`). Tilts below ~1 mrad lie between the
-    two (how much of R and T·R·T still comes back depends on the source's size)."""
+def cube_corner_plateau(tilt_rad: float, n_glass: float, n_air: float = 1.0) -> float:
+    """Radiance of a solid cube's image where it retroreflects, relative to the source:
+    T² + R + T·R·T facing the source exactly (``tilt_rad`` 0), else T². Tilts below ~1 mrad
+    lie between the two (how much of R and T·R·T still comes back depends on the source's
+    size)."""
     r = fresnel_normal(n_glass, n_air)
     t = 1 - r
-    if tilt_rad == 0:
-        return t * t + r + t * r * t
-    return t * t * cube_corner_effective_area(tilt_rad, n_glass)
+    return t * t + r + t * r * t if tilt_rad == 0 else t * t
+
+
+def cube_corner_return(tilt_rad: float, n_glass: float, n_air: float = 1.0) -> float:
+    """Light (flux) a solid cube returns to a coaxial source, relative to a perfect
+    retroreflector of its aperture: :func:`cube_corner_plateau` on the effective area
+    (:func:`cube_corner_effective_area`; 1 facing)."""
+    plateau = cube_corner_plateau(tilt_rad, n_glass, n_air)
+    return plateau * (cube_corner_effective_area(tilt_rad, n_glass) if tilt_rad else 1.0)
+
+
+def conductor_reflectance(ior: complex, incidence_rad: float) -> float:
+    """Unpolarised Fresnel reflectance of a metal of complex index ``ior`` in air."""
+    c, s = math.cos(incidence_rad), math.sin(incidence_rad)
+    ct = cmath.sqrt(1 - (s / ior) ** 2)
+    rs = (c - ior * ct) / (c + ior * ct)
+    rp = (ior * c - ct) / (ior * c + ct)
+    return (abs(rs) ** 2 + abs(rp) ** 2) / 2
+
+
+def hollow_cube_plateau(ior: complex = AL_IOR_550NM) -> float:
+    """Radiance of a hollow (mirror) cube corner's image where it retroreflects: three
+    reflections at the faces' 54.74° (the small change of those angles with tilt
+    neglected)."""
+    return conductor_reflectance(ior, CUBE_FACE_INCIDENCE_RAD) ** 3
+
+
+def hollow_cube_return(tilt_rad: float, ior: complex = AL_IOR_550NM) -> float:
+    """Light (flux) a hollow cube returns: :func:`hollow_cube_plateau` on Eckhardt's
+    effective area without refraction."""
+    return hollow_cube_plateau(ior) * cube_corner_effective_area(tilt_rad, 1.0)

@@ -2,14 +2,14 @@
 the diameter the binarisation will see.
 
 A marker's image is its in-focus disk (radiance L times the splitters' and mirrors'
-photometric factor, and for a solid corner cube what it returns at its mounting tilt,
-:mod:`twin.optics.retro`) convolved with the blur-circle pillbox: the peak is L·min(1, (a/b)²)
-for a disk of radius a and a blur circle of radius b (:mod:`twin.optics.psf`). The sensor
-turns it into DN (:class:`twin.render.sensor_model.SensorResponse`); a marker saturates
-when its peak plus four standard deviations of shot and read noise reaches the
-saturation level (``Sensor.saturation_dn``), since the tracker flags a sample with any
-pixel at that level and a disk holds hundreds of pixels near the peak.
-"""
+photometric factor; for a corner cube, the radiance and the part of its aperture that
+retroreflect at its mounting tilt, :mod:`twin.optics.retro`) convolved with the blur-
+circle pillbox: the peak is L·min(1, (a/b)²) for a disk of radius a and a blur circle of
+radius b (:mod:`twin.optics.psf`). The sensor turns it into DN
+(:class:`twin.render.sensor_model.SensorResponse`); a marker saturates when its peak
+plus four standard deviations of shot and read noise reaches the saturation level
+(``Sensor.saturation_dn``), since the tracker flags a sample with any pixel at that
+level and a disk holds hundreds of pixels near the peak."""
 
 from __future__ import annotations
 
@@ -19,7 +19,11 @@ import numpy as np
 
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.psf import binarised_diameter, defocused_disk_profile
-from twin.optics.retro import cube_corner_return
+from twin.optics.retro import (
+    cube_corner_effective_area,
+    cube_corner_plateau,
+    hollow_cube_plateau,
+)
 from twin.render.appearance import photometric_factor
 from twin.render.geometry import N_BK7
 from twin.render.mitsuba_scene import AIR_IOR
@@ -36,13 +40,18 @@ SATURATION_MARGIN_SIGMA = 4.0
 DEFAULT_THRESHOLD_DN = 10.0
 
 
-def _returned(marker) -> float:
-    """What a solid corner cube returns of the coaxial light at its mounting tilt
-    (:func:`twin.optics.retro.cube_corner_return`: 0.998 facing, 0.92–0.82 at 0.1–5°); 1
-    for the other kinds."""
-    if marker.kind != "corner_cube":
-        return 1.0
-    return cube_corner_return(np.radians(marker.mount_tilt_deg), N_BK7, AIR_IOR)
+def _cube_terms(marker) -> tuple[float, float]:
+    """A corner cube's image at its mounting tilt (:mod:`twin.optics.retro`): its radiance
+    relative to the source's (a solid N-BK7 cube 0.998 facing, 0.918 tilted; a hollow
+    aluminium one 0.758) and the fraction of its aperture that still retroreflects
+    (Eckhardt's effective area: 1 facing); (1, 1) for the other kinds."""
+    tilt = float(np.radians(marker.mount_tilt_deg))
+    if marker.kind == "corner_cube":
+        area = cube_corner_effective_area(tilt, N_BK7) if tilt else 1.0
+        return cube_corner_plateau(tilt, N_BK7, AIR_IOR), area
+    if marker.kind == "hollow_corner_cube":
+        return hollow_cube_plateau(), cube_corner_effective_area(tilt, 1.0)
+    return 1.0, 1.0
 
 
 def peak_sigma_dn(peak_dn: float, sensor: SensorResponse) -> float:
@@ -107,8 +116,10 @@ def marker_brightness(
     dark = sensor.dark_level_dn
     out = []
     for m, mk in zip(lay.markers, scene.markers, strict=True):
-        radiance = scene.illumination.radiance * photometric_factor(scene, mk) * _returned(mk)
-        disk_r = max(m.apparent_diameter_px - m.blur_px, 1e-9) / 2
+        plateau, area = _cube_terms(mk)
+        radiance = scene.illumination.radiance * photometric_factor(scene, mk) * plateau
+        # a tilted cube retroreflects on part of its aperture only: a disk of that area
+        disk_r = max(m.apparent_diameter_px - m.blur_px, 1e-9) / 2 * float(np.sqrt(area))
         blur_r = m.blur_px / 2
         fraction = float(defocused_disk_profile(np.zeros(1), disk_r, blur_r)[0])
         electrons = radiance * fraction * sensor.electrons_per_radiance_s * exposure
