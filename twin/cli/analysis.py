@@ -68,8 +68,8 @@ def analyze_command(
     _print_modes(found.credible, f"{tracks}: {len(chans)} channels ({unit}), SSI-cov: identified")
     if found.other:
         _print_others(found.other)
-    elif found.none_reason():
-        console.print(found.none_reason())
+    elif why := found.none_reason():
+        console.print(why)
 
 
 def _write_plots(

@@ -19,6 +19,12 @@ from typing import Any
 from twin.errors import TwinError
 
 
+def children_pay() -> bool:
+    """Whether work in child processes can go faster: two or more cores, and not a
+    daemonic process (a pool or Dask worker), which may not start children."""
+    return (os.cpu_count() or 1) >= 2 and not mp.current_process().daemon
+
+
 def _child(conn, fn: Callable[..., Any], args: tuple) -> None:  # pragma: no cover - child
     try:
         conn.send((True, fn(*args)))
@@ -39,11 +45,7 @@ class Background:
     def __init__(self, fn: Callable[..., Any], *args: Any, inline: bool | None = None) -> None:
         self._fn, self._args = fn, args
         if inline is None:
-            inline = (
-                (os.cpu_count() or 1) < 2
-                or "fork" not in mp.get_all_start_methods()
-                or mp.current_process().daemon  # a daemonic process may not have children
-            )
+            inline = not children_pay() or "fork" not in mp.get_all_start_methods()
         self._proc = None
         if not inline:
             ctx = mp.get_context("fork")
@@ -52,11 +54,15 @@ class Background:
             self._proc.start()
             send.close()
 
+    def run_here(self) -> Any:
+        """``fn(*args)`` in this process (e.g. again, after the child died)."""
+        return self._fn(*self._args)
+
     def result(self) -> Any:
         """What ``fn`` returned; what it raised is raised here. A child that died without
         an answer (a crash in a native library) is a TwinError with its exit code."""
         if self._proc is None:
-            return self._fn(*self._args)
+            return self.run_here()
         try:
             ok, value = self._recv.recv()
         except EOFError:

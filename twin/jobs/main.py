@@ -42,6 +42,7 @@ from twin.structure.simulate import simulate
 from twin.structure.truth import GroundTruth, save_ground_truth
 from twin.tracking.convert import displacements_m
 from twin.tracking.rois import Roi, overlapping
+from twin.tracking.track import tracked_by_dic
 from twin.tracking.tracks import AXES, Tracks
 from twin.validate.plots import plot_tracked_vs_true
 from twin.validate.score import score_tracks, unscored_problems
@@ -72,8 +73,7 @@ def eq_4_1_fiducial(scene: Scene) -> int | None:
     """The fiducial whose image motion is subtracted [Eq. (4.1)]: the one fiducial of a
     printed-target (ch. 4) scene, else None."""
     fiducials = [m.id for m in scene.markers if m.fiducial]
-    printed = all(m.kind == "printed" for m in scene.markers)
-    return fiducials[0] if printed and len(fiducials) == 1 else None
+    return fiducials[0] if tracked_by_dic(scene) and len(fiducials) == 1 else None
 
 
 def _channels(scene: Scene, d_m: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
@@ -101,8 +101,8 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
     try:
         found, _ = analyse_tracks(data, chans, fs, scene=scene, start_s=start)
         modes, poles = found.modes, found.poles
-        if found.none_reason():
-            notes.append(found.none_reason())
+        if why := found.none_reason():
+            notes.append(why)
         error_file.unlink(missing_ok=True)
     except (TwinError, np.linalg.LinAlgError, ValueError) as exc:
         # an analysis that finds nothing must not lose the run: say why, go on
@@ -240,7 +240,7 @@ def run_scene(
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
     step("analysis", 1, 1)
-    views, views_note = _figures_done(figures, (out, tracks, d_m, gt, scene, scores, model, basis))
+    views, views_note = _figures_done(figures)
     traffic = _traffic(scene, gt, d_m, out, step)
     if traffic is not None:
         analysis.field_plots += [out / name for name in traffic["plots"]]
@@ -279,14 +279,14 @@ def _figures(
     return _views(scene, model, basis, out)
 
 
-def _figures_done(figures: Background, args: tuple) -> tuple[list[Path], str | None]:
+def _figures_done(figures: Background) -> tuple[list[Path], str | None]:
     """:func:`_figures`' answer from the background; drawn here again where the child
     process died (a crash in a native plotting library) rather than losing the run."""
     try:
         return figures.result()
     except TwinError as exc:
         log.warning("%s; drawing the figures in this process", exc)
-        return _figures(*args)
+        return figures.run_here()
 
 
 def _score_plots(

@@ -11,7 +11,6 @@ process would make, bit for bit.
 from __future__ import annotations
 
 import functools
-import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -20,13 +19,14 @@ import numpy as np
 
 from twin.errors import TwinError
 from twin.fileio import write_png
+from twin.jobs.background import children_pay
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
 from twin.render.staged import staged_renderer
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
 from twin.tracking.rois import Roi, rois_from_scene
-from twin.tracking.track import collect_tracks, track_scene_frames
+from twin.tracking.track import collect_tracks, track_scene_frames, tracked_by_dic
 from twin.tracking.tracks import Tracks
 
 Progress = Callable[[str, int, int], None]
@@ -60,15 +60,13 @@ def frame_workers(n_frames: int) -> int:
     asked = workers_asked()
     if asked is not None:
         return asked
-    if multiprocessing.current_process().daemon:  # e.g. a Dask worker: no child processes
-        return 1
-    return 2 if (os.cpu_count() or 1) >= 2 and n_frames >= MIN_PARALLEL_FRAMES else 1
+    return 2 if children_pay() and n_frames >= MIN_PARALLEL_FRAMES else 1
 
 
 def _moments_in_workers(scene: Scene) -> bool:
     """Whether the workers can measure the frames themselves: binarised moments (not DIC)
     by the compiled kernel (Numba installed)."""
-    if all(m.kind == "printed" for m in scene.markers):
+    if tracked_by_dic(scene):
         return False
     try:
         import numba  # noqa: F401

@@ -64,7 +64,7 @@ def cube_corner_return(tilt_rad: float, n_glass: float, n_air: float = 1.0) -> f
     retroreflector of its aperture: :func:`cube_corner_plateau` on the effective area
     (:func:`cube_corner_effective_area`; 1 facing)."""
     plateau = cube_corner_plateau(tilt_rad, n_glass, n_air)
-    return plateau * (cube_corner_effective_area(tilt_rad, n_glass) if tilt_rad else 1.0)
+    return plateau * cube_corner_effective_area(tilt_rad, n_glass)
 
 
 def conductor_reflectance(ior: complex, incidence_rad: float) -> float:

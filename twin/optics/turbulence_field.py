@@ -108,15 +108,20 @@ class TurbulenceField:
         return np.einsum("tn,mnc->tmc", np.cos(wt), a) - np.einsum("tn,mnc->tmc", np.sin(wt), b)
 
 
+def haze_simulated(scene: Scene) -> bool:
+    """Whether the scene has an active ``[atmosphere]`` (heat haze is simulated)."""
+    return scene.atmosphere is not None and scene.atmosphere.active
+
+
 def scene_field(scene: Scene, seed: int):
     """The turbulence of a scene's ``[atmosphere]`` for its markers (None without one):
     lines of sight to each marker's virtual (mirror-unfolded) rest position, so the two
     sides' paths share their first metres as the folded ones do. A
     :class:`TurbulenceField`, or with ``method = "phase_screens"`` a
     :class:`twin.optics.phase_screens.PhaseScreenField`."""
-    atm = scene.atmosphere
-    if atm is None or not atm.active:
+    if not haze_simulated(scene):
         return None
+    atm = scene.atmosphere
     from twin.optics.mirrors import unfold_points
     from twin.optics.view import camera_model, mirror_chain
 
@@ -141,7 +146,7 @@ def scene_tilt_std_rad(scene: Scene, paths_m: np.ndarray) -> np.ndarray:
 
     atm = scene.atmosphere
     paths = np.asarray(paths_m, float)
-    if atm is None or not atm.active:
+    if not haze_simulated(scene):
         return np.zeros_like(paths)
     aperture = scene.lens.focal_length_m / scene.lens.f_number
     out = []
@@ -163,7 +168,7 @@ def scene_haze_error_rad(scene: Scene, *, fiducial: bool = True) -> np.ndarray:
 
     atm = scene.atmosphere
     n = len(scene.markers)
-    if atm is None or not atm.active:
+    if not haze_simulated(scene):
         return np.zeros(n)
     from twin.optics.mirrors import unfold_points
     from twin.optics.view import camera_model, mirror_chain

@@ -47,8 +47,7 @@ def _cube_terms(marker) -> tuple[float, float]:
     (Eckhardt's effective area: 1 facing); (1, 1) for the other kinds."""
     tilt = float(np.radians(marker.mount_tilt_deg))
     if marker.kind == "corner_cube":
-        area = cube_corner_effective_area(tilt, N_BK7) if tilt else 1.0
-        return cube_corner_plateau(tilt, N_BK7, AIR_IOR), area
+        return cube_corner_plateau(tilt, N_BK7, AIR_IOR), cube_corner_effective_area(tilt, N_BK7)
     if marker.kind == "hollow_corner_cube":
         return hollow_cube_plateau(), cube_corner_effective_area(tilt, 1.0)
     return 1.0, 1.0

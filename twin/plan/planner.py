@@ -21,7 +21,7 @@ import numpy as np
 from twin.optics.calibration_budget import scene_gain_uncertainty
 from twin.optics.dof import blur_diameter, depth_of_field
 from twin.optics.layout import scene_layout
-from twin.optics.turbulence_field import scene_haze_error_rad
+from twin.optics.turbulence_field import haze_simulated, scene_haze_error_rad
 from twin.plan.brightness import F_NUMBERS, desaturating_f_number, marker_brightness
 from twin.plan.checks import measurability_problems
 from twin.scene.models import Scene
@@ -183,7 +183,7 @@ def predictions(scene: Scene) -> list[dict]:
     alone = scene_haze_error_rad(scene, fiducial=False) * paths * 1e3
     # without an [atmosphere] no haze is simulated: no number (the air is not known to be
     # still), and the resolution is the tracking's scatter alone
-    simulated = scene.atmosphere is not None and scene.atmosphere.active
+    simulated = haze_simulated(scene)
     for m, mk, b, g, h, a in zip(
         lay.markers, scene.markers, bright, gain, haze, alone, strict=True
     ):

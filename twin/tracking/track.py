@@ -255,6 +255,12 @@ def _chunks(
         yield buf
 
 
+def tracked_by_dic(scene: Scene) -> bool:
+    """Whether a scene's frames are tracked by DIC: every marker a printed target (ch. 4);
+    otherwise all of them by binarised moments."""
+    return all(m.kind == "printed" for m in scene.markers)
+
+
 def track_scene_frames(
     scene: Scene,
     frames: Iterable[tuple[int, np.ndarray]],
@@ -266,7 +272,7 @@ def track_scene_frames(
 ) -> Tracks:
     """Track a scene's frames the way its markers need: DIC for printed targets (ch. 4),
     binarised moments (or ``method``) for corner cubes and LEDs."""
-    if all(m.kind == "printed" for m in scene.markers):
+    if tracked_by_dic(scene):
         from twin.tracking.dic import DicOptions, track_dic
         from twin.tracking.rois import ROI_MARGIN_PX
 
