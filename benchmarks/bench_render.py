@@ -64,7 +64,12 @@ def _previous_fast_path(fr: FrameRenderer, gt: GroundTruth, frames: range) -> fl
     frames_mod.compiled = lambda name: None if name == "add_shifted_mean" else saved[0](name)
     sensor_mod._regions_kernels = lambda: (None, None)
     try:
-        return _fps(lambda k: fr.expose(fr.radiance_fast(gt, k), k), frames)
+
+        def fresh(k: int):
+            radiance, lit = fr.lit_fast(gt, k)  # a fresh buffer each time
+            return fr.expose(radiance, k, lit=lit)
+
+        return _fps(fresh, frames)
     finally:
         frames_mod.compiled, sensor_mod._regions_kernels = saved
 

@@ -44,9 +44,9 @@ def main() -> None:
                     "distance_m": round(float(d), 3),
                     "condition": name,
                     "cn2_m23": cn2 if cn2 is not None else 0.0,
-                    "noise_mm": p["noise_resolution_mm"],
-                    "haze_mm": p["haze_mm"],
-                    "resolution_mm": p["resolution_mm"],
+                    "noise_mm": p.noise_resolution_mm,
+                    "haze_mm": p.haze_mm,
+                    "resolution_mm": p.resolution_mm,
                 }
             )
     write_csv(out / "accuracy_vs_distance.csv", rows)

@@ -81,7 +81,7 @@ def main() -> None:
     rows = []
     for name, atm in CONDITIONS.items():
         scene = base if atm == "default" else base.model_copy(update={"atmosphere": atm})
-        plan = {p["id"]: p for p in predictions(scene)}
+        plan = {p.id: p for p in predictions(scene)}
         for seed in SEEDS if atm is not None else SEEDS[:1]:
             with console.status(f"twin run field_girder, {name}, seed {seed} …"):
                 folder = run(scene, out / name.split()[0], seed)
@@ -101,7 +101,7 @@ def main() -> None:
                             "axis": s.axis,
                             "rmse_mm": s.rmse_mm,
                             "planned_mm": (
-                                plan[s.marker]["resolution_mm"] if ref is not None else None
+                                plan[s.marker].resolution_mm if ref is not None else None
                             ),
                         }
                     )

@@ -15,8 +15,8 @@ print(f"focus {p.focus_distance_m:.1f} m, F/{p.f_number:g}: sharp {p.near_m:.1f}
 print("targets that would fit along the sensor:", capacity_note(scene, p))
 for r in p.markers:
     print(
-        f"M{r['id']}: {r['optical_path_m']:5.1f} m  φ {r['apparent_diameter_px']:5.1f} px  "
-        f"SF {r['sf_vertical_mm_per_px']:.3f} mm/px  resolution ≈ {r['resolution_mm'] * 1e3:.0f} µm"
+        f"M{r.id}: {r.optical_path_m:5.1f} m  φ {r.apparent_diameter_px:5.1f} px  "
+        f"SF {r.sf_vertical_mm_per_px:.3f} mm/px  resolution ≈ {r.resolution_mm * 1e3:.0f} µm"
     )
 assert not p.problems
 
@@ -44,7 +44,7 @@ back = scene.model_copy(
 )
 far_plan = plan(back)
 print(
-    f"worst resolution {max(r['resolution_mm'] for r in far_plan.markers) * 1e3:.0f} µm "
-    f"(was {max(r['resolution_mm'] for r in p.markers) * 1e3:.0f} µm)"
+    f"worst resolution {max(r.resolution_mm for r in far_plan.markers) * 1e3:.0f} µm "
+    f"(was {max(r.resolution_mm for r in p.markers) * 1e3:.0f} µm)"
 )
 print("outside the frame now:", [m.id for m in scene_layout(back).markers if not m.in_roi])

@@ -119,13 +119,13 @@ def test_the_planner_reports_each_markers_gain_uncertainty():
     from twin.scene import load_scene
 
     sc = load_scene("cc_truss")
-    gain = [r["gain_uncertainty_percent"] for r in predictions(sc)]
+    gain = [r.gain_uncertainty_percent for r in predictions(sc)]
     expect = 100 * np.hypot(0.012, np.hypot(2 * np.pi * 5e-4 / np.sqrt(2), 2.83e-4))
     np.testing.assert_allclose(gain, expect, rtol=0.04)
     real = sc.model_copy(
         update={"lens": sc.lens.model_copy(update={"prescription": "laikin_telephoto"})}
     )
-    gain_real = [r["gain_uncertainty_percent"] for r in predictions(real)]
+    gain_real = [r.gain_uncertainty_percent for r in predictions(real)]
     np.testing.assert_allclose(gain_real, np.hypot(6.0, expect), rtol=0.04)
 
 

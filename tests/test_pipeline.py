@@ -57,3 +57,43 @@ def test_unmeasurable_scene_is_refused_before_rendering(cli, tmp_path):
 
     problems = measurability_problems(load_scene(tmp_path / "clash.toml"))
     assert any("overlap" in p and "offset one of them laterally" in p for p in problems)
+
+
+def test_one_optical_layout_per_run(tmp_path, monkeypatch):
+    """``twin run`` computes the scene's optical layout (per-marker projection, camera
+    model, mirror chains) once and passes it to the checks, the renderer, the ROIs, the
+    conversion, the scores and the 3-D view: every module's reference to the three
+    builders is wrapped by a counter, with the background figures and the frame workers
+    kept in this process so that nothing escapes the count."""
+    import sys
+
+    import twin.jobs.background as background
+    import twin.optics.layout as layout_mod
+    import twin.optics.view as view_mod
+    from twin.jobs.main import run_scene
+    from twin.render.params import RenderParams
+
+    counts = {"scene_layout": 0, "camera_model": 0, "mirror_chain": 0}
+
+    def counted(name, fn):
+        def wrapper(*args, **kwargs):
+            counts[name] += 1
+            return fn(*args, **kwargs)
+
+        return wrapper
+
+    originals = {
+        "scene_layout": layout_mod.scene_layout,
+        "camera_model": view_mod.camera_model,
+        "mirror_chain": view_mod.mirror_chain,
+    }
+    for mod in [m for n, m in sys.modules.items() if n.startswith("twin")]:
+        for name, fn in originals.items():
+            if getattr(mod, name, None) is fn:
+                monkeypatch.setattr(mod, name, counted(name, fn))
+    monkeypatch.setattr(background, "children_pay", lambda: False)
+    monkeypatch.setenv("TWIN_FRAME_WORKERS", "1")
+    sc = load_scene("dual_side_truss")
+    sc = sc.model_copy(update={"load": sc.load.model_copy(update={"duration_s": 1.0})})
+    run_scene(sc, tmp_path / "run", RenderParams(spp=4), sample_every=240)
+    assert counts == {"scene_layout": 1, "camera_model": 1, "mirror_chain": len(sc.markers)}

@@ -38,7 +38,7 @@ def test_plan_for_the_dual_side_truss():
     assert p.problems == []
     assert p.near_m <= 7.095 and p.far_m >= 11.729
     assert p.f_number == 32.0  # F/22 would blur the nearest marker by 40.6 px
-    assert all(r["blur_px"] <= 40 for r in p.markers)
+    assert all(r.blur_px <= 40 for r in p.markers)
 
 
 def test_plan_says_plainly_when_nothing_works():
@@ -64,13 +64,13 @@ def test_predicted_noise_against_the_main_job(cli, tmp_path):
     path = save_scene(sc, tmp_path / "cc.toml")
     assert cli("run", str(path), "--out", str(tmp_path / "run"), "--spp", "64").code == 0
     measured = json.loads((tmp_path / "run" / "summary.json").read_text())["markers"]
-    rows = {r["id"]: r for r in predictions(sc)}
+    rows = {r.id: r for r in predictions(sc)}
     fiducial = {m.id for m in sc.markers if m.fiducial}
 
     def ratio(m):
         r = rows[m["marker"]]
-        sf = r["sf_vertical_mm_per_px"] if m["axis"] == "vertical" else r["sf_lateral_mm_per_px"]
-        scatter = r["resolution_mm"] / max(r["sf_lateral_mm_per_px"], r["sf_vertical_mm_per_px"])
+        sf = r.sf_vertical_mm_per_px if m["axis"] == "vertical" else r.sf_lateral_mm_per_px
+        scatter = r.resolution_mm / max(r.sf_lateral_mm_per_px, r.sf_vertical_mm_per_px)
         return m["rmse_mm"] / (sf * scatter)
 
     vertical = [ratio(m) for m in measured if m["axis"] == "vertical"]

@@ -148,15 +148,9 @@ def test_same_seed_same_frames(mi, moving_pair):
     apps = render_appearances(mi, sc, spp=16, seed=5)
     again = render_appearances(mi, sc, spp=16, seed=5)
     assert all(np.array_equal(a.image, b.image) for a, b in zip(apps, again, strict=True))
-    f1 = FrameRenderer(sc, apps, seed=5).expose(
-        FrameRenderer(sc, apps, seed=5).radiance_fast(gt, 130), 130
-    )
-    f2 = FrameRenderer(sc, again, seed=5).expose(
-        FrameRenderer(sc, again, seed=5).radiance_fast(gt, 130), 130
-    )
-    f3 = FrameRenderer(sc, apps, seed=6).expose(
-        FrameRenderer(sc, apps, seed=6).radiance_fast(gt, 130), 130
-    )
+    f1 = FrameRenderer(sc, apps, seed=5).frame_fast(gt, 130)
+    f2 = FrameRenderer(sc, again, seed=5).frame_fast(gt, 130)
+    f3 = FrameRenderer(sc, apps, seed=6).frame_fast(gt, 130)
     assert np.array_equal(f1, f2) and not np.array_equal(f1, f3)
 
 
@@ -405,7 +399,10 @@ def test_frame_fast_and_the_compiled_read_out_are_the_numpy_paths_bit_for_bit(
     )
     monkeypatch.setattr(sensor_mod, "_regions_kernels", lambda: (None, None))
     plain = FrameRenderer(sc, apps, seed=5)
-    old = [plain.expose(plain.radiance_fast(gt, k), k) for k in range(120, 150, 3)]
+    old = []
+    for k in range(120, 150, 3):
+        radiance, lit = plain.lit_fast(gt, k)  # a fresh buffer each time
+        old.append(plain.expose(radiance, k, lit=lit))
     assert all(np.array_equal(a, b) for a, b in zip(new, old, strict=True))
     assert any(np.any(a != a.flat[0]) for a in new)  # the frames hold markers
 

@@ -199,6 +199,15 @@ def _ssi_poles(
     max_order = min(max_order, int((s > s[0] * 1e-12).sum()) if s[0] > 0 else 0)
     if max_order < order_step:
         raise TwinError("the record carries no signal to identify (its covariances vanish)")
+    # the shifted observability matrix has (block_rows − 1)·channels rows: no model order
+    # beyond that can be solved for (one channel, 40 block rows: order ≤ 39)
+    max_order = min(max_order, (block_rows - 1) * ch)
+    if max_order < order_step:
+        raise TwinError(
+            f"{ch} channel(s) and {block_rows} block rows allow no model order ≥ {order_step}: "
+            "more block rows or more channels"
+        )
+    u, s = u[:, :max_order], s[:max_order]
     root = np.sqrt(s)
     q, r = np.linalg.qr(u[:-ch])
     # R is upper triangular, so the leading n×n block of R⁻¹ is (R_n)⁻¹

@@ -171,12 +171,12 @@ def _print_candidates(rows: list[dict]) -> None:
         cand.add_column(col, justify="right")
     for r in rows:
         cand.add_row(
-            f"{r['focal_length_m'] * 1e3:g}",
-            ", ".join(f"{v:g}" for v in r["camera_m"]),
-            f"{r['f_number']:g}",
-            f"{r['focus_distance_m']:.2f}",
-            f"{r['mean_resolution_mm']:.5f}",
-            str(len(r["problems"])),
+            f"{r.focal_length_m * 1e3:g}",
+            ", ".join(f"{v:g}" for v in r.camera_m),
+            f"{r.f_number:g}",
+            f"{r.focus_distance_m:.2f}",
+            f"{r.mean_resolution_mm:.5f}",
+            str(len(r.problems)),
         )
     console.print(cand)
 
@@ -187,32 +187,32 @@ def _print_predictions(name: str, p: Plan) -> None:
     for col in (*cols, "resolution mm", "haze mm", "gain ±%"):
         table.add_column(col, justify="right")
     for r in p.markers:
-        phi_theta = r["binarised_diameter_px"]
+        phi_theta = r.binarised_diameter_px
         table.add_row(
-            str(r["id"]),
-            f"{r['optical_path_m']:.3f}",
-            f"{r['blur_px']:.1f}",
-            f"{r['apparent_diameter_px']:.1f}",
+            str(r.id),
+            f"{r.optical_path_m:.3f}",
+            f"{r.blur_px:.1f}",
+            f"{r.apparent_diameter_px:.1f}",
             "-" if phi_theta is None else f"{phi_theta:.1f}",
-            f"{r['sf_lateral_mm_per_px']:.4f}",
-            f"{r['sf_vertical_mm_per_px']:.4f}",
-            f"{r['peak_dn']:.0f}" + (" sat" if r["saturated"] else ""),
-            f"{r['resolution_mm']:.4f}",
-            "-" if r["haze_mm"] is None else f"{r['haze_mm']:.4f}",
-            f"{r['gain_uncertainty_percent']:.2f}",
+            f"{r.sf_lateral_mm_per_px:.4f}",
+            f"{r.sf_vertical_mm_per_px:.4f}",
+            f"{r.peak_dn:.0f}" + (" sat" if r.saturated else ""),
+            f"{r.resolution_mm:.4f}",
+            "-" if r.haze_mm is None else f"{r.haze_mm:.4f}",
+            f"{r.gain_uncertainty_percent:.2f}",
         )
     console.print(table)
-    if p.markers and p.markers[0]["haze_mm"] is None:
-        console.print(f"haze mm -: {escape(p.markers[0]['haze_note'])}")
-    hazy_rows = [r for r in p.markers if r["haze_mm"] is not None]
-    worse = [r["id"] for r in hazy_rows if r["haze_mm"] > 1.2 * r["haze_without_fiducial_mm"]]
+    if p.markers and p.markers[0].haze_mm is None:
+        console.print(f"haze mm -: {escape(p.markers[0].haze_note)}")
+    hazy_rows = [r for r in p.markers if r.haze_mm is not None]
+    worse = [r.id for r in hazy_rows if r.haze_mm > 1.2 * r.haze_without_fiducial_mm]
     if worse:
         console.print(
             f"the Eq. 4.1 fiducial adds its own heat haze to {len(worse)} markers "
             f"({', '.join(map(str, worse))}): its line of sight does not share their "
             "turbulence (haze only near the lens is shared)"
         )
-    hazy = [r["id"] for r in hazy_rows if r["haze_mm"] > r["noise_resolution_mm"]]
+    hazy = [r.id for r in hazy_rows if r.haze_mm > r.noise_resolution_mm]
     if hazy:
         console.print(
             f"heat haze dominates the resolution of {len(hazy)} of {len(p.markers)} markers "

@@ -104,8 +104,10 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
         if why := found.none_reason():
             notes.append(why)
         error_file.unlink(missing_ok=True)
-    except (TwinError, np.linalg.LinAlgError, ValueError) as exc:
-        # an analysis that finds nothing must not lose the run: say why, go on
+    except (TwinError, np.linalg.LinAlgError) as exc:
+        # the data cannot be identified (a TwinError naming why, or a linear-algebra
+        # failure on them): the run goes on and says so; anything else is a bug and raises
+        log.warning("modal analysis skipped: %s", exc)
         modes, poles = [], []
         atomic_text(error_file, str(exc))
         notes.append(f"modal analysis failed: {exc}")
@@ -115,16 +117,18 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
 
 
 def _views(
-    scene: Scene, model: FEModel, basis: ModalBasis, out: Path
+    scene: Scene, model: FEModel, basis: ModalBasis, out: Path, layout: SceneLayout
 ) -> tuple[list[Path], str | None]:
     """Off-screen 3-D views; a server without OpenGL (or without pyvista) goes on without
     them and says so."""
     try:
         from twin.report.view3d import report_views
 
-        return report_views(scene, model, basis, out), None
-    except (ImportError, OSError, RuntimeError, ValueError, TwinError) as exc:
-        log.info("3-D views skipped: %s", exc)
+        return report_views(scene, model, basis, out, layout=layout), None
+    except (ImportError, OSError, RuntimeError, TwinError) as exc:
+        # no pyvista (ImportError, a TwinError naming the extra), no OpenGL context
+        # (VTK raises RuntimeError or OSError): the report goes on without the views
+        log.warning("3-D views skipped: %s", exc)
         return [], f"3-D views unavailable: {type(exc).__name__}: {exc}"
 
 
@@ -223,19 +227,19 @@ def run_scene(
         What ``summary.json`` holds.
     """
     params = params or RenderParams()
+    layout = scene_layout(scene)  # the run's one optical layout, passed to every stage
     if not force:
-        require_measurable(scene)  # before anything is rendered or written
+        require_measurable(scene, layout=layout)  # before anything is rendered or written
     choose_variant(params.variant)  # a CUDA request without a device: refused before writing
     workers_asked()  # so is a bad TWIN_FRAME_WORKERS
     out = claim_folder(out_dir, "run", scene)
     step = _quiet(progress)
-    layout = scene_layout(scene)
     gt, model, basis = _structure(scene, out, step)
-    tracks, rois = render_and_track(scene, gt, out, params, sample_every, step)
+    tracks, rois = render_and_track(scene, gt, out, params, sample_every, step, layout)
     fiducial = eq_4_1_fiducial(scene)
-    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial)
-    scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial)
-    figures = Background(_figures, out, tracks, d_m, gt, scene, scores, model, basis)
+    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial, layout=layout)
+    scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial, layout=layout)
+    figures = Background(_figures, out, tracks, d_m, gt, scene, scores, model, basis, layout)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
@@ -244,7 +248,9 @@ def run_scene(
     traffic = _traffic(scene, gt, d_m, out, step)
     if traffic is not None:
         analysis.field_plots += [out / name for name in traffic["plots"]]
-    problems = measurability_problems(scene) + unscored_problems(scores) + analysis.notes
+    problems = (
+        measurability_problems(scene, layout=layout) + unscored_problems(scores) + analysis.notes
+    )
     summary = RunSummary(
         scene=scene.name,
         frames=len(gt.times_s),
@@ -273,10 +279,11 @@ def _figures(
     scores: list,
     model: FEModel,
     basis: ModalBasis,
+    layout: SceneLayout,
 ) -> tuple[list[Path], str | None]:
     """The figures that do not wait for the modal analysis: score plots and 3-D views."""
     _score_plots(out, tracks, d_m, gt, scene, scores)
-    return _views(scene, model, basis, out)
+    return _views(scene, model, basis, out, layout)
 
 
 def _figures_done(figures: Background) -> tuple[list[Path], str | None]:

@@ -20,6 +20,7 @@ import numpy as np
 from twin.errors import TwinError
 from twin.fileio import write_png
 from twin.jobs.background import children_pay
+from twin.optics.layout import SceneLayout
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
 from twin.render.staged import staged_renderer
@@ -76,14 +77,27 @@ def _moments_in_workers(scene: Scene) -> bool:
 
 
 def render_and_track(
-    scene: Scene, gt: GroundTruth, out: Path, params: RenderParams, sample_every: int, step
+    scene: Scene,
+    gt: GroundTruth,
+    out: Path,
+    params: RenderParams,
+    sample_every: int,
+    step,
+    layout: SceneLayout,
 ) -> tuple[Tracks, list[Roi]]:
     """Render the appearances, then draw every frame of the record by the fast path and
-    track it; every ``sample_every``-th frame is written to ``out/frames`` as PNG."""
+    track it; every ``sample_every``-th frame is written to ``out/frames`` as PNG.
+    ``layout`` is the scene's optical layout (camera, mirror chains, predicted images)."""
     _, renderer = staged_renderer(
-        scene, gt, spp=params.spp, seed=params.seed, progress=step, variant=params.variant
+        scene,
+        gt,
+        spp=params.spp,
+        seed=params.seed,
+        progress=step,
+        variant=params.variant,
+        layout=layout,
     )
-    rois = rois_from_scene(scene)
+    rois = rois_from_scene(scene, layout=layout)
     n = len(gt.times_s)
     workers = frame_workers(n)
 

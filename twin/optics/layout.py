@@ -6,8 +6,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from twin.optics.camera import CameraModel
 from twin.optics.dof import apparent_diameter, blur_diameter, depth_of_field, images_overlap
-from twin.optics.mirrors import trace_through, unfold_points, unfold_vectors
+from twin.optics.mirrors import PlaneMirror, trace_through, unfold_points, unfold_vectors
 from twin.optics.scaling import perpendicular_scaling_factor, slant_cosine
 from twin.optics.view import camera_model, mirror_chain
 from twin.scene.models import Scene
@@ -46,10 +47,15 @@ class MarkerLayout:
 
 @dataclass(frozen=True)
 class SceneLayout:
-    """The layout of every marker plus the scene-wide depth of field.
+    """The layout of every marker plus the scene-wide depth of field: the one optical
+    layout of a run, computed once (:func:`scene_layout`) and passed down to the checks,
+    the brightness, the renderer, the ROIs and the pixel → mm conversion.
 
     ``thin_lens_ratio`` is v/f = D/(D − f): how much larger a Gaussian thin lens focused at D
-    draws the image than the thesis's pinhole scale f/d.
+    draws the image than the thesis's pinhole scale f/d. ``camera`` is how the lens images
+    (a real prescription's traced scale), ``user_camera`` how its user converts pixels to
+    millimetres (the scale model's formula; the same object for an ideal lens), ``chains``
+    each marker's mirrors in order from the camera.
     """
 
     near_m: float
@@ -59,6 +65,13 @@ class SceneLayout:
     scale_model: str
     thin_lens_ratio: float
     markers: tuple[MarkerLayout, ...]
+    camera: CameraModel
+    user_camera: CameraModel
+    chains: tuple[tuple[PlaneMirror, ...], ...]
+
+    def marker(self, marker_id: int) -> MarkerLayout:
+        """The layout of the marker with that id."""
+        return next(m for m in self.markers if m.id == marker_id)
 
 
 def scene_layout(scene: Scene) -> SceneLayout:
@@ -74,13 +87,14 @@ def scene_layout(scene: Scene) -> SceneLayout:
     pitch = sensor.pixel_pitch_m
     model = lens.scale_model
     cam = camera_model(scene)
+    user = cam if scene.lens.prescription == "ideal" else camera_model(scene, calculated=True)
+    chains = tuple(tuple(mirror_chain(scene, mk)) for mk in scene.markers)
     near, far, depth = depth_of_field(
         lens.focal_length_m, lens.f_number, lens.focus_distance_m, lens.permissible_blur_px * pitch
     )
     u0, v0, w, h = sensor.roi_box
     rows = []
-    for mk in scene.markers:
-        chain = mirror_chain(scene, mk)
+    for mk, chain in zip(scene.markers, chains, strict=True):
         virtual = unfold_points(mk.position_m, chain)
         trace = trace_through(cam.position_m, mk.position_m, chain)
         sight = virtual - np.asarray(cam.position_m)
@@ -138,5 +152,14 @@ def scene_layout(scene: Scene) -> SceneLayout:
     )
     ratio = lens.focus_distance_m / (lens.focus_distance_m - lens.focal_length_m)
     return SceneLayout(
-        float(near), float(far), float(depth), lens.permissible_blur_px, model, ratio, markers
+        float(near),
+        float(far),
+        float(depth),
+        lens.permissible_blur_px,
+        model,
+        ratio,
+        markers,
+        cam,
+        user,
+        chains,
     )

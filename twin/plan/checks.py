@@ -6,7 +6,7 @@ import numpy as np
 
 from twin.errors import TwinError
 from twin.optics.dof import blur_diameter
-from twin.optics.layout import scene_layout
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.plan.brightness import F_NUMBERS, marker_brightness, saturation_problem
 from twin.scene.models import Scene
 
@@ -14,16 +14,21 @@ from twin.scene.models import Scene
 KINDS = ("outside the ROI", "blur", "overlapping images", "mirror missed", "saturation")
 
 
-def measurability_problems(scene: Scene, *, skip: tuple[str, ...] = ()) -> list[str]:
+def measurability_problems(
+    scene: Scene, *, skip: tuple[str, ...] = (), layout: SceneLayout | None = None
+) -> list[str]:
     """One sentence per problem, each naming the marker(s) and a fix: outside the ROI,
     outside the depth of field, overlapping images [Eq. (3.6)], missed mirrors, saturated
-    images (:mod:`twin.plan.brightness`); problems of the ``skip`` kinds left out."""
-    return [text for kind, text in measurability_findings(scene) if kind not in skip]
+    images (:mod:`twin.plan.brightness`); problems of the ``skip`` kinds left out.
+    ``layout``: the scene's optical layout where the caller has it."""
+    return [text for kind, text in measurability_findings(scene, layout=layout) if kind not in skip]
 
 
-def measurability_findings(scene: Scene) -> list[tuple[str, str]]:
+def measurability_findings(
+    scene: Scene, *, layout: SceneLayout | None = None
+) -> list[tuple[str, str]]:
     """:func:`measurability_problems` with the kind of each (one of :data:`KINDS`)."""
-    lay = scene_layout(scene)
+    lay = layout or scene_layout(scene)
     lens, pitch = scene.lens, scene.sensor.pixel_pitch_m
     problems = _Findings()
     out = [m.id for m in lay.markers if not m.in_roi]
@@ -90,9 +95,9 @@ class _Findings:
         self.found.append((kind, text))
 
 
-def require_measurable(scene: Scene) -> None:
+def require_measurable(scene: Scene, *, layout: SceneLayout | None = None) -> None:
     """Raise a one-line TwinError listing what prevents the measurement."""
-    problems = measurability_findings(scene)
+    problems = measurability_findings(scene, layout=layout)
     if problems:
         rest = [kind for kind, _ in problems[1:]]
         kinds = ", ".join(

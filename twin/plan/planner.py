@@ -14,7 +14,7 @@ trusses, tests/test_planner.py); 0.003 px for DIC of printed targets.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -92,6 +92,39 @@ def marker_capacity(
 
 
 @dataclass(frozen=True)
+class MarkerPrediction:
+    """What the planner predicts for one marker of a set-up.
+
+    ``resolution_mm`` is the tracking's scatter (``noise_resolution_mm``) and, where the
+    scene has an ``[atmosphere]``, the heat haze's image motion (``haze_mm``) in
+    quadrature; without one ``haze_mm`` and ``haze_without_fiducial_mm`` are None and
+    ``haze_note`` says why. ``gain_uncertainty_percent`` is the calibrated gain's 1σ from
+    the scene's ``[calibration]`` budget: the accuracy a calibrated reading has beside its
+    noise.
+    """
+
+    id: int
+    optical_path_m: float
+    blur_px: float
+    apparent_diameter_px: float
+    sf_lateral_mm_per_px: float
+    sf_vertical_mm_per_px: float
+    binarised_diameter_px: float | None
+    peak_dn: float
+    saturated: bool
+    noise_resolution_mm: float
+    haze_mm: float | None
+    haze_without_fiducial_mm: float | None
+    haze_note: str | None
+    resolution_mm: float
+    gain_uncertainty_percent: float
+
+    def as_dict(self) -> dict:
+        """Plain mapping for JSON."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
 class Plan:
     """A proposed lens setting and what it predicts."""
 
@@ -100,7 +133,7 @@ class Plan:
     focal_length_m: float
     near_m: float
     far_m: float
-    markers: list[dict] = field(default_factory=list)
+    markers: list[MarkerPrediction] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
 
 
@@ -168,7 +201,7 @@ NO_ATMOSPHERE = (
 )
 
 
-def predictions(scene: Scene) -> list[dict]:
+def predictions(scene: Scene) -> list[MarkerPrediction]:
     """Per marker for the scene as it is: blur, apparent diameter [Eq. (3.5)] and the
     binarised diameter at θ = 10 DN, scaling factors, peak brightness (DN) and whether it
     saturates, the displacement resolution the twin expects (mm), the heat haze's share of it
@@ -191,26 +224,26 @@ def predictions(scene: Scene) -> list[dict]:
         scatter = DIC_SCATTER_PX if mk.kind == "printed" else centroid_scatter_px(m.blur_px)
         noise = sf * scatter
         rows.append(
-            {
-                "id": m.id,
-                "optical_path_m": m.optical_path_m,
-                "blur_px": m.blur_px,
-                "apparent_diameter_px": m.apparent_diameter_px,
-                "sf_lateral_mm_per_px": m.sf_lateral_mm_per_px,
-                "sf_vertical_mm_per_px": m.sf_vertical_mm_per_px,
-                "binarised_diameter_px": b.binarised_diameter_px,
-                "peak_dn": b.peak_dn,
-                "saturated": b.saturated,
+            MarkerPrediction(
+                id=m.id,
+                optical_path_m=m.optical_path_m,
+                blur_px=m.blur_px,
+                apparent_diameter_px=m.apparent_diameter_px,
+                sf_lateral_mm_per_px=m.sf_lateral_mm_per_px,
+                sf_vertical_mm_per_px=m.sf_vertical_mm_per_px,
+                binarised_diameter_px=b.binarised_diameter_px,
+                peak_dn=b.peak_dn,
+                saturated=b.saturated,
                 # the tracking's scatter and, where the scene has an atmosphere, the heat
                 # haze's image motion (independent: added in quadrature)
-                "noise_resolution_mm": noise,
-                "haze_mm": float(h) if simulated else None,
-                "haze_without_fiducial_mm": float(a) if simulated else None,
-                "haze_note": None if simulated else NO_ATMOSPHERE,
-                "resolution_mm": float(np.hypot(noise, h)),
+                noise_resolution_mm=noise,
+                haze_mm=float(h) if simulated else None,
+                haze_without_fiducial_mm=float(a) if simulated else None,
+                haze_note=None if simulated else NO_ATMOSPHERE,
+                resolution_mm=float(np.hypot(noise, h)),
                 # the calibrated gain's 1σ ([calibration] budget): accuracy beside noise
-                "gain_uncertainty_percent": 100 * float(g),
-            }
+                gain_uncertainty_percent=100 * float(g),
+            )
         )
     return rows
 
@@ -233,6 +266,7 @@ def capacity_note(scene: Scene, plan_: Plan) -> int:
 
 
 __all__ = [
+    "MarkerPrediction",
     "Plan",
     "balanced_focus_m",
     "capacity_note",

@@ -160,13 +160,13 @@ def search_layout(
                 p = plan(planned, f_numbers=f_numbers)
                 planned = with_plan(planned, p)
                 problems = list(p.problems)
-            dark = [m["id"] for m in p.markers if m["peak_dn"] < MIN_PEAK_DN]
+            dark = [m.id for m in p.markers if m.peak_dn < MIN_PEAK_DN]
             if dark:
                 problems.append(
                     f"markers {dark} would read below {MIN_PEAK_DN:g} DN at F/{p.f_number:g}: "
                     "more light (illumination), a longer exposure or a shorter lens"
                 )
-            res = float(np.mean([m["resolution_mm"] for m in p.markers]))
+            res = float(np.mean([m.resolution_mm for m in p.markers]))
             tried.append((Candidate(f, tuple(cam), p, rows, problems, res), planned))
     ok = [t for t in tried if not t[0].problems]
     pool = ok or sorted(tried, key=lambda t: len(t[0].problems))[:1]

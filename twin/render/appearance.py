@@ -10,9 +10,9 @@ from types import ModuleType
 import numpy as np
 
 from twin.optics.camera import CameraModel
-from twin.optics.layout import scene_layout
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.mirrors import unfold_points
-from twin.optics.view import camera_model, mirror_chain
+from twin.optics.view import mirror_chain
 from twin.render.mitsuba_scene import CropSpec, marker_scene_dict
 from twin.scene.models import Marker, Scene
 
@@ -65,10 +65,12 @@ def centered_crop(scene: Scene, uv_px: np.ndarray, size_px: int) -> CropSpec:
     return CropSpec(int(u0), int(v0), size_px, size_px)
 
 
-def marker_crops(scene: Scene, *, margin_px: int = CROP_MARGIN_PX) -> list[CropSpec]:
+def marker_crops(
+    scene: Scene, *, margin_px: int = CROP_MARGIN_PX, layout: SceneLayout | None = None
+) -> list[CropSpec]:
     """A crop for every marker around its predicted image, inside the sensor."""
     crops = []
-    for m in scene_layout(scene).markers:
+    for m in (layout or scene_layout(scene)).markers:
         size = 2 * math.ceil((m.apparent_diameter_px * 1.05 + 2 * margin_px) / 2)
         crops.append(centered_crop(scene, np.array([m.u_px, m.v_px]), size))
     return crops
@@ -150,6 +152,7 @@ def render_appearances(
     seed: int = 0,
     margin_px: int = CROP_MARGIN_PX,
     progress: Callable[[int, int], None] | None = None,
+    layout: SceneLayout | None = None,
 ) -> list[MarkerAppearance]:
     """Render every marker once at rest (the fast path's physical input).
 
@@ -166,17 +169,20 @@ def render_appearances(
         refuses a frame where a marker leaves it.
     progress : callable, optional
         ``progress(done, total)`` per marker.
+    layout : SceneLayout, optional
+        The scene's optical layout where the caller has it (camera, mirror chains, crops).
 
     Returns
     -------
     list of MarkerAppearance
         In the scene's marker order.
     """
-    cam = camera_model(scene)
+    lay = layout or scene_layout(scene)
+    cam = lay.camera
     out = []
-    crops = marker_crops(scene, margin_px=margin_px)
+    crops = marker_crops(scene, margin_px=margin_px, layout=lay)
     for i, (mk, crop) in enumerate(zip(scene.markers, crops, strict=True)):
-        virt = virtual_position(scene, mk, mk.position_m)
+        virt = unfold_points(mk.position_m, lay.chains[i])
         img = render_crop(mi, scene, mk, virt, crop, spp=spp, seed=seed + 7919 * i)
         uv = cam.project(virt)
         out.append(MarkerAppearance(mk.id, img, crop, (float(uv[0]), float(uv[1])), margin_px))
@@ -185,16 +191,19 @@ def render_appearances(
     return out
 
 
-def motion_margin_px(scene: Scene, marker_displacement_m: np.ndarray) -> int:
+def motion_margin_px(
+    scene: Scene, marker_displacement_m: np.ndarray, *, layout: SceneLayout | None = None
+) -> int:
     """Crop margin that holds every marker's image over a record: its largest image motion
     (displacement over the smallest scaling factor, plus the camera sway) and 4 px."""
+    lay = layout or scene_layout(scene)
     sf = (
         min(
             min(m.sf_lateral_projection_mm_per_px, m.sf_vertical_projection_mm_per_px)
-            for m in scene_layout(scene).markers
+            for m in lay.markers
         )
         * 1e-3
     )
     motion = float(np.abs(marker_displacement_m).max()) / sf if marker_displacement_m.size else 0.0
-    sway = max(abs(a) for a in scene.camera.sway_amplitude_rad) * camera_model(scene).focal_px
+    sway = max(abs(a) for a in scene.camera.sway_amplitude_rad) * lay.camera.focal_px
     return math.ceil(motion + sway) + 4

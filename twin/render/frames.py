@@ -21,10 +21,11 @@ from scipy.signal import fftconvolve
 
 from twin.errors import TwinError
 from twin.optics.camera import CameraModel
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.mirrors import unfold_points
 from twin.optics.turbulence_field import scene_field
-from twin.optics.view import camera_model, mirror_chain
-from twin.render.appearance import MarkerAppearance, render_crop, virtual_position
+from twin.optics.view import camera_model
+from twin.render.appearance import MarkerAppearance, render_crop
 from twin.render.sensor_model import SensorResponse, compiled
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
@@ -148,25 +149,26 @@ def _content_box(image: np.ndarray) -> tuple[int, int, int, int]:
 
 @dataclass
 class FrameRenderer:
-    """Produces the ROI frames of a scene from its ground truth."""
+    """Produces the ROI frames of a scene from its ground truth (``layout``: the scene's
+    optical layout, computed here where the caller does not pass it)."""
 
     scene: Scene
     appearances: list[MarkerAppearance]
     seed: int = 0
     exposure_samples: int = 3
+    layout: SceneLayout | None = None
 
     def __post_init__(self) -> None:
         self.sensor = SensorResponse.from_scene(self.scene)
         self.roi = self.scene.sensor.roi_box
-        self.camera = camera_model(self.scene)
-        self.chains = [mirror_chain(self.scene, m) for m in self.scene.markers]
+        self.layout = self.layout or scene_layout(self.scene)
+        self.camera = self.layout.camera
+        self.chains = [list(ch) for ch in self.layout.chains]
         groups: dict[tuple, list[int]] = {}
         for j, ch in enumerate(self.chains):
             groups.setdefault(tuple(m.name for m in ch), []).append(j)
         self._chain_groups = [(np.array(ix), self.chains[ix[0]]) for ix in groups.values()]
         self._content = [_content_box(a.image) for a in self.appearances]
-        #: (k, id(frame), boxes): where radiance_fast put light in its last frame
-        self._drawn: tuple[int, int, list] | None = None
         #: frame_fast's radiance buffer (made on first use) and where it last put light
         self._buffer: np.ndarray | None = None
         self._buffer_boxes: list = []
@@ -203,13 +205,21 @@ class FrameRenderer:
         return self._buffer
 
     def frame_fast(self, gt: GroundTruth, k: int) -> np.ndarray:
-        """Frame k by the fast path, read out (uint8): :meth:`radiance_fast` drawn into
-        the renderer's own buffer, then :meth:`expose` — the same frame, fewer copies."""
-        return self.expose(self.radiance_fast(gt, k, reuse=True), k)
+        """Frame k by the fast path, read out (uint8): :meth:`lit_fast` drawn into the
+        renderer's own buffer, then :meth:`expose` with the windows it lit."""
+        radiance, lit = self.lit_fast(gt, k, reuse=True)
+        return self.expose(radiance, k, lit=lit)
 
     def radiance_fast(self, gt: GroundTruth, k: int, *, reuse: bool = False) -> np.ndarray:
+        """Noise-free radiance of frame k by the fast path (:meth:`lit_fast`'s frame)."""
+        return self.lit_fast(gt, k, reuse=reuse)[0]
+
+    def lit_fast(
+        self, gt: GroundTruth, k: int, *, reuse: bool = False
+    ) -> tuple[np.ndarray, list[tuple[int, int, int, int]]]:
         """Noise-free radiance of frame k by the fast path (``reuse``: into the
-        renderer's buffer, valid until its next frame).
+        renderer's buffer, valid until its next frame) and the windows it put light in,
+        (row, column, height, width) in frame pixels (what :meth:`expose` reads out).
 
         A marker whose image moves less than ``STILL_PX`` during the exposure is placed
         once at its mid-exposure position (for motion that slow the box blur changes
@@ -265,10 +275,9 @@ class FrameRenderer:
             boxes.append(
                 (app.crop.v0 + r0 - self.roi[1], app.crop.u0 + c0 - self.roi[0], r1 - r0, c1 - c0)
             )
-        self._drawn = (k, id(frame), boxes)
         if reuse:
             self._buffer_boxes = boxes
-        return frame
+        return frame, boxes
 
     def radiance_full(self, mi: ModuleType, gt: GroundTruth, k: int, *, spp: int) -> np.ndarray:
         """Noise-free radiance of frame k rendered by Mitsuba at every sub-exposure time."""
@@ -281,8 +290,8 @@ class FrameRenderer:
             mk = self.scene.markers[j]
             acc = np.zeros_like(app.image)
             for s, t in enumerate(times):
-                cam = camera_at(self.scene, t)
-                virt = virtual_position(self.scene, mk, pos[s, j])
+                cam = camera_at(self.scene, t, self.camera)
+                virt = unfold_points(pos[s, j], self.chains[j])
                 kernel = None
                 if hasattr(self.turbulence, "psf"):  # phase screens: the short-exposure PSF
                     kernel, moved = self.turbulence.psf(j, float(t), 1.0 / self.camera.focal_px)
@@ -306,15 +315,21 @@ class FrameRenderer:
             self._add(frame, acc / len(times), app.crop.u0, app.crop.v0)
         return frame
 
-    def expose(self, radiance: np.ndarray, k: int) -> np.ndarray:
+    def expose(
+        self,
+        radiance: np.ndarray,
+        k: int,
+        *,
+        lit: list[tuple[int, int, int, int]] | None = None,
+    ) -> np.ndarray:
         """The sensor's read-out of frame k (its own seeded noise stream). Explicit noise
-        is drawn only where light was put: for a frame just made by :meth:`radiance_fast`,
-        the windows its markers reached; otherwise the markers' crops; everything else
-        from the background's exact distribution."""
+        is drawn only where light was put: the windows ``lit`` (as :meth:`lit_fast`
+        returns them), else the markers' crops; everything else from the background's
+        exact distribution."""
         rng = np.random.default_rng([self.seed, k])
         ru, rv, _, _ = self.roi
-        if self._drawn is not None and self._drawn[:2] == (k, id(radiance)):
-            boxes = self._drawn[2]  # the fast path's own: only where it put light
+        if lit is not None:
+            boxes = lit
         else:
             boxes = [
                 (a.crop.v0 - rv, a.crop.u0 - ru, a.crop.height, a.crop.width)

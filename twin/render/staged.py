@@ -6,6 +6,7 @@ from collections.abc import Callable
 from types import ModuleType
 
 from twin.backend import choose_variant, load_mitsuba, require_memory
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.render.appearance import motion_margin_px, render_appearances
 from twin.render.frames import FrameRenderer
 from twin.scene.models import Scene
@@ -20,6 +21,7 @@ def frame_renderer(
     spp: int,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    layout: SceneLayout | None = None,
 ) -> FrameRenderer:
     """Render every marker once (crops sized to the record's motion) and return the fast
     path's frame renderer for a record.
@@ -36,20 +38,24 @@ def frame_renderer(
         Samples per pixel and seed.
     progress : callable, optional
         ``progress(done, total)`` per marker.
+    layout : SceneLayout, optional
+        The scene's optical layout where the caller has it.
 
     Returns
     -------
     FrameRenderer
     """
+    lay = layout or scene_layout(scene)
     apps = render_appearances(
         mi,
         scene,
         spp=spp,
         seed=seed,
-        margin_px=motion_margin_px(scene, gt.marker_displacement_m),
+        margin_px=motion_margin_px(scene, gt.marker_displacement_m, layout=lay),
         progress=progress,
+        layout=lay,
     )
-    return FrameRenderer(scene, apps, seed=seed)
+    return FrameRenderer(scene, apps, seed=seed, layout=lay)
 
 
 def staged_renderer(
@@ -60,6 +66,7 @@ def staged_renderer(
     seed: int = 0,
     progress: Callable[[str, int, int], None] | None = None,
     variant: str = "llvm",
+    layout: SceneLayout | None = None,
 ) -> tuple[ModuleType, FrameRenderer]:
     """Mitsuba (``llvm_ad_mono``, or what ``variant`` picks:
     :func:`twin.backend.choose_variant`) and the frame renderer of a record.
@@ -95,5 +102,6 @@ def staged_renderer(
         spp=spp,
         seed=seed,
         progress=(lambda d, t: progress("appearances", d, t)) if progress else None,
+        layout=layout,
     )
     return mi, renderer

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import TwinError
+from twin.optics.layout import SceneLayout
 from twin.scene.models import Scene
 from twin.structure.model import FEModel
 from twin.structure.modes import ModalBasis
@@ -60,12 +61,20 @@ def folded_ray(camera_m: np.ndarray, marker_m: np.ndarray, chain: list) -> np.nd
     return np.array(pts)
 
 
-def setup_view(scene: Scene, model: FEModel, path: Path, *, size=(1000, 600)) -> Path:
+def setup_view(
+    scene: Scene,
+    model: FEModel,
+    path: Path,
+    *,
+    size=(1000, 600),
+    layout: SceneLayout | None = None,
+) -> Path:
     """The structure (members), markers (coloured by side), the camera with a ray to each
     marker's image (through its mirrors) and the mirrors, seen obliquely from behind the
-    camera."""
-    from twin.optics.view import mirror_chain
+    camera (``layout``: the scene's optical layout where the caller has it)."""
+    from twin.optics.layout import scene_layout
 
+    chains = (layout or scene_layout(scene)).chains
     pv = _pyvista()
     p = pv.Plotter(off_screen=True, window_size=size)
     p.set_background("white")
@@ -73,11 +82,11 @@ def setup_view(scene: Scene, model: FEModel, path: Path, *, size=(1000, 600)) ->
     cam = np.asarray(scene.camera.position_m, float)
     span = np.ptp(np.array(model.nodes), axis=0).max()
     r = max(span / 150, 0.01)
-    for mk in scene.markers:
+    for mk, chain in zip(scene.markers, chains, strict=True):
         pos = np.asarray(mk.position_m, float)
         colour = "tab:red" if mk.side == "right" else "tab:blue"
         p.add_mesh(pv.Sphere(radius=r, center=pos), color=colour)
-        pts = folded_ray(cam, pos, mirror_chain(scene, mk))
+        pts = folded_ray(cam, pos, list(chain))
         p.add_mesh(pv.lines_from_points(pts), color=colour, opacity=0.35)
     look = np.asarray(scene.camera.look_at_m, float) - cam
     p.add_mesh(
@@ -138,9 +147,16 @@ def mode_views(
     return path
 
 
-def report_views(scene: Scene, model: FEModel, basis: ModalBasis, out_dir: Path) -> list[Path]:
+def report_views(
+    scene: Scene,
+    model: FEModel,
+    basis: ModalBasis,
+    out_dir: Path,
+    *,
+    layout: SceneLayout | None = None,
+) -> list[Path]:
     """``setup_3d.png`` and ``modes_3d.png`` in ``out_dir``."""
     return [
-        setup_view(scene, model, out_dir / "setup_3d.png"),
+        setup_view(scene, model, out_dir / "setup_3d.png", layout=layout),
         mode_views(model, basis, out_dir / "modes_3d.png"),
     ]

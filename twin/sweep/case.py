@@ -76,7 +76,7 @@ def case_scene(base: Scene, spec: SweepSpec, params: dict[str, float]) -> Scene:
         updates["atmosphere"] = atm.model_copy(update=change)
     sc = sc.model_copy(update=updates) if updates else sc
     if spec.peak_dn is not None:
-        peak = predictions(sc)[0]["peak_dn"]
+        peak = predictions(sc)[0].peak_dn
         dark = sc.sensor.dark_level_dn
         scale = (spec.peak_dn - dark) / max(peak - dark, 1e-9)
         ill = sc.illumination.model_copy(update={"radiance": sc.illumination.radiance * scale})
@@ -100,12 +100,12 @@ def optics_scores(scene: Scene) -> dict:
         lens.permissible_blur_px * scene.sensor.pixel_pitch_m,
     )
     return {
-        "blur_px": p["blur_px"],
-        "apparent_diameter_px": p["apparent_diameter_px"],
-        "sf_mm_per_px": p["sf_vertical_mm_per_px"],
-        "in_dof": float(near <= p["optical_path_m"] <= far),
-        "predicted_peak_dn": p["peak_dn"],
-        "predicted_resolution_mm": p["resolution_mm"],
+        "blur_px": p.blur_px,
+        "apparent_diameter_px": p.apparent_diameter_px,
+        "sf_mm_per_px": p.sf_vertical_mm_per_px,
+        "in_dof": float(near <= p.optical_path_m <= far),
+        "predicted_peak_dn": p.peak_dn,
+        "predicted_resolution_mm": p.resolution_mm,
         "focus_distance_m": lens.focus_distance_m,
     }
 
@@ -119,7 +119,7 @@ def case_cost(base: Scene, spec: SweepSpec, params: dict[str, float]) -> float:
         p = optics_scores(case_scene(base, spec, params))
     except (TwinError, ValueError, ArithmeticError):  # it fails, recorded, when it runs
         return 0.0
-    return (p["apparent_diameter_px"] + 24.0) ** 2
+    return (p.apparent_diameter_px + 24.0) ** 2
 
 
 def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) -> dict:

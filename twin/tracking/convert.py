@@ -4,27 +4,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.optics.layout import scene_layout
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.mirrors import unfold_points, unfold_vectors
 from twin.optics.scaling import ScaleLookup
-from twin.optics.view import camera_model, mirror_chain
 from twin.scene.models import Scene
 from twin.tracking.tracks import Tracks
 
 
-def pixel_to_world(scene: Scene) -> np.ndarray:
+def pixel_to_world(scene: Scene, *, layout: SceneLayout | None = None) -> np.ndarray:
     """(M, 2, 2) matrices taking an image displacement (Δu, Δv) in px to the marker's
     lateral and vertical displacement (Δx, Δy) in metres.
 
     The inverse of the projection Jacobian restricted to world x and y, taken through the
     marker's mirrors: the exact, signed generalisation of the scaling factors of
     Eqs. (2.6)–(2.8) (which it equals for a camera aimed at the marker), assuming no motion
-    along the bridge axis as the thesis does.
+    along the bridge axis as the thesis does. ``layout``: the scene's optical layout
+    where the caller has it.
     """
-    cam = camera_model(scene, calculated=True)  # as the user converts, not as the lens images
+    lay = layout or scene_layout(scene)
+    cam = lay.user_camera  # as the user converts, not as the lens images
     out = []
-    for mk in scene.markers:
-        chain = mirror_chain(scene, mk)
+    for mk, chain in zip(scene.markers, lay.chains, strict=True):
         virt = unfold_points(mk.position_m, chain)
         jac = cam.jacobian(virt) @ unfold_vectors(np.eye(3), chain).T  # d(uv)/d(real xyz)
         out.append(np.linalg.inv(jac[:, :2]))
@@ -41,15 +41,16 @@ def rest_position(values: np.ndarray, frames: slice = slice(0, 1)) -> np.ndarray
         return np.where(count > 0, total / count, np.nan)
 
 
-def lookup_conversion(scene: Scene) -> np.ndarray:
+def lookup_conversion(scene: Scene, *, layout: SceneLayout | None = None) -> np.ndarray:
     """(M, 2, 2) diagonal conversions of Eq. (3.12): (X, Y) = s(D_i)·(x, y), with s(D) the
     linear look-up table fitted to the markers' scaling factors against optical path and
     the signs of each marker's image axes (mirrored markers flip the lateral one)."""
-    lay = scene_layout(scene).markers
+    full = layout or scene_layout(scene)
+    lay = full.markers
     lut = ScaleLookup.from_points(
         [m.optical_path_m for m in lay], [m.sf_vertical_mm_per_px * 1e-3 for m in lay]
     )
-    signs = np.sign(np.diagonal(pixel_to_world(scene), axis1=1, axis2=2))
+    signs = np.sign(np.diagonal(pixel_to_world(scene, layout=full), axis1=1, axis2=2))
     s = lut([m.optical_path_m for m in lay])
     return np.array([np.diag(sg * si) for sg, si in zip(signs, s, strict=True)])
 
@@ -61,6 +62,7 @@ def displacements_m(
     rest_frames: slice = slice(0, 1),
     fiducial: int | None = None,
     scaling: str = "projection",
+    layout: SceneLayout | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pixel and world displacements of every marker from its rest position.
 
@@ -78,6 +80,8 @@ def displacements_m(
     scaling : {"projection", "lut"}
         The exact inverse Jacobian per marker, or the thesis's look-up table s(D),
         Eq. (3.12).
+    layout : SceneLayout, optional
+        The scene's optical layout where the caller has it.
 
     Returns
     -------
@@ -93,7 +97,8 @@ def displacements_m(
         d_px = d_px - d_px[:, j : j + 1]
     if scaling not in ("projection", "lut"):
         raise ValueError(f"unknown scaling {scaling!r} (use 'projection' or 'lut')")
-    mats = pixel_to_world(scene) if scaling == "projection" else lookup_conversion(scene)
+    conversion = pixel_to_world if scaling == "projection" else lookup_conversion
+    mats = conversion(scene, layout=layout)
     order = [
         next(i for i, m in enumerate(scene.markers) if m.id == mid) for mid in tracks.marker_ids
     ]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from twin.errors import TwinError
 from twin.fileio import atomic_text
-from twin.optics.layout import scene_layout
+from twin.optics.layout import SceneLayout, scene_layout
 from twin.scene.models import Scene
 
 
@@ -45,7 +45,11 @@ ROI_MARGIN_PX = 12
 
 
 def rois_from_scene(
-    scene: Scene, *, size_px: int | None = None, margin_px: int = ROI_MARGIN_PX
+    scene: Scene,
+    *,
+    size_px: int | None = None,
+    margin_px: int = ROI_MARGIN_PX,
+    layout: SceneLayout | None = None,
 ) -> list[Roi]:
     """One square ROI per marker around its predicted image.
 
@@ -57,6 +61,8 @@ def rois_from_scene(
         Side of every ROI (default: the apparent diameter [Eq. (3.5)] + 2·margin).
     margin_px : int
         Room around the image.
+    layout : SceneLayout, optional
+        The scene's optical layout where the caller has it.
 
     Returns
     -------
@@ -65,7 +71,7 @@ def rois_from_scene(
     """
     u0, v0, w, h = scene.sensor.roi_box
     out = []
-    for m in scene_layout(scene).markers:
+    for m in (layout or scene_layout(scene)).markers:
         s = size_px or 2 * math.ceil((m.apparent_diameter_px + 2 * margin_px) / 2)
         x = min(max(round(m.u_px - u0) - s // 2, 0), w - s)
         y = min(max(round(m.v_px - v0) - s // 2, 0), h - s)

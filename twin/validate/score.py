@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from twin.optics.layout import SceneLayout
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
 from twin.tracking.centroid import flag_summary
@@ -65,6 +66,7 @@ def score_tracks(
     scene: Scene,
     *,
     reference: int | None = None,
+    layout: SceneLayout | None = None,
 ) -> list[AxisScore]:
     """Per marker and axis: RMSE, max |error|, bias (mean error) and noise (std).
 
@@ -80,6 +82,8 @@ def score_tracks(
         For the exposure (truth at mid-exposure) and the image scale (errors in px).
     reference : int, optional
         The fiducial whose image motion was subtracted [Eq. (4.1)]: scored as the reference.
+    layout : SceneLayout, optional
+        The scene's optical layout where the caller has it.
 
     Returns
     -------
@@ -89,7 +93,7 @@ def score_tracks(
     """
     from twin.tracking.convert import pixel_to_world
 
-    mats = pixel_to_world(scene)
+    mats = pixel_to_world(scene, layout=layout)
     index = {m.id: i for i, m in enumerate(scene.markers)}
     px_per_m = np.stack(
         [np.linalg.norm(np.linalg.inv(mats[index[mid]]), axis=0) for mid in tracks.marker_ids]
