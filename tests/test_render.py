@@ -202,6 +202,7 @@ def test_linear_shift_moves_the_centroid_exactly():
     by the shift to 1e-4 px at every fraction, as cv2.warpAffine's bilinear warp (the
     previous fast path, whole crops) does; the compiled kernel gives the NumPy sums."""
     import cv2
+    from scipy import ndimage
 
     from twin.render.frames import _shifted_mean, linear_shift
 
@@ -221,6 +222,13 @@ def test_linear_shift_moves_the_centroid_exactly():
         np.testing.assert_allclose(moved, cv, atol=2e-3)  # the same bilinear warp
     shifts = np.array([[0.3, -0.2], [1.7, 0.45], [-2.25, 3.5]])
     mean = sum(linear_shift(disk, *d) for d in shifts) / 3
+    # the compiled sums against an independent implementation of the same interpolation
+    # (SciPy's order-1 spline, zeros outside the grid), not against its own formula
+    scipy_mean = sum(
+        ndimage.shift(disk.astype(float), (dy, dx), order=1, mode="grid-constant")
+        for dx, dy in shifts
+    )
+    np.testing.assert_allclose(_shifted_mean(disk, shifts), scipy_mean / 3, atol=2e-6)
     np.testing.assert_allclose(_shifted_mean(disk, shifts), mean, rtol=1e-5, atol=1e-6)
 
 

@@ -14,6 +14,7 @@ from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.mirrors import unfold_points
 from twin.optics.view import mirror_chain
 from twin.render.mitsuba_scene import CropSpec, marker_scene_dict
+from twin.render.seeds import APPEARANCE, derived_seed
 from twin.scene.models import Marker, Scene
 
 #: Default room (pixels) around a marker's image in its crop for its motion.
@@ -183,7 +184,9 @@ def render_appearances(
     crops = marker_crops(scene, margin_px=margin_px, layout=lay)
     for i, (mk, crop) in enumerate(zip(scene.markers, crops, strict=True)):
         virt = unfold_points(mk.position_m, lay.chains[i])
-        img = render_crop(mi, scene, mk, virt, crop, spp=spp, seed=seed + 7919 * i)
+        img = render_crop(
+            mi, scene, mk, virt, crop, spp=spp, seed=derived_seed(seed, APPEARANCE, i)
+        )
         uv = cam.project(virt)
         out.append(MarkerAppearance(mk.id, img, crop, (float(uv[0]), float(uv[1])), margin_px))
         if progress:

@@ -26,6 +26,7 @@ from twin.optics.mirrors import unfold_points
 from twin.optics.turbulence_field import scene_field
 from twin.optics.view import camera_model
 from twin.render.appearance import MarkerAppearance, render_crop
+from twin.render.seeds import FULL_FRAME, HAZE, derived_seed, sensor_rng
 from twin.render.sensor_model import SensorResponse, compiled
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
@@ -98,34 +99,19 @@ def marker_positions_at(gt: GroundTruth, times_s: np.ndarray) -> np.ndarray:
     return gt.marker_rest_m[None] + disp
 
 
-def _shift_int(a: np.ndarray, s: int, axis: int) -> np.ndarray:
-    """``a`` moved by the whole number ``s`` of pixels along ``axis``, zeros shifted in."""
-    out = np.zeros_like(a)
-    n = a.shape[axis]
-    if abs(s) >= n:
-        return out
-    src = [slice(None)] * 2
-    dst = [slice(None)] * 2
-    src[axis] = slice(max(-s, 0), n - max(s, 0))
-    dst[axis] = slice(max(s, 0), n - max(-s, 0))
-    out[tuple(dst)] = a[tuple(src)]
-    return out
-
-
 def linear_shift(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
     """``image`` moved right by ``dx`` and down by ``dy`` px by separable linear
-    interpolation with exact weights (zeros shifted in): each output pixel is
-    (1 − f)·I(x − i) + f·I(x − i − 1) per axis, i and f the whole and fractional parts of
-    the shift — which moves the intensity centroid by exactly (dx, dy) (the bilinear warp
-    ``cv2.warpAffine`` did on whole crops before; the fast path now moves only the window
-    the content reaches, in the compiled :func:`_shifted_mean`)."""
-    out = np.asarray(image, np.float32)
-    for axis, d in ((1, dx), (0, dy)):
-        i = int(np.floor(d))
-        f = np.float32(d - i)
-        a = _shift_int(out, i, axis)
-        out = a if f == 0 else (1 - f) * a + f * _shift_int(out, i + 1, axis)
-    return out
+    interpolation with zeros shifted in: each output pixel is (1 − f)·I(x − i) +
+    f·I(x − i − 1) per axis, i and f the whole and fractional parts of the shift — which
+    moves the intensity centroid by exactly (dx, dy). This is
+    ``scipy.ndimage.shift(image, (dy, dx), order=1, mode="grid-constant")`` (a spline of
+    order 1 needs no prefilter), returned as float32; the fast path moves only the window
+    the content reaches, in the compiled :func:`_shifted_mean`, which gives the same sums
+    (tests/test_render.py)."""
+    from scipy.ndimage import shift
+
+    moved = shift(np.asarray(image, np.float64), (dy, dx), order=1, mode="grid-constant")
+    return moved.astype(np.float32)
 
 
 def _shifted_mean(window: np.ndarray, shifts: np.ndarray) -> np.ndarray:
@@ -173,7 +159,7 @@ class FrameRenderer:
         self._buffer: np.ndarray | None = None
         self._buffer_boxes: list = []
         #: heat haze: one realisation of the scene's [atmosphere] (None without one)
-        self.turbulence = scene_field(self.scene, self.seed + 15485863)
+        self.turbulence = scene_field(self.scene, derived_seed(self.seed, HAZE))
 
     def turbulence_px(self, times: np.ndarray) -> np.ndarray:
         """Image motion (markers, samples, 2) px from the atmosphere at ``times``."""
@@ -306,7 +292,7 @@ class FrameRenderer:
                     virt,
                     app.crop,
                     spp=per,
-                    seed=self.seed + 104729 * k + 7919 * j + s,
+                    seed=derived_seed(self.seed, FULL_FRAME, k, j, s),
                     camera=cam,
                 )
                 if kernel is not None:
@@ -326,7 +312,7 @@ class FrameRenderer:
         is drawn only where light was put: the windows ``lit`` (as :meth:`lit_fast`
         returns them), else the markers' crops; everything else from the background's
         exact distribution."""
-        rng = np.random.default_rng([self.seed, k])
+        rng = sensor_rng(self.seed, k)
         ru, rv, _, _ = self.roi
         if lit is not None:
             boxes = lit

@@ -172,84 +172,160 @@ def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float)
 _RETRY_FLAGS = LOW_CORRELATION | AMBIGUOUS | SEARCH_EDGE
 
 
+@dataclass(frozen=True)
+class _Outcome:
+    """One subset's answer in one frame (:func:`_measure`) and what it asks of the
+    subset's state (:func:`_advance`): where the next search starts (``follow``), the
+    warp's affine part and the tracked point of an accepted sample, and whether the
+    incremental reference is renewed at that point (``rebase``: its displacement (pu, pv)
+    from its place in the current reference)."""
+
+    u: float
+    v: float
+    flags: int
+    zncc: float
+    follow: tuple[float, float] | None = None
+    gradients: tuple[float, float, float, float] | None = None
+    point: tuple[float, float] | None = None
+    rebase: tuple[float, float] | None = None
+
+    @property
+    def sample(self) -> tuple[float, float, int, float]:
+        return self.u, self.v, self.flags, self.zncc
+
+
+_NOTHING = _Outcome(np.nan, np.nan, LOST, 0.0)
+
+
 def _sample(
     st: _State, image: np.ndarray, opt: DicOptions, full_scale: int
 ) -> tuple[float, float, int, float]:
     """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame; with
     an incremental reference, a frame that does not match is tried once more against the
-    last frame that did (which then becomes the reference)."""
-    out = _sample_once(st, image, opt, full_scale)
-    if opt.reference == "incremental" and out[2] & _RETRY_FLAGS and st.good is not None:
+    last frame that did (which then becomes the reference). The only function here that
+    changes the subset's state (through :func:`_advance` and :func:`_rebase_at`)."""
+    out = _measure(st, image, opt, full_scale)
+    if opt.reference == "incremental" and out.flags & _RETRY_FLAGS and st.good is not None:
         if _rebase_at(st, *st.good, opt.min_conditioning):
-            out = _sample_once(st, image, opt, full_scale)
-    return out
+            out = _measure(st, image, opt, full_scale)
+    _advance(st, out, image, opt.min_conditioning)
+    return out.sample
 
 
-def _sample_once(
-    st: _State, image: np.ndarray, opt: DicOptions, full_scale: int
-) -> tuple[float, float, int, float]:
-    """One try of :func:`_sample`."""
+def _advance(st: _State, out: _Outcome, image: np.ndarray, min_conditioning: float) -> None:
+    """Apply what a frame's outcome asks of the subset's state."""
+    if out.follow is not None:
+        st.last = out.follow
+    if out.gradients is not None:
+        st.gradients = out.gradients
+    if out.point is not None:
+        st.good = (image, *out.point)
+    if out.rebase is not None:
+        _rebase(st, image, *out.rebase, min_conditioning)
+
+
+def _measure(st: _State, image: np.ndarray, opt: DicOptions, full_scale: int) -> _Outcome:
+    """One subset in one frame against its current reference, the state read, not
+    changed: integer search (coarse-to-fine at the window's edge), IC-GN, the flags."""
     sub = st.subset
     if sub is None or st.patch is None:
-        return np.nan, np.nan, LOST, 0.0
-    tpl = search_template(*st.patch, sub.half, st.gradients)
+        return _NOTHING
     cx, cy = sub.centre
     gx, gy = round(st.last[0]), round(st.last[1])
-    radius = st.facet.search_px or opt.search_px
-    found = search(image, tpl, cx + gx, cy + gy, radius)
-    if found is None:
-        return np.nan, np.nan, LOST, 0.0
     observable = _observable_axis(sub, opt.min_conditioning)
-    coarse_second = 0.0
-    if found[3] and opt.pyramid_levels and sub.conditioning >= opt.min_conditioning:
-        far = pyramid_search(image, tpl, cx + gx, cy + gy, radius, opt.pyramid_levels)
-        if far is not None:
-            found, coarse_second = far
-    ix, iy, best, at_edge, corr, peak = found
-    flags = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
-    if coarse_second >= opt.ambiguity:
-        flags |= AMBIGUOUS
+    found = _integer_peak(st, image, opt, (cx + gx, cy + gy), observable)
+    if found is None:
+        return _NOTHING
+    ix, iy, flags = found
     # along an edge the search's integer offset is arbitrary: stay where the subset was
     guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
     if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:
         guess = st.last  # the last sub-pixel solution is the closer start (fewer steps)
     reg = _register_robustly(image, sub, guess, observable, st.gradients)
     if not reg.inside:
-        return np.nan, np.nan, LOST, 0.0
+        return _NOTHING
     if not (np.isfinite(reg.u) and np.isfinite(reg.v)):
-        return np.nan, np.nan, flags | LOW_CORRELATION, 0.0
+        return _Outcome(np.nan, np.nan, flags | LOW_CORRELATION, 0.0)
     if reg.zncc < opt.min_zncc or _left_peak(reg, (gx + ix, gy + iy), observable, sub.size):
         flags |= LOW_CORRELATION
-    half = sub.half
-    x, y = round(cx + reg.u), round(cy + reg.v)
-    patch = image[max(y - half, 0) : y + half + 1, max(x - half, 0) : x + half + 1]
-    sat = full_scale if opt.saturation_dn is None else opt.saturation_dn
-    if patch.size and (patch >= sat).mean() > SATURATED_FRACTION:
+    if _saturated(image, sub.half, cx + reg.u, cy + reg.v, opt, full_scale):
         flags |= SATURATED
     pu, pv = _tracked_point(reg, st.anchor)  # from the point's place in this reference
     u = st.offset[0] + st.anchor[0] + pu
     v = st.offset[1] + st.anchor[1] + pv
     if sub.conditioning < opt.min_conditioning:
-        flags |= ILL_CONDITIONED
-        ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
-        if ax >= _AXIS_ALIGNED:
-            u = np.nan  # an edge along x: the motion along x is not observable
-        elif ay >= _AXIS_ALIGNED:
-            v = np.nan
-        else:
-            u = v = np.nan
-        others = flags & ~ILL_CONDITIONED
-        return (np.nan, np.nan, flags, reg.zncc) if others else (u, v, flags, reg.zncc)
+        return _edge_outcome(sub, u, v, flags | ILL_CONDITIONED, reg.zncc)
     if flags:
-        if flags == LOW_CORRELATION and reg.converged and reg.zncc >= FOLLOW_ZNCC:
-            st.last = (reg.u, reg.v)  # not believed, but the best guess of where to look
-        return np.nan, np.nan, flags, reg.zncc
-    st.last, st.gradients = (reg.u, reg.v), reg.gradients
-    st.good = (image, cx + st.anchor[0] + pu, cy + st.anchor[1] + pv)
+        follow = flags == LOW_CORRELATION and reg.converged and reg.zncc >= FOLLOW_ZNCC
+        # not believed, but the best guess of where to look next
+        return _Outcome(np.nan, np.nan, flags, reg.zncc, follow=(reg.u, reg.v) if follow else None)
     strained = max(abs(g) for g in reg.gradients) > REBASE_GRADIENT
-    if opt.reference == "incremental" and (reg.zncc < opt.update_below or strained):
-        _rebase(st, image, pu, pv, opt.min_conditioning)
-    return u, v, flags, reg.zncc
+    renew = opt.reference == "incremental" and (reg.zncc < opt.update_below or strained)
+    return _Outcome(
+        u,
+        v,
+        0,
+        reg.zncc,
+        follow=(reg.u, reg.v),
+        gradients=reg.gradients,
+        point=(cx + st.anchor[0] + pu, cy + st.anchor[1] + pv),
+        rebase=(pu, pv) if renew else None,
+    )
+
+
+def _integer_peak(
+    st: _State,
+    image: np.ndarray,
+    opt: DicOptions,
+    at: tuple[int, int],
+    observable: str | None,
+) -> tuple[int, int, int] | None:
+    """The integer ZNCC peak (offset from ``at``) of the subset's deformed template and
+    the search's flags (search_edge, ambiguous), coarse-to-fine where the window's edge
+    holds the peak; None where the window leaves the frame."""
+    sub = st.subset
+    tpl = search_template(*st.patch, sub.half, st.gradients)
+    radius = st.facet.search_px or opt.search_px
+    found = search(image, tpl, *at, radius)
+    if found is None:
+        return None
+    coarse_second = 0.0
+    if found[3] and opt.pyramid_levels and sub.conditioning >= opt.min_conditioning:
+        far = pyramid_search(image, tpl, *at, radius, opt.pyramid_levels)
+        if far is not None:
+            found, coarse_second = far
+    ix, iy, best, at_edge, corr, peak = found
+    flags = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
+    if coarse_second >= opt.ambiguity:
+        flags |= AMBIGUOUS
+    return ix, iy, flags
+
+
+def _saturated(
+    image: np.ndarray, half: int, x: float, y: float, opt: DicOptions, full_scale: int
+) -> bool:
+    """Whether more than :data:`SATURATED_FRACTION` of the matched subset's pixels sit at
+    the saturation level."""
+    x, y = round(x), round(y)
+    patch = image[max(y - half, 0) : y + half + 1, max(x - half, 0) : x + half + 1]
+    sat = full_scale if opt.saturation_dn is None else opt.saturation_dn
+    return bool(patch.size and (patch >= sat).mean() > SATURATED_FRACTION)
+
+
+def _edge_outcome(sub: ReferenceSubset, u: float, v: float, flags: int, zncc: float) -> _Outcome:
+    """An ill-conditioned subset's sample: the axis along its edge NaN (both for an
+    oblique edge), the other kept unless another flag rejects the sample. Its state is
+    left as it was (an edge is never a reference to follow)."""
+    ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
+    if ax >= _AXIS_ALIGNED:
+        u = np.nan  # an edge along x: the motion along x is not observable
+    elif ay >= _AXIS_ALIGNED:
+        v = np.nan
+    else:
+        u = v = np.nan
+    if flags & ~ILL_CONDITIONED:
+        return _Outcome(np.nan, np.nan, flags, zncc)
+    return _Outcome(u, v, flags, zncc)
 
 
 def _tracked_point(reg, anchor: tuple[float, float]) -> tuple[float, float]:

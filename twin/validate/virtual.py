@@ -15,6 +15,7 @@ import numpy as np
 from twin.optics.view import camera_model
 from twin.render.appearance import centered_crop, render_crop, virtual_position
 from twin.render.mitsuba_scene import CropSpec
+from twin.render.seeds import HAZE, VIRTUAL, derived_seed
 from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Marker, Scene
 from twin.tracking.centroid import binary_moments, weighted_centroid
@@ -111,7 +112,9 @@ def measure_positions(
             if haze is not None:  # the apparent direction, tilted by the turbulence
                 dist = np.linalg.norm(virt - np.asarray(cam.position_m))
                 virt = virt + cam.rotation.T @ np.array([*haze[i] / cam.focal_px * dist, 0.0])
-            img = render_crop(mi, scene, marker, virt, crop, spp=spp, seed=seed + 1 + i)
+            img = render_crop(
+                mi, scene, marker, virt, crop, spp=spp, seed=derived_seed(seed, VIRTUAL, i)
+            )
         else:
             du, dv = truth[i] - uv0 + (haze[i] if haze is not None else 0.0)
             img = cv2.warpAffine(
@@ -133,7 +136,7 @@ def _haze_px(scene: Scene, marker: Marker, frames: int, seed: int, focal_px: flo
     times k / fps (None without one). The truth stays the marker's own motion."""
     from twin.optics.turbulence_field import scene_field
 
-    field = scene_field(scene.model_copy(update={"markers": (marker,)}), seed + 15485863)
+    field = scene_field(scene.model_copy(update={"markers": (marker,)}), derived_seed(seed, HAZE))
     if field is None:
         return None
     t = np.arange(frames) / scene.camera.frame_rate_hz
