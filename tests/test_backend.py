@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import os
 import subprocess
 import sys
@@ -93,7 +94,8 @@ def test_variant_choice_never_needs_a_gpu(cli, tmp_path):
         choose_variant("cuda", cuda_devices=0)
     with pytest.raises(TwinError, match="is not llvm, cuda or auto"):
         choose_variant("metal")
-    assert cuda_device_count() >= 0
+    # the driver's count against the device files the NVIDIA driver makes, one per GPU
+    assert cuda_device_count() == len(glob.glob("/dev/nvidia[0-9]*"))
     if cuda_device_count() == 0:
         res = cli("render", "cc_truss", "--out", str(tmp_path / "r"), "--variant", "cuda")
         assert res.code == 2 and "no CUDA device here" in res.err

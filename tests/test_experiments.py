@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from twin.data import fig_3_12_peaks, table_3_4, thesis_table
+from twin.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = [
@@ -42,7 +43,6 @@ def test_experiment_against_the_thesis(name, tmp_path):
         capture_output=True,
         text=True,
         check=False,
-        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{name}.csv", f"{name}.png"]
@@ -138,8 +138,22 @@ def test_experiment_against_the_thesis(name, tmp_path):
         assert {"thesis", "all", "lens", "laser", "pixel_locking"} <= set(by)
         assert all(len(v) == 10 for v in by.values())
         assert by["thesis"] == [float(r["error_percent"]) for r in thesis_table("table_2_4")]
-        assert max(abs(e - 6.003) for e in by["lens"]) < 0.01
-        assert 0.5 < np.mean(by["all"]) < 2.0  # the defended budget: ~1 %, not the thesis's
+        # the traced chief-ray centroids against the lens's first-order optics: at the
+        # focus the image scale is optiland's paraxial magnification m, so Eq. (2.6)'s
+        # p·D/f is off by f/(|m|·D) − 1 — at every distance from the entrance pupil
+        from twin.optics.real_lens import RealLens
+
+        m = RealLens(0.41, 32.0, 9.3).paraxial_magnification(9.3)
+        paraxial = 100 * abs(0.41 / (abs(m) * 9.3) - 1)
+        assert paraxial == pytest.approx(6.0, abs=0.05)
+        assert max(abs(e - paraxial) for e in by["lens"]) < 0.01
+        # independent sources add in quadrature: "all" (every source in one draw) is the
+        # root-sum-square of the sources alone, marker by marker (measured within 1 %)
+        alone = [k for k in by if k not in ("thesis", "all", "lens", "all_real_lens")]
+        assert len(alone) >= 8
+        rss = np.sqrt(sum(np.square(by[k]) for k in alone))
+        np.testing.assert_allclose(by["all"], rss, rtol=0.03)
+        assert np.mean(by["all"]) < np.mean(by["thesis"]) / 1.5  # ~1 %, not the thesis's 1.95
     if name == "table_3_4_plates":  # no diaphragm of any fixity, in any removal order
         assert len(rows) == 24
         assert min(float(r["worst_lateral_error_percent"]) for r in rows) > 3.0
@@ -147,7 +161,20 @@ def test_experiment_against_the_thesis(name, tmp_path):
         assert {float(r["span_800_mm"]) for r in rows} == {25e3 / 800}
         assert {float(r["span_1000_mm"]) for r in rows} == {25e3 / 1000}
         peaks = {r["truck"]: float(r["peak_deflection_mm"]) for r in rows}
-        assert all(0 < v < 25.0 for v in peaks.values()) and len(peaks) == 10
+        assert len(peaks) == 10
+        # against the quasi-static beam theory of each truck on the four girders' summed
+        # EI: the girder under the lane takes the same share of every truck (linearity;
+        # measured 1.54–1.58×), between the even share (1×) and the whole truck (4×)
+        from beam_theory import beam_theory_peak_m
+
+        from twin.data.vehicles import TABLE_4_2
+        from twin.structure.build import build_model
+
+        model = build_model(load_scene("field_girder"))
+        girder = next(m for m in model.members if m.group == "girder")
+        ei = 4 * girder.material.youngs_modulus_pa * girder.section.iz_m4
+        share = [peaks[n] * 1e-3 / beam_theory_peak_m(TABLE_4_2[n], 25.0, ei) for n in peaks]
+        assert 1.0 < min(share) and max(share) < 4.0 and max(share) / min(share) < 1.08
         assert min(peaks, key=peaks.get) == "two_axle_truck"  # the lightest, 13.64 t
     if name == "fig_3_13b":
         px = [float(r["px_per_10mm"]) for r in rows]

@@ -183,40 +183,41 @@ def _leaves(d, prefix=()):
 
 
 LEAVES = sorted(_leaves(BASE), key=str)
-FUZZ = {"inputs": 0, "clean_errors": 0, "accepted": 0}
 
 
-@settings(
-    max_examples=60,
-    deadline=None,
-    derandomize=True,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
-@given(path=st.sampled_from(LEAVES), value=VALUES)
-def test_fuzzed_scenes_give_a_clean_error_or_a_valid_scene(cli, tmp_path, path, value):
+def test_fuzzed_scenes_give_a_clean_error_or_a_valid_scene(cli, tmp_path):
     """Seeded, bounded: 60 single-field mutations of the dual-side truss (types, NaN/inf,
-    zero vectors, extremes, missing fields) through ``twin scene check``."""
+    zero vectors, extremes, missing fields) through ``twin scene check`` — each a clean
+    one-line error or a valid scene, and both outcomes occur (counted in this test, so
+    the count cannot be skipped by running it alone)."""
+    counts = {"inputs": 0, "clean_errors": 0, "accepted": 0}
     f = tmp_path / "fuzz.toml"
-    try:
-        f.write_text(tomli_w.dumps(mutated(path, value)))
-    except (TypeError, ValueError):  # not representable in TOML (None): nothing to test
-        return
-    res = cli("scene", "check", str(f))
-    FUZZ["inputs"] += 1
-    assert "Traceback" not in res.err + res.out
-    if res.code == 0:
-        FUZZ["accepted"] += 1
-        assert res.out.strip().endswith("markers)")
-    else:
-        FUZZ["clean_errors"] += 1
-        assert res.code == 2 and res.err.startswith("error: ") and res.err.count("\n") == 1
 
+    @settings(
+        max_examples=60,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+    @given(path=st.sampled_from(LEAVES), value=VALUES)
+    def one(path, value):
+        try:
+            f.write_text(tomli_w.dumps(mutated(path, value)))
+        except (TypeError, ValueError):  # not representable in TOML (None): nothing to test
+            return
+        res = cli("scene", "check", str(f))
+        counts["inputs"] += 1
+        assert "Traceback" not in res.err + res.out
+        if res.code == 0:
+            counts["accepted"] += 1
+            assert res.out.strip().endswith("markers)")
+        else:
+            counts["clean_errors"] += 1
+            assert res.code == 2 and res.err.startswith("error: ") and res.err.count("\n") == 1
 
-def test_fuzz_exercised_both_outcomes():
-    """Runs after the fuzz test (file order): both outcomes occurred."""
-    print(f"fuzz: {FUZZ}")
-    if FUZZ["inputs"]:  # the fuzz test ran in this session
-        assert FUZZ["inputs"] >= 40 and FUZZ["clean_errors"] > 0 and FUZZ["accepted"] > 0
+    one()
+    print(f"fuzz: {counts}")
+    assert counts["inputs"] >= 40 and counts["clean_errors"] > 0 and counts["accepted"] > 0
 
 
 # -- output folders owned by the command that writes them -----------------------------

@@ -48,41 +48,65 @@ def test_truss_geometry_and_mass():
     assert {f"lower_right_{k}" for k in range(9)} <= set(names)
     assert {f"upper_left_{k}" for k in range(1, 8)} <= set(names)
     frame_mass = model.total_mass()
-    assert 3.0 < frame_mass < 4.5  # aluminium angles and flat bars of a 4 m truss
+    # Σ ρAL by hand from the docstring's members (4 m, 8 panels of 0.5 m, 0.18 m high,
+    # 0.3 m wide, ρ = 2,700 kg/m³): per side a 4 m lower and a 3 m upper chord and two end
+    # posts of L 25×25×1.2 (A = (25 + 25 − 1.2)·1.2 mm²); per side seven 0.18 m verticals
+    # and six diagonals, and 9 + 7 struts of 0.3 m, of FB 15×2 — 3.659 kg
+    diagonal = np.hypot(0.5, 0.18)
+    angle_m = 2 * (4.0 + 3.0 + 2 * diagonal)
+    flat_m = 2 * (7 * 0.18 + 6 * diagonal) + (9 + 7) * 0.3
+    by_hand = 2700.0 * ((50 - 1.2) * 1.2e-6 * angle_m + 15 * 2e-6 * flat_m)
+    assert frame_mass == pytest.approx(by_hand, rel=1e-9)
+    assert by_hand == pytest.approx(3.659, abs=1e-3)
     full = warren_truss(deck_plates=8)
     assert full.total_mass() - frame_mass == pytest.approx(8 * 2.945)
     assert PLATE_PANELS[2] == (4, 5)
 
 
 def test_girder_first_bending_frequency_and_truck_deflections():
+    from beam_theory import beam_theory_peak_m
+
     sc = load_scene("field_girder")
     model = build_model(sc)
     basis = scene_modes(sc, model)
     f1 = basis.frequencies_hz[basis.first("vertical")]
-    assert 3.0 < f1 < 5.0  # a 25 m composite plate girder: f ≈ 80/L … 120/L Hz
+    girder = next(m for m in model.members if m.group == "girder")
+    ei = 4 * girder.material.youngs_modulus_pa * girder.section.iz_m4  # the four girders
+    # Euler–Bernoulli, simply supported: f₁ = π/(2L²)·√(EI/μ), μ the deck's mass per metre
+    # (4.03 Hz; the grillage's slab and edge lines add a little stiffness: 4.05 Hz)
+    euler = np.pi / (2 * 25.0**2) * np.sqrt(ei / (model.total_mass() / 25.0))
+    assert f1 == pytest.approx(euler, rel=0.02)
     span = sc.structure.length_m
-    mid = model.node("girder_1_10")  # girder under the near lane, mid-span
     limits = (
         deflection_limit_m(span, "steel, aluminium or concrete", "vehicular"),
         deflection_limit_m(span, "steel, aluminium or concrete", "compound"),
     )
     assert limits == (pytest.approx(0.03125), pytest.approx(0.025))
-    peaks = {}
     for name in ("two_axle_truck", "three_axle_truck", "nine_axle_double_trailer"):
-        res = crossing_deflection(
-            model,
-            basis,
-            TABLE_4_2[name],
-            speed_m_s=40 / 3.6,
-            lane_x_m=2.3,
-            node=mid,
-            span_start_z_m=39.0,
-            span_m=span,
-        )
-        peaks[name] = res.peak_deflection_m
-    # heavier trucks deflect more; all stay well inside span/1000 (thesis max 6.9 mm)
-    assert peaks["two_axle_truck"] < peaks["three_axle_truck"] < peaks["nine_axle_double_trailer"]
-    assert 1e-3 < peaks["three_axle_truck"] < limits[1]
+        truck = TABLE_4_2[name]
+        peaks = [
+            crossing_deflection(
+                model,
+                basis,
+                truck,
+                speed_m_s=40 / 3.6,
+                lane_x_m=2.3,
+                node=model.node(f"girder_{g}_10"),
+                span_start_z_m=39.0,
+                span_m=span,
+            ).peak_deflection_m
+            for g in range(4)
+        ]
+        # the deck shares the truck among the girders: their mean deflection is the
+        # quasi-static beam theory of the whole truck on the summed EI (three-axle truck:
+        # 2.68 mm), a little more for the dynamics at 40 km/h (measured +1.7 … +4.7 %)
+        static = beam_theory_peak_m(truck, span, ei)
+        assert np.mean(peaks) / static == pytest.approx(1.02, abs=0.04), name
+        assert peaks[1] > np.mean(peaks)  # the girder under the lane carries more
+        assert peaks[1] < limits[1]  # span/1000 (thesis max 6.9 mm)
+    assert beam_theory_peak_m(TABLE_4_2["three_axle_truck"], span, ei) == pytest.approx(
+        2.68e-3, rel=2e-3
+    )
 
 
 def test_static_check_of_girder_stiffness():

@@ -139,6 +139,16 @@ def test_results_stream_resume_and_failures(tmp_path, base, cli):
     assert again["skipped"] == 6 and again["ran"] == 2  # failed cases are retried
     r = cli("sweep", "plot", str(out), "--score", "blur_px")
     assert r.code == 0 and (out / "plots" / "blur_px_distance_m_f_number.png").stat().st_size > 5000
+    # the map's cells are Eq. (3.4) at each distance and stop, written out here:
+    # c = f²·|D − d| / (N·d·(D − f)) over the pitch; the failed 0.2 m column is blank
+    from twin.sweep.plot import read_results, score_grid
+
+    xs, ys, grid = score_grid(read_results(out)[0], "blur_px", "distance_m", "f_number")
+    f, focus, pitch = 0.41, base.lens.focus_distance_m, base.sensor.pixel_pitch_m
+    eq34 = f**2 * np.abs(focus - xs[None, :]) / (ys[:, None] * xs[None, :] * (focus - f)) / pitch
+    assert list(xs) == [0.2, 5.0, 10.0, 20.0] and list(ys) == [11.0, 22.0]
+    assert np.isnan(grid[:, 0]).all()
+    np.testing.assert_allclose(grid[:, 1:], eq34[:, 1:], rtol=1e-9)
     other = write(tmp_path, 'base_scene = "cc_truss"\nkind = "optics"\n')
     r = cli("sweep", str(other), "--out", str(out))
     assert r.code == 2 and "different sweep" in r.err
@@ -160,7 +170,7 @@ def test_dask_workers_give_the_plain_loop_results(tmp_path, base):
     tb = pq.read_table(tmp_path / "dask" / "results.parquet").to_pandas()
     np.testing.assert_array_equal(ta.rmse_mm.values, tb.rmse_mm.values)
     pids = {json.loads(f.read_text())["pid"] for f in (tmp_path / "dask" / "cases").glob("*")}
-    assert len(pids) >= 1 and all(isinstance(p, int) for p in pids)
+    assert len(pids) == 2 and all(isinstance(p, int) for p in pids)  # both workers ran cases
 
 
 def test_two_sweeps_on_one_client(tmp_path, base):

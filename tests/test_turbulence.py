@@ -112,5 +112,14 @@ def test_static_marker_rendered_and_tracked_moves_as_the_theory_says():
         }
     )
     hc = haze_check(load_mitsuba("llvm_ad_mono"), sc, realisations=150, frames=3, method="weighted")
-    assert hc.predicted_px2[0] == pytest.approx(0.02527, rel=1e-3)
+    # the prediction is the closed-form spherical-wave G-tilt variance (Fried's
+    # 0.170 · 0.423 · (2π)² · 3/8 · Cn² L D^(−1/3), D = f/N) through the scene's pinhole
+    # scale f / pitch, not a number copied from the code's output
+    lens = sc.lens
+    closed = (
+        0.170 * 0.423 * (2 * np.pi) ** 2 * 3 / 8 * 1e-14 * 100.0
+        * (lens.focal_length_m / lens.f_number) ** (-1 / 3)
+        * (lens.focal_length_m / sc.sensor.pixel_pitch_m) ** 2
+    )  # fmt: skip
+    assert hc.predicted_px2[0] == pytest.approx(closed, rel=2e-3)
     np.testing.assert_allclose(hc.measured_px2[0] / hc.predicted_px2[0], 1.0, atol=0.2)

@@ -86,9 +86,20 @@ def test_parameters_are_checked():
 
 def test_calibrate_command_writes_the_updated_scene(cli, tmp_path):
     sc = load_scene("dual_side_truss")
+    # modes of the truss with only its lower chords 20 % softer: the fit must find 0.8
+    truth = [Parameter("stiffness:lower chord", 0.5, 1.5)]
+    f, s = fe_modes(with_values(sc, truth, np.array([0.8])), 6)
+    moving = [(i, m) for i, m in enumerate(sc.markers) if not m.fiducial]
     modes = [
-        {"frequency_hz": m.frequency_hz, "shape": m.shape, "credible": True}
-        for m in _measured(sc, n=6)
+        {
+            "frequency_hz": float(f[k]),
+            "shape": {
+                str(m.id): {"lateral": float(s[i, 0, k]), "vertical": float(s[i, 1, k])}
+                for i, m in moving
+            },
+            "credible": True,
+        }
+        for k in range(6)
     ]
     (tmp_path / "modes.json").write_text(json.dumps({"modes": modes}))
     out = tmp_path / "updated.toml"
@@ -97,10 +108,12 @@ def test_calibrate_command_writes_the_updated_scene(cli, tmp_path):
     assert res.code == 0, res.err
     report = json.loads(res.out)
     assert report["parameters"][0]["identifiable"] and len(report["modes"]) == 6
-    assert out.is_file() and out.with_suffix(".png").is_file()
+    assert report["parameters"][0]["value"] == pytest.approx(0.8, rel=1e-3)
     assert load_scene(out).structure.stiffness_factors["lower chord"] == pytest.approx(
         report["parameters"][0]["value"]
     )
+    png = out.with_suffix(".png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     assert cli(*args).code == 2  # no --param
     bad = cli("calibrate", "dual_side_truss", "--param", "added_mass_kg=0:1")
     assert bad.code == 2 and "--modes / --tracks: give exactly one" in bad.err
@@ -109,12 +122,27 @@ def test_calibrate_command_writes_the_updated_scene(cli, tmp_path):
 def test_a_stiffness_loss_is_seen_or_not_by_the_layout(cli):
     """10 % off the diagonals moves the second mode by −0.69 % (beyond 3 × 0.1 %); 10 %
     off the verticals moves no mode by more than 0.05 % — the same verticals calibration
-    calls unidentifiable."""
+    calls unidentifiable. Checked against Rayleigh's quotient of the undamaged mode with
+    the damaged stiffness, λ' ≤ φᵀK'φ = λ(1 − 0.1·e_g), e_g the diagonals' share of the
+    mode's strain energy: an upper bound that the re-solved eigenproblem must meet, and
+    first-order accurate (here −0.63 % against −0.69 %)."""
     from twin.analysis.damage import damage_changes
+    from twin.structure.build import build_model
+    from twin.structure.modes import modal_analysis
 
     sc = load_scene("dual_side_truss")
     diag = damage_changes(sc, "diagonal", 0.9, 4)
-    assert diag[1].change == pytest.approx(-0.0069, abs=5e-4) and diag[1].visible
+    model, halved = build_model(sc), build_model(sc)
+    halved.scale_stiffness({"diagonal": 0.5})
+    k_full, k_half = model.assemble()[0], halved.assemble()[0]
+    basis = modal_analysis(model, 4)
+    for j, change in enumerate(diag):
+        phi = basis.shapes[:, j]
+        share = phi @ (2 * (k_full - k_half) @ phi) / (2 * np.pi * basis.frequencies_hz[j]) ** 2
+        bound = np.sqrt(1 - 0.1 * share) - 1
+        assert change.change <= bound + 1e-9
+        assert change.change == pytest.approx(bound, rel=0.15)
+    assert diag[1].visible and diag[1].change < -3 * 0.001
     assert all(c.damaged_hz < c.frequency_hz for c in diag)  # softer: every mode lower
     vert = damage_changes(sc, "vertical", 0.9, 8)
     assert max(abs(c.change) for c in vert) < 0.001 and not any(c.visible for c in vert)

@@ -151,6 +151,14 @@ class RealLens:
         y1 = self.image_height_m(distance_m, height_m + step_m)
         return step_m * 1e3 / (abs(y1 - y0) / pixel_pitch_m)
 
+    def paraxial_magnification(self, distance_m: float) -> float:
+        """optiland's paraxial (first-order) lateral magnification of an object plane
+        ``distance_m`` in front of the entrance pupil, imaged on the sensor (negative:
+        inverted) — no rays traced, the lens's matrices only."""
+        self._set_object(distance_m, 1.0)
+        with _quiet():
+            return float(np.ravel(self._lens.paraxial.magnification())[0])
+
     def image_distance_m(self, reference_distance_m: float | None = None) -> float:
         """The pinhole image distance with this lens's image scale: f × SF_ideal / SF_real
         for a point at ``reference_distance_m`` (default: the focus distance) — the same at

@@ -119,7 +119,7 @@ def case_cost(base: Scene, spec: SweepSpec, params: dict[str, float]) -> float:
         p = optics_scores(case_scene(base, spec, params))
     except (TwinError, ValueError, ArithmeticError):  # it fails, recorded, when it runs
         return 0.0
-    return (p.apparent_diameter_px + 24.0) ** 2
+    return (p["apparent_diameter_px"] + 24.0) ** 2
 
 
 def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) -> dict:

@@ -40,6 +40,32 @@ def _axes(varied: list[str], x: str | None, y: str | None) -> tuple[str, str | N
     return x, y
 
 
+def score_grid(df, score: str, x: str, y: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The map :func:`plot_sweep` draws: the sorted values of ``x`` and ``y`` and the mean
+    ``score`` of the finished cases in each (y, x) cell (NaN where no case finished).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The results table (:func:`read_results`).
+    score, x, y : str
+        Column names.
+
+    Returns
+    -------
+    xs, ys : ndarray
+        Cell coordinates.
+    grid : (len(ys), len(xs)) ndarray
+    """
+    xs = np.sort(df[x].unique())
+    ys = np.sort(df[y].unique())
+    grid = np.full((len(ys), len(xs)), np.nan)
+    mean = df[df.status == "ok"].groupby([y, x])[score].mean()
+    for (yv, xv), v in mean.items():
+        grid[np.searchsorted(ys, yv), np.searchsorted(xs, xv)] = v
+    return xs, ys, grid
+
+
 def plot_sweep(
     folder: str | os.PathLike[str],
     *,
@@ -79,12 +105,7 @@ def plot_sweep(
         ax.set_ylabel(y)
         fig.colorbar(sc, ax=ax, label=score)
     else:
-        xs = np.sort(df[x].unique())
-        ys = np.sort(df[y].unique())
-        grid = np.full((len(ys), len(xs)), np.nan)
-        mean = ok.groupby([y, x])[score].mean()
-        for (yv, xv), v in mean.items():
-            grid[np.searchsorted(ys, yv), np.searchsorted(xs, xv)] = v
+        xs, ys, grid = score_grid(df, score, x, y)
         im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
         ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
