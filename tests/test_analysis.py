@@ -178,13 +178,23 @@ def test_sliding_ssi_follows_a_frequency_change():
 
 
 def test_analyze_writes_plots(cli, tmp_path):
+    """The plots of a free decay of three known modes, and the modes they show: each
+    credible mode at its true frequency and damping."""
     y, _ = records(10.0, ambient=False)
     path = tracks_csv(tmp_path / "tracks.csv", y[:, :3], [(j, "vertical") for j in range(3)])
-    res = cli("analyze", str(path), "--fs", "240", "--plots", str(tmp_path / "p"))
+    res = cli("analyze", str(path), "--fs", "240", "--plots", str(tmp_path / "p"), "--json")
     assert res.code == 0, res.err
+    credible = [m for m in json.loads(res.out) if m["credible"]]
+    assert len(credible) == len(FREQS)
+    by_frequency = sorted(credible, key=lambda m: m["frequency_hz"])
+    for m, f, z in zip(by_frequency, FREQS, ZETAS, strict=True):
+        assert m["frequency_hz"] == pytest.approx(f, rel=0.005)
+        assert m["damping_ratio"] == pytest.approx(z, rel=0.2)
     names = sorted(p.name for p in (tmp_path / "p").iterdir())
     assert names == ["mode_shapes.png", "spectra.png", "spectrogram.png", "stabilisation.png"]
-    assert all((tmp_path / "p" / n).stat().st_size > 10_000 for n in names)
+    for n in names:
+        png = (tmp_path / "p" / n).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
 def test_torsion_and_fe_comparison():

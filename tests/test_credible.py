@@ -55,6 +55,7 @@ def test_credible_modes_at_low_snr(low_snr_runs):
 
 def test_found_modes_carry_uncertainty(low_snr_runs):
     _, ident = low_snr_runs[0]
+    assert len(ident.credible) >= 2  # not a loop over nothing
     for m in ident.credible:
         assert m.frequency_std_hz is not None and 0 <= m.frequency_std_hz < 0.01 * m.frequency_hz
         assert 0.8 <= m.mpc <= 1.0

@@ -63,8 +63,11 @@ def test_experiment_against_the_thesis(name, tmp_path):
         peaks = {r["side"]: [] for r in rows}
         for r in rows:
             peaks[r["side"]].append(int(r["peak_dn"]))
-        for side, (lo, hi) in fig_3_12_peaks().items():
-            assert lo <= min(peaks[side]) <= max(peaks[side]) <= hi, side
+        # the sensor gain (electrons_per_radiance_s) is calibrated so that the direct side
+        # peaks inside its Fig. 3.12 range, so that side checks nothing; the mirror side,
+        # two plate-mirror reflections and the splitter away, is the prediction
+        lo, hi = fig_3_12_peaks()["left"]
+        assert lo <= min(peaks["left"]) <= max(peaks["left"]) <= hi
     if name == "fig_3_13_render":
         assert max(abs(float(r["thin_error_percent"])) for r in rows) < 0.5
         assert max(abs(float(r["pinhole_error_percent"])) for r in rows) < 0.5
@@ -126,10 +129,12 @@ def test_experiment_against_the_thesis(name, tmp_path):
             px = [float(r["diameter_px"]) for r in sub]
             at = float(t["distance_m"]) if t["row"] == "closest" else float(t["focus_distance_m"])
             assert float(np.interp(at, d, px)) == pytest.approx(float(t["diameter_px"]), abs=0.05)
-    if name == "table_3_4":  # first vertical mode of the calibrated truss, Table 3.4
-        for plates, (vertical, _) in table_3_4().items():
-            r = next(r for r in rows if r["case"] == f"Table 3.4, {plates} plates")
-            assert float(r["twin_vertical_hz"]) == pytest.approx(vertical, rel=0.02)
+    if name == "table_3_4":  # the 4-plate vertical, predicted by a fit that never saw it
+        (held,) = [r for r in rows if "held out" in r["case"]]
+        assert float(held["twin_vertical_hz"]) == pytest.approx(table_3_4()[4][0], rel=0.03)
+        # the fitted rows rise as plates come off (mass only removed: Courant–Fischer)
+        fitted = [float(r["twin_vertical_hz"]) for r in rows[:4]]
+        assert fitted == sorted(fitted)
     if name == "table_2_4_budget":  # a row per marker and source, the traced lens −6.0 %
         assert list(rows[0])[:4] == ["source", "marker", "distance_from_focus_m", "error_percent"]
         by = {}
@@ -164,7 +169,7 @@ def test_experiment_against_the_thesis(name, tmp_path):
         assert len(peaks) == 10
         # against the quasi-static beam theory of each truck on the four girders' summed
         # EI: the girder under the lane takes the same share of every truck (linearity;
-        # measured 1.54–1.58×), between the even share (1×) and the whole truck (4×)
+        # measured 1.52–1.61×), between the even share (1×) and the whole truck (4×)
         from beam_theory import beam_theory_peak_m
 
         from twin.data.vehicles import TABLE_4_2
@@ -184,12 +189,29 @@ def test_experiment_against_the_thesis(name, tmp_path):
 
 @pytest.mark.parametrize("path", sorted((ROOT / "notebooks").glob("*.py")), ids=lambda p: p.stem)
 def test_notebook_runs(path, tmp_path, monkeypatch):
+    """Each notebook runs, and what it shows is checked against an independent value."""
     monkeypatch.setenv("TWIN_NOTEBOOK_OUT", str(tmp_path))
-    runpy.run_path(str(path), run_name="__main__")
+    ns = runpy.run_path(str(path), run_name="__main__")
     if path.stem == "optics_quickstart":
-        assert (tmp_path / "optics_quickstart" / "marker_images.png").stat().st_size > 1000
+        png = (tmp_path / "optics_quickstart" / "marker_images.png").read_bytes()
+        assert png[:4] == b"\x89PNG"
+        # its depths of field against Eq. (3.1) as printed: 2εf²FD² / (f⁴ − ε²F²D²)
+        lens, pitch = ns["lens"], ns["pitch"]
+        f, n, focus = lens.focal_length_m, lens.f_number, lens.focus_distance_m
+        e = np.array([10, 20, 40]) * pitch
+        eq_3_1 = 2 * e * f**2 * n * focus**2 / (f**4 - e**2 * n**2 * focus**2)
+        np.testing.assert_allclose(ns["depth"], eq_3_1, rtol=1e-9)
     if path.stem == "dual_side_walkthrough":
         assert (tmp_path / "dual_side_walkthrough" / "report.html").is_file()
+        # the modes it identifies from the rendered frames are the FE model's
+        vertical = [m for m in ns["summary"].modes if m.fe_kind == "vertical"]
+        assert vertical and abs(vertical[0].frequency_hz / vertical[0].fe_frequency_hz - 1) < 0.01
+        assert vertical[0].mac > 0.9
+    if path.stem == "field_planning":
+        # the planned focus: equal blur at the nearest and furthest marker, 2ab/(a + b)
+        paths = [m.optical_path_m for m in ns["p"].markers]
+        a, b = min(paths), max(paths)
+        assert ns["p"].focus_distance_m == pytest.approx(2 * a * b / (a + b), rel=1e-12)
 
 
 @pytest.mark.slow

@@ -68,7 +68,7 @@ def centroid(img, crop):
 
 @pytest.mark.parametrize("kind", ["led", "corner_cube"])
 def test_apparent_diameter_matches_the_thin_lens_at_the_threshold(mi, kind):
-    errors = {}
+    errors, eq_3_5 = {}, {}
     for d in (7.3, 9.3, 11.3):
         sc = single_marker_scene(d, kind)
         mk = sc.markers[0]
@@ -80,9 +80,11 @@ def test_apparent_diameter_matches_the_thin_lens_at_the_threshold(mi, kind):
         a = float(image_scale(d, 0.41, 9.3)) * mk.diameter_m / PITCH / 2
         b = float(blur_diameter(d, 0.41, 32, 9.3)) / PITCH / 2
         errors[d] = measured - binarised_diameter(a, b, 0.08)
-        eq_3_5 = 2 * (a + b)
-        assert measured < eq_3_5 or d == 9.3  # Eq. 3.5 counts the whole blur skirt
+        eq_3_5[d] = 2 * (a + b), measured
     assert max(abs(e) for e in errors.values()) < 1.0, errors
+    for d in (7.3, 11.3):  # blurred: Eq. 3.5 counts the whole blur skirt, θ cuts it
+        assert eq_3_5[d][1] < eq_3_5[d][0] - 1.0, eq_3_5
+    assert eq_3_5[9.3][1] == pytest.approx(eq_3_5[9.3][0], abs=1.0)  # in focus: b = 0
 
 
 #: Seeds of a statistical render check, and the two-sided confidence it is stated at.

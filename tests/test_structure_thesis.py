@@ -32,12 +32,11 @@ def vertical_by_plates():
     return out
 
 
-def test_truss_vertical_frequencies_follow_table_3_4(vertical_by_plates):
-    for plates, thesis in TABLE_3_4_VERTICAL.items():
-        assert vertical_by_plates[plates] == pytest.approx(thesis, rel=0.02)
-
-
 def test_vertical_frequency_rises_as_plates_are_removed(vertical_by_plates):
+    """Plates are mass only (no stiffness): taking one off lowers M and leaves K, so by
+    Courant–Fischer every frequency rises — the order Table 3.4 has. (The calibration is
+    fitted to Table 3.4's values, so they are no check of it; the fit's prediction of a
+    plate count held out of it is, in tests/test_experiments.py.)"""
     f = [vertical_by_plates[p] for p in (8, 6, 4, 2)]
     assert all(a < b for a, b in pairwise(f))
 

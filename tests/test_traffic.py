@@ -169,14 +169,27 @@ def test_field_traffic_stage_joins_counts_to_displacements(tmp_path, cli):
     assert rows[0]["speed_km_h"] == pytest.approx(11.11 * 3.6, abs=0.5)
     (large,) = res["large_vehicles"]
     assert large["peak_marker"] == 4  # mid-span, as in the thesis
-    window = (gt.times_s > large["time_s"] - 2) & (gt.times_s < large["time_s"] + 3)
-    assert large["peak_mm"] == pytest.approx(vertical[window].min(), abs=1e-3)
+    # the truth of the truck alone: the same bridge simulated with the car taken out — the
+    # counted event's peak and differential displacement are the truck's, whatever window
+    # the event table used (the car, 6.5 m away in the far lane, adds under 2 %)
+    truck = sc.load.model_copy(update={"vehicles": sc.load.vehicles[:1]})
+    alone, _, _ = simulate(sc.model_copy(update={"load": truck}))
+    v_alone = alone.marker_displacement_m[:, moving, 1] * 1e3
     m4, m7 = ids.index(4), ids.index(7)
-    diff = vertical[window, m4] - vertical[window, m7]
-    assert large["differential_mm"] == pytest.approx(diff[np.abs(diff).argmax()], abs=1e-3)
+    assert large["peak_mm"] == pytest.approx(v_alone[:, m4].min(), rel=0.02)
+    diff = v_alone[:, m4] - v_alone[:, m7]
+    assert large["differential_mm"] == pytest.approx(diff[np.abs(diff).argmax()], rel=0.03)
+    on_span = 1.0 + np.array([0.0, (25.0 + 14.33) / 11.11])  # entry to exit of the truck
+    assert on_span[0] < large["time_s"] < on_span[1]
     assert abs(large["peak_mm"]) < res["span_over_1000_mm"]  # 25 mm: Table 4.1 passes
-    for name in ("traffic.csv", "large_vehicles.csv", "traffic_histograms.png", "side_view.avi"):
-        assert (tmp_path / name).stat().st_size > 0
+    import csv
+
+    written = list(csv.DictReader((tmp_path / "traffic.csv").open()))
+    assert [float(r["length_m"]) for r in written] == pytest.approx([r["length_m"] for r in rows])
+    (row,) = csv.DictReader((tmp_path / "large_vehicles.csv").open())
+    assert float(row["peak_mm"]) == pytest.approx(large["peak_mm"], abs=1e-6)
+    assert (tmp_path / "traffic_histograms.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "side_view.avi").read_bytes()[:4] == b"RIFF"
     r = cli("traffic", "count", str(tmp_path), "--out", str(tmp_path / "again.csv"), "--json")
     assert r.code == 0 and [x["length_m"] for x in json.loads(r.out)] == pytest.approx(
         [x["length_m"] for x in rows], abs=0.08
