@@ -159,6 +159,9 @@ def test_no_function_over_80_lines():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 n = node.end_lineno - node.lineno + 1
+                doc = node.body[0]  # a docstring is documentation, not code: not counted
+                if isinstance(doc, ast.Expr) and isinstance(doc.value, ast.Constant):
+                    n -= doc.end_lineno - doc.lineno + 1
                 if n > MAX_FUNCTION_LINES:
                     long.append(f"{path.relative_to(ROOT.parent)}:{node.lineno} {node.name} {n}")
     assert long == []

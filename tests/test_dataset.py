@@ -82,10 +82,11 @@ def test_labels_match_the_frames(dataset, scene):
             assert np.abs(est - uv[i, j]).max() < 0.2
             wx, wy = weighted_centroid(crop[None].astype(float), 2.5)
             weighted[i, n] = wx[0] + max(u - 60, 0), wy[0] + v - 50
-    # the intensity-weighted centroid has no binarisation jitter: within 0.1 px absolute
-    # (16-spp Monte Carlo noise in the rendered shape),
-    # and the motion from the first frame within 0.02 px
-    assert np.abs(weighted - uv[:, inside]).max() < 0.1
+    # the intensity-weighted centroid has no binarisation jitter: its absolute error is the
+    # 16-spp Monte Carlo noise of the rendered shape — σ = 0.039 / 0.029 px (u / v) over 36
+    # markers of six seeds, mean 0.003 / −0.005 px — so within 4σ, 0.15 px; and the motion
+    # from the first frame (the same render moved) within 0.02 px
+    assert np.abs(weighted - uv[:, inside]).max() < 0.15
     rel = (weighted - weighted[0]) - (uv[:, inside] - uv[0, inside])
     assert np.abs(rel).max() < 0.02
 

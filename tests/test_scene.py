@@ -124,3 +124,28 @@ def test_every_field_is_documented(cli):
     assert {"lens.focal_length_m", "sensor.roi.size_px", "markers[].jig_offset_m"} <= paths
     res = cli("scene", "schema", "--json")
     assert res.code == 0 and '"Scene"' in res.out and "focal_length_m" in res.out
+
+
+def test_a_beam_splitter_without_figures_is_fifty_fifty(tmp_path):
+    """A user's beam splitter given no reflectance or transmittance is the thesis's 50/50
+    plate (the plate mirror's 0.95 / 0 let no light through: every marker read 2 DN, the
+    dark level); given figures are kept; the scene round-trips."""
+    from twin.plan.brightness import marker_brightness
+
+    sc = load_scene("cc_truss")
+    data = sc.model_dump(mode="json")
+    for key in ("reflectance", "transmittance"):
+        del data["mirrors"][0][key]
+    bare = scene_from_dict(data)
+    assert (bare.mirrors[0].reflectance, bare.mirrors[0].transmittance) == (0.5, 0.5)
+    assert [b.peak_dn for b in marker_brightness(bare)] == [
+        b.peak_dn for b in marker_brightness(sc)
+    ]
+    data["mirrors"][0]["transmittance"] = 0.3
+    assert scene_from_dict(data).mirrors[0].reflectance == 0.5
+    assert scene_from_dict(data).mirrors[0].transmittance == 0.3
+    path = save_scene(bare, tmp_path / "bare.toml")
+    assert load_scene(path) == bare
+    plate = {**data["mirrors"][0], "kind": "plate_mirror"}
+    del plate["transmittance"]
+    assert scene_from_dict({**data, "mirrors": [plate]}).mirrors[0].transmittance == 0.0

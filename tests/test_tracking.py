@@ -398,3 +398,25 @@ def test_dic_follows_the_tacoma_deck():
     assert np.nanmax(jumps) < opts.search_px
     moved = np.nanmax(tr.y_px, axis=0) - np.nanmin(tr.y_px, axis=0)
     assert (moved > 10).all()  # the deck moved (16–28 px), and was followed
+
+
+def test_a_marker_lost_in_the_first_frame_keeps_its_record():
+    """The rest position is the mean over the frames before the tap; a marker with no valid
+    sample there is at rest where it is first seen (a run lost a whole marker's record to
+    one saturated frame 0: 'no valid sample' for 720 frames)."""
+    from twin.tracking.convert import quiet_frames, rest_position
+
+    truth = np.array([10.0, 10.2, 10.1, 12.0, 11.0])
+    values = np.stack([truth, truth + 5.0], axis=1)
+    values[0, 0] = np.nan  # marker 0 saturated in frame 0
+    rest = rest_position(values, slice(0, 1))
+    assert rest.tolist() == [10.2, 15.0]
+    values[:3, 0] = np.nan  # lost in every quiet frame: the first frame it is seen
+    assert rest_position(values, slice(0, 2))[0] == 12.0
+    assert np.isnan(rest_position(np.full((4, 1), np.nan), slice(0, 2))[0])
+    from twin.scene import load_scene
+
+    sc = load_scene("cc_truss")  # tap at 0.5 s, 240 fps, 2 ms: frames 0–118 are quiet
+    assert quiet_frames(sc) == slice(0, 119)
+    ambient = sc.model_copy(update={"load": sc.load.model_copy(update={"kind": "ambient"})})
+    assert quiet_frames(ambient) == slice(0, 1)

@@ -42,7 +42,30 @@ def analyze_command(
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ) -> None:
-    """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles)."""
+    """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles).
+
+    Synopsis: twin analyze TRACKS --fs HZ [--start S] [--scene SCENE] [--plots DIR] [--json]
+
+    Modal identification of a tracks table by SSI-cov (exact leading singular vectors,
+    stable poles clustered on frequency and shape): the *credible* modes (damping 0–10 %,
+    modal phase collinearity ≥ 0.8, stable at ≥ 30 % of the model orders, frequency scatter
+    ≤ 1 %, not a harmonic of a stronger mode, not a frame-rate sub-multiple, not a split of
+    a better-supported mode; `docs/analysis.md`) with frequency ± spread, damping, MPC,
+    direction, stable poles, and apart from them the *other poles* with why each is not
+    credible (and, when SSI-cov finds no mode at all, why: the most stable poles any
+    frequency holds against the 5 a mode needs — `twin run` lists it among the problems)
+
+    `--json`: every mode with `credible` and `reason`
+
+    `--scene` drops the fiducials, starts just after the tap (unless `--start`), adds each
+    mode's nearest FE frequency, kind and MAC and the torsion channels of dual-side layouts
+    — the same analysis and the same modes as `twin run`
+
+    `--plots`: spectra with half-power damping, stabilisation diagram, shapes of the
+    credible modes per chord, spectrogram (128-sample bins, 33 ms) and, with `--scene`, the
+    Eq. 4.2 differential displacement against span/800 and span/1000 with pass/fail per
+    event
+    """
     from twin.analysis.identify import analyse_tracks, analysis_start_s, read_tracks
 
     require(fs_hz > 0, "--fs", f"must be > 0 (got {fs_hz:g})")

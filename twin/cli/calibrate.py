@@ -156,8 +156,29 @@ def calibrate_command(
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the fit as JSON.")] = False,
 ) -> None:
-    """Fit structure parameters to identified modes (frequencies and MAC, scipy least
-    squares): before/after table, parameter ± std (or 'unidentifiable'), updated scene."""
+    """Fit structure parameters to identified modes (frequencies and MAC, scipy least squares):
+    before/after table, parameter ± std (or 'unidentifiable'), updated scene.
+
+    Synopsis: twin calibrate SCENE --param NAME=LOW:HIGH … (--modes MODES.json | --tracks
+    TRACKS --fs HZ) [--out UPDATED.toml] [--json]
+
+    Model updating: fits member-group stiffness factors (`stiffness:GROUP`, e.g.
+    `stiffness:lower chord=0.5:1.5`; the groups are in `[structure] stiffness_factors`) or
+    any numeric `[structure]` field (`added_mass_kg`, `joint_axial_factor`, …) to identified
+    modes (`twin run`'s `summary.json`, `twin analyze --json`, or a tracks table identified
+    here) by bounded least squares on the frequency errors (σ at least 0.1 %) and 1 − MAC,
+    FE modes paired by MAC within 25 % and tracked through the fit (a mode given with a
+    `direction` — `lateral`, `vertical`, `torsional` — and no shape, as a thesis table gives
+    it, pairs to FE modes of that kind; an unpaired mode costs as much as the worst pairable
+    one)
+
+    Prints the before/after table and each parameter ± std — or `unidentifiable` with the
+    reason, left at its start value — and writes the updated scene and a PNG beside it
+    (`experiments/calibrate_closed_loop.py`: three perturbed factors of the dual-side truss
+    recovered within 0.84 % from a rendered run, the untouched one reported unidentifiable;
+    `experiments/table_3_4.py`: the truss's unknowns fitted to Table 3.4 over four plate
+    counts at once)
+    """
     from twin.analysis.updating import calibrate, parse_parameter
     from twin.scene.io import save_scene
 

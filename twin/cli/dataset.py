@@ -17,7 +17,9 @@ from twin.cli.common import (
 )
 from twin.errors import TwinError
 
-app = typer.Typer(help="Labelled datasets of rendered frames.", no_args_is_help=True)
+app = typer.Typer(
+    rich_markup_mode=None, help="Labelled datasets of rendered frames.", no_args_is_help=True
+)
 
 
 @app.command("generate")
@@ -47,9 +49,28 @@ def generate_command(
         typer.Option("--variant", help="Mitsuba backend: llvm (CPU), cuda, or auto (GPU if any)."),
     ] = "llvm",
 ) -> None:
-    """Render a labelled dataset: frames, ground truth (NetCDF/Zarr, Parquet, CSV), the
-    scene, seeds, versions and a manifest of checksums. Rerunning an interrupted
-    generation resumes it; rerunning a finished one does nothing."""
+    """Render a labelled dataset: frames, ground truth (NetCDF/Zarr, Parquet, CSV), the scene,
+    seeds, versions and a manifest of checksums. Rerunning an interrupted generation resumes
+    it; rerunning a finished one does nothing.
+
+    Synopsis: twin dataset generate SCENE --out DIR [--frames START:STOP] [--format
+    png|tiff16] [--zarr] [--mode fast|full] [--spp N] [--seed S] [--chunk N] [--overwrite]
+    [--variant llvm|cuda|auto]
+
+    (`--variant` as for `twin render`) a labelled dataset other tools can read without twin
+    (`docs/datasets.md`): frames as 8-bit PNG or 16-bit TIFF (and `frames.zarr` with
+    `--zarr`), the ground truth per frame at mid-exposure (3-D positions, projected pixel
+    centres in the frame files' and the sensor's coordinates, displacements in mm, modal
+    coordinates, timestamps) as xarray → `truth.nc` (and `truth.zarr`) plus the flat
+    `truth.parquet`/`truth.csv`, the scene, seeds, package versions and `manifest.json`
+    (SHA-256 and size of every file, written last). Interrupted, it resumes at the first
+    unfinished batch of `--chunk` frames (same bytes as an uninterrupted run)
+
+    Rerun on a finished dataset it does nothing
+
+    Other settings in the same folder are refused, and `--overwrite` replaces them by
+    removing only the dataset's own files (a folder that is not a dataset is never touched)
+    """
     from twin.dataset.generate import generate_dataset
     from twin.render.params import RenderParams
     from twin.scene.io import load_scene
@@ -84,8 +105,17 @@ def verify_command(
     folder: Annotated[Path, typer.Argument(help="Dataset folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
-    """Check every file against the manifest's SHA-256 and size; exit 1 when a file is
-    missing or corrupt."""
+    """Check every file against the manifest's SHA-256 and size; exit 1 when a file is missing
+    or corrupt.
+
+    Synopsis: twin dataset verify DIR [--json]
+
+    Checks every file against the manifest
+
+    Lists missing, corrupt and unlisted files
+
+    Exit 1 when something is missing or corrupt
+    """
     from twin.dataset.manifest import verify
 
     with stage_progress("dataset: ") as progress:
@@ -119,7 +149,12 @@ def info_command(
     folder: Annotated[Path, typer.Argument(help="Dataset folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
 ) -> None:
-    """What a dataset holds: scene, frames, markers, format, versions, completeness."""
+    """What a dataset holds: scene, frames, markers, format, versions, completeness.
+
+    Synopsis: twin dataset info DIR [--json]
+
+    Scene, frames, markers, format, versions, complete or not
+    """
     from twin.dataset.reader import open_dataset
 
     ds = open_dataset(folder)

@@ -27,6 +27,7 @@ from twin.errors import TwinError
 DEFAULT_SCENE = "dual_side_truss"
 
 app = typer.Typer(
+    rich_markup_mode=None,
     help="twin — digital twin of vision-based distributed displacement measurement of bridges.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -73,10 +74,47 @@ def run_command(
 ) -> None:
     """The main job on a scene (default: the dual-side truss).
 
-    Without --out: the optics layout of every marker. With --out DIR: structure →
-    rendering → tracking → scoring → modal analysis, writing the ground truth, a sample of
-    the frames, tracks.csv, summary.json (per-marker rmse/max/bias, identified modes beside
-    the FE modes with MAC, optics checks) and report.html.
+    Synopsis: twin run [SCENE] --out DIR [--spp N] [--seed S] [--sample-every N] [--force]
+    [--variant llvm|cuda|auto]
+
+    The main job (a scene that cannot be measured — markers outside the ROI, beyond the
+    permissible blur, overlapping, missing a mirror, or saturating the sensor — is refused
+    before rendering with exit 2 and the fix named, unless `--force`): structure → render →
+    track → score → SSI (`--variant` as for `twin render`; `cuda` without a device is
+    refused before anything is written), with a progress bar per stage (on two or more
+    cores, records of ≥ 480 frames are drawn by two worker processes that measure the frames
+    themselves and send back the moments (DIC scenes: the ROI windows) and write the PNG
+    samples themselves — the same tracks and files bit for bit; `TWIN_FRAME_WORKERS=1` keeps
+    it in one process; the score plots and 3-D views are drawn by a forked child beside the
+    modal analysis)
+
+    Ends with a one-line verdict (what the layout measures: the worst RMSE per axis, the
+    worst marker with its distance and blur, unmeasured axes, the credible modes)
+
+    Writes the ground truth, every N-th frame as PNG, `tracks.csv`, `summary.json` (per
+    marker axis `rmse_mm`, `max_error_mm`, `bias_mm`, `noise_mm`, `rmse_px`, valid `frames`,
+    `flagged`, `role`, `reason` — an axis with no valid sample has `null` figures and the
+    reason, e.g. "saturated in 2,400 of 2,400 frames", and is listed in `problems`; the Eq.
+    4.1 fiducial is `role: reference`; `modes`: only the credible ones, each with
+    `frequency_hz` ± `frequency_std_hz`, `damping_ratio` ± `damping_std`, `mpc`,
+    `stable_poles`, `reason`, `fe_frequency_hz`, `fe_kind`, `mac` (an FE mode only within 25
+    % in frequency), `shape` (marker → axis → component: what `twin calibrate --modes` pairs
+    by MAC); `other_poles`: the rest, each with why it is not credible; optics checks: depth
+    of field, ROI and image overlaps, per marker the blur, Eq. 3.5 diameter, the diameter
+    binarisation at θ should see and the measured one, peak DN, scaling factors), plots,
+    off-screen 3-D views (pyvista: structure, markers, camera with the chief rays folded at
+    the mirrors; FE mode shapes) and a self-contained `report.html` that opens with the
+    verdict (measured accuracy, worst marker, depth of field, overlaps, saturation, credible
+    modes, problems). A scene with traffic (`field_girder`) adds the counting camera:
+    `side_view.avi` + `counting.json`, `traffic.csv` (counted vehicles),
+    `vehicle_effects.csv` and `large_vehicles.csv` (≥ 7.9 m, Table 4.3-style: time, id,
+    length, speed, peak and differential displacement), Fig. 4.12/4.13 plots, and
+    `summary.json`'s `traffic` section with the counts scored against the truth (precision,
+    recall, length and speed errors per direction)
+
+    Synopsis: twin run [SCENE] [--json]
+
+    Without `--out`: the per-marker optics layout of SCENE (default `dual_side_truss`)
     """
     from twin.optics.layout import scene_layout
     from twin.scene.io import load_scene
@@ -111,8 +149,16 @@ def run_command(
 
 @app.command("backend")
 def backend_command() -> None:
-    """Check that Dr.Jit's LLVM backend and Mitsuba work here; print the libLLVM used and
-    the variant ``--variant auto`` would pick (CUDA where a device is present)."""
+    """Check that Dr.Jit's LLVM backend and Mitsuba work here; print the libLLVM used and the
+    variant ``--variant auto`` would pick (CUDA where a device is present).
+
+    Synopsis: twin backend
+
+    Checks Dr.Jit's LLVM backend and Mitsuba
+
+    Prints the libLLVM used, the CUDA devices found and the variant `--variant auto` would
+    pick
+    """
     from twin.backend import choose_variant, cuda_device_count, load_mitsuba
 
     mi = load_mitsuba("llvm_ad_mono")

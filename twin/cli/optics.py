@@ -14,7 +14,9 @@ from twin.optics.layout import SceneLayout, scene_layout
 from twin.scene.io import load_scene
 
 app = typer.Typer(
-    help="Optics relations of the thesis (Eqs. (2.1)–(2.8), (3.1)–(3.6)).", no_args_is_help=True
+    rich_markup_mode=None,
+    help="Depth of field, blur, image size and scaling factors (thesis Eqs 2.1–2.8, 3.1–3.6).",
+    no_args_is_help=True,
 )
 
 
@@ -32,7 +34,17 @@ def dof_command(
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
 ) -> None:
-    """Near and far limits and depth of field [Eqs. (3.1)–(3.3)]. Far = inf past hyperfocal."""
+    """Near and far limits and depth of field [Eqs. (3.1)–(3.3)]. Far = inf past hyperfocal.
+
+    Synopsis: twin optics dof --focal-length F_M --f-number N --focus-distance D_M --blur-px
+    E --pixel-pitch P_M [--exact] [--json]
+
+    Near/far limits and depth of field, Eqs. (3.1)–(3.3)
+
+    `--json`: `{"near_m", "far_m", "depth_m"}` (`null` past the hyperfocal distance)
+
+    `--exact` solves Eq. (3.4) for a thin lens instead
+    """
     require(focal_length > 0, "--focal-length", f"must be > 0 (got {focal_length:g})")
     require(f_number >= 1, "--f-number", f"must be >= 1 (got {f_number:g})")
     require(
@@ -106,7 +118,19 @@ def layout_command(
     scene: Annotated[Path, typer.Argument(help="Scene TOML file (or a name in scenes/).")],
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ) -> None:
-    """Per marker: optical path, blur, apparent diameter, scaling factors, DOF, overlaps."""
+    """Per marker: optical path, blur, apparent diameter, scaling factors, DOF, overlaps.
+
+    Synopsis: twin optics layout SCENE [--json]
+
+    Per marker: optical path length, blur (px), apparent diameter (px), image position,
+    lateral/vertical scaling factors (mm/px), in the depth of field or not, overlapping
+    markers (Eq. 3.6)
+
+    `--json`: list of objects with `id`, `optical_path_m`, `blur_px`,
+    `apparent_diameter_px`, `sf_lateral_mm_per_px`, `sf_vertical_mm_per_px`,
+    `in_depth_of_field`, `overlaps`, plus `u_px`, `v_px`, `in_roi`, `mirrors_hit`, `view`,
+    `side`, `scale_model` and the exact projection factors `sf_*_projection_mm_per_px`
+    """
     sc = load_scene(scene)
     layout = scene_layout(sc)
     if as_json:

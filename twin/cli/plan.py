@@ -59,7 +59,44 @@ def plan_command(
     capacity of the sensor line, and per-marker predictions (diameter, blur, scaling
     factors, brightness, displacement resolution); problems stated plainly. With candidate
     focal lengths and/or camera positions it picks the set-up with the finest resolution
-    that measures every marker, proposing lateral jig offsets where images overlap."""
+    that measures every marker, proposing lateral jig offsets where images overlap.
+
+    Synopsis: twin plan SCENE [--focal-lengths-m F1,F2,…] [--camera-m X,Y,Z …]
+    [--offsets/--no-offsets] [--write SCENE_OUT] [--damage GROUP=FACTOR] [--json]
+
+    Layout planner (`--damage diagonal=0.9`: the first 10 FE modes before and after that
+    member group's stiffness × FACTOR at the layout's markers — Δf and MAC — each called
+    visible when it moves beyond 3 × 0.1 % in frequency or 1 − MAC ≥ 0.06, what an
+    identification resolves; which of those modes a run actually identifies is `twin run`'s
+    answer): the focus distance (equal blur at the nearest and furthest marker) and the
+    brightest F-number that keeps every marker within the permissible blur and below the
+    sensor's saturation level (the full well or the full scale, whichever comes first:
+    `sensor.saturation_dn`, the one level the sensor model, the planner, `twin render` and
+    the tracker share), the depth of field, how many markers fit along the sensor, and per
+    marker the apparent diameter (Eq. 3.5) and the diameter the binarisation at θ = 10 DN
+    will see (φ(θ)), blur, scaling factors, peak brightness (DN, `sat` when it saturates; a
+    corner cube's by its kind — solid N-BK7 or hollow aluminium — and its `mount_tilt_deg`:
+    facing exactly, a solid cube also returns its front face's reflections, ~8 % more light,
+    docs/rendering.md), expected displacement resolution (the tracking's scatter and, where
+    the scene has an `[atmosphere]`, the heat haze's image motion in quadrature: `haze mm`,
+    `-` with the reason when it has none — no haze is simulated, which is not the same as
+    still air) and the calibrated gain's 1σ uncertainty (`gain ±%`, from the scene's
+    `[calibration]` budget — the accuracy a calibrated reading has beside its noise; `twin
+    run`'s verdict and `summary.json` optics markers carry it too as
+    `gain_uncertainty_percent`)
+
+    Exit status 1 while a problem remains (saturation named with the stop, exposure and
+    light level that fix it)
+
+    With candidate focal lengths and/or camera positions (look-at kept) it tries each and
+    picks the finest mean resolution among the set-ups that measure every marker (in the
+    ROI, in the depth of field, ≥ 30 DN), proposing lateral jig offsets where images overlap
+    (Eq. 3.6)
+
+    `--write` saves the chosen set-up as a scene
+
+    Says which constraint fails when nothing works
+    """
     from dataclasses import asdict
 
     from twin.plan.planner import capacity_note

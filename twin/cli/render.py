@@ -33,9 +33,20 @@ def render_command(
 ) -> None:
     """Render the scene's frames to DIR/frames/*.png with the ground truth beside them.
 
-    Writes DIR/frames/frame_NNNNNN.png (8-bit ROI frames), DIR/ground_truth.npz,
-    DIR/markers.csv, DIR/modes.json, DIR/scene.toml and DIR/render.json (crops, rest
-    positions, photometric factors, expected peak DN of every marker).
+    Synopsis: twin render SCENE --out DIR [--frames START:STOP] [--mode fast|full] [--spp N]
+    [--seed S] [--workers N] [--variant llvm|cuda|auto]
+
+    (`--variant`: Mitsuba on the CPU — the default —, on a CUDA GPU, or on the GPU where one
+    is present; `cuda` without a device is refused) simulates the load case, renders every
+    marker with Mitsuba 3 and writes 8-bit ROI frames `DIR/frames/frame_NNNNNN.png` with the
+    ground truth (`ground_truth.npz`, `markers.csv`, `modes.json`), `scene.toml` and
+    `render.json` (crops, rest positions, photometric factors, expected peak DN, saturated
+    or not, `saturation_dn`), with a warning naming the markers that will saturate
+
+    Progress bars per stage. `fast` renders each marker once and moves it by its exact sub-
+    pixel motion
+
+    `full` re-renders every frame
     """
     from twin.jobs.render import render_run
     from twin.render.params import RenderParams

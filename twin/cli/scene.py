@@ -10,16 +10,22 @@ import typer
 from twin.cli.common import console
 from twin.scene.io import SCENES_DIR, load_scene, save_scene, scene_to_toml
 
-app = typer.Typer(help="Scene files (TOML).", no_args_is_help=True)
+app = typer.Typer(rich_markup_mode=None, help="Scene files (TOML).", no_args_is_help=True)
 
 
 @app.command("check")
 def check_command(
     scenes: Annotated[list[Path], typer.Argument(help="Scene files to validate.")],
 ) -> None:
-    """Validate scene files: every field, every cross-reference (mirrors, nodes, sensors,
-    tap nodes) and the structural model's size. The first bad file gives a one-line error
-    listing all its problems, and exit code 2."""
+    """Validate scene files: every field, every cross-reference (mirrors, nodes, sensors, tap
+    nodes) and the structural model's size. The first bad file gives a one-line error
+    listing all its problems, and exit code 2.
+
+    Synopsis: twin scene check FILE…
+
+    Validates scene files: every field, every cross-reference (mirrors, structure nodes,
+    sensors, tap nodes) and the FE model's size
+    """
     from twin.cli.common import about_scene
     from twin.structure.build import build_model
 
@@ -38,7 +44,12 @@ def dump_command(
         Path | None, typer.Option("--out", help="Write here instead of printing.")
     ] = None,
 ) -> None:
-    """Print (or write) the scene with every default filled in."""
+    """Print (or write) the scene with every default filled in.
+
+    Synopsis: twin scene dump FILE [--out PATH]
+
+    The scene with every default filled in (round-trips)
+    """
     sc = load_scene(scene)
     if out is None:
         typer.echo(scene_to_toml(sc), nl=False)
@@ -49,7 +60,12 @@ def dump_command(
 
 @app.command("list")
 def list_command() -> None:
-    """List the scene files shipped in scenes/."""
+    """List the scene files shipped in scenes/.
+
+    Synopsis: twin scene list
+
+    The shipped scenes
+    """
     for p in sorted(SCENES_DIR.glob("*.toml")):
         console.print(f"{p.stem:20s} {load_scene(p).name}")
 
@@ -58,7 +74,12 @@ def list_command() -> None:
 def schema_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON Schema.")] = False,
 ) -> None:
-    """Every field of the scene format with its type, default and meaning."""
+    """Every field of the scene format with its type, default and meaning.
+
+    Synopsis: twin scene schema [--json]
+
+    Every field of the scene format: type, default, meaning (`--json`: JSON Schema)
+    """
     from rich.table import Table
 
     from twin.cli.common import print_json

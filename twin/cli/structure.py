@@ -18,7 +18,15 @@ def modes_command(
     count: Annotated[int, typer.Option("--count", help="Number of modes.")] = 10,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ) -> None:
-    """Natural frequencies, kinds and damping of the scene's structure (FE model)."""
+    """Natural frequencies, kinds and damping of the scene's structure (FE model).
+
+    Synopsis: twin modes SCENE [--count N] [--json]
+
+    Natural frequencies, kinds (vertical, lateral, torsional, axial, local) and damping of
+    the scene's FE model
+
+    `--json`: list of `{"mode", "frequency_hz", "kind", "damping_ratio"}`
+    """
     from twin.structure.build import build_model, scene_modes
 
     require(count >= 1, "--count", f"must be >= 1 (got {count})")
@@ -51,9 +59,14 @@ def simulate_command(
 ) -> None:
     """Solve the scene's load case and write the ground truth (marker motion, modes).
 
-    Writes DIR/ground_truth.npz (times, marker rest positions and displacements, modal
-    coordinates, node displacements when small), DIR/markers.csv (time, marker, dx/dy/dz
-    in mm) and DIR/modes.json.
+    Synopsis: twin simulate SCENE --out DIR
+
+    Solves the scene's `[load]` (tap, ambient, traffic) by modal superposition, with a
+    progress bar
+
+    Writes `DIR/ground_truth.npz` (times, marker rest positions and displacements, modal
+    coordinates, node displacements when small, contact-sensor records), `DIR/markers.csv`
+    (time, marker, dx/dy/dz in mm) and `DIR/modes.json`
     """
     from twin.structure.simulate import simulate
     from twin.structure.truth import save_ground_truth
@@ -83,6 +96,7 @@ def simulate_command(
 
 
 structure_app = typer.Typer(
+    rich_markup_mode=None,
     help="The structural model: its nodes (what markers, masses and sensors attach to).",
     no_args_is_help=True,
 )
@@ -93,9 +107,19 @@ def nodes_command(
     scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ) -> None:
-    """Every named node of the scene's structure: position, held DOFs, springs, point
-    mass and the markers / contact sensors / taps on it (names a scene can refer to;
-    members split into segments name their inner nodes "N1-N2/k")."""
+    """Every named node of the scene's structure: position, held DOFs, springs, point mass and
+    the markers / contact sensors / taps on it (names a scene can refer to; members split
+    into segments name their inner nodes "N1-N2/k").
+
+    Synopsis: twin structure nodes SCENE [--json]
+
+    Every named node of the scene's FE model (generated inner nodes of segmented members are
+    `N1-N2/k`): position, held DOFs, springs, point mass and the markers, contact sensors
+    and taps on it
+
+    A structure with a rigid-body or mechanism mode is refused by `modes`, `simulate` and
+    `run` in one line naming the DOF to restrain
+    """
     from twin.structure.build import build_model
     from twin.structure.model import DOF_NAMES
 

@@ -77,10 +77,32 @@ def sweep_command(
     """Run a parameter sweep (`twin sweep SWEEP.toml --out DIR`) or draw its accuracy maps
     (`twin sweep plot DIR`).
 
-    Each case (render → track → score, or the optics-only fast path) is a Dask task on an
-    in-process LocalCluster, or on the cluster at --scheduler. Results go to
-    DIR/results.parquet as cases finish; a failing case is recorded with its error; a
-    rerun skips finished cases.
+    Synopsis: twin sweep SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N] [--json]
+
+    A parameter study (`docs/sweeps.md`; examples in `sweeps/`): a base scene's marker alone
+    on the optical axis, grids and/or random samples of `distance_m`, `f_number`,
+    `focus_distance_m`, `focal_length_m`, `blur_px` (sets the focus, Eq. 3.4 inverted),
+    `marker_diameter_m`, `read_noise_e`, `radiance`, `exposure_s`, `amplitude_m`, `cn2_m23`
+    and `crosswind_m_s` (heat haze: the marker's image moves with the turbulence, the truth
+    does not; `sweeps/heat_haze.toml`)
+
+    Each case (render → track → score, or `kind = "optics"`) is a Dask task on an in-process
+    LocalCluster (`--workers`, default the cores; `0`: a plain loop) or on the cluster at
+    `--scheduler`
+
+    A progress bar shows finished/failed/remaining
+
+    Each case is recorded in `DIR/cases/` as it finishes and `DIR/results.parquet` is
+    rebuilt as cases finish
+
+    A rerun skips finished cases and retries failed ones
+
+    A failing case is recorded with its error
+
+    Synopsis: twin sweep plot DIR [--score rmse_mm] [--x P] [--y P]
+
+    Accuracy maps: the score over two varied parameters (cells annotated; random samples as
+    a scatter), mean over the others → `DIR/plots/*.png`
     """
     if target == "plot":
         from twin.sweep.plot import plot_sweep

@@ -84,7 +84,50 @@ def track_command(
         typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
     ] = None,
 ) -> None:
-    """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags)."""
+    """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
+
+    Synopsis: twin track RUN_DIR [--threshold θ] [--method binary|weighted] [--fiducial ID]
+
+    Binarised-moment (Eqs. 3.7–3.11) or intensity-weighted centroids of every marker in a
+    rendered run, ROIs from the predicted images
+
+    Writes `RUN_DIR/tracks.csv` (or `--out X.parquet`; columns time_s, frame, marker, axis,
+    position_px, px, mm, flags)
+
+    Printed targets (ch. 4) are tracked by DIC
+
+    Pixels → mm through each marker's projection (signed, slant-compensated scaling factors)
+
+    `--fiducial` subtracts a reference marker's motion (Eq. 4.1)
+
+    Synopsis: twin track FRAMES --rois FILE --out TRACKS [--method binary|weighted|dic]
+    [--subset-px N] [--search-px M] [--reference first|incremental] [--min-zncc Z]
+    [--prefilter-px S] [--step P] [--fps F]
+
+    The same on real footage: a folder of PNG/TIFF frames, a video file or a Photron
+    `.cih`/`.mraw` (8, 12 or 16 bits, kept at that depth: saturation at 2^bits − 1)
+
+    ROIs from a JSON list of `{marker_id, x0, y0, width, height}` with optional per-ROI
+    `subset_px`, `search_px` and `step_px` (unknown keys refused; overlaps reported)
+
+    `--step P` puts a grid of subsets P px apart in every ROI (point ids ROI·1000 + k, row-
+    major)
+
+    `dic` registers a subset centred on each ROI (`--subset-px`, odd, default the ROI's
+    shorter side) by an integer ZNCC search of ±`--search-px` around the previous
+    displacement and IC-GN on a cubic B-spline after a Gaussian pre-filter of σ =
+    `--prefilter-px` (default 1; it removes the interpolation bias of sharp edges) (first-
+    order shape function; unbiased to ±0.006 px against sub-pixel shift,
+    `experiments/dic_bias.py`), against the first frame or an incremental reference
+
+    Every sample is flagged when it cannot be believed (`low_correlation`, `search_edge`,
+    `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture —,
+    `saturated`, `lost`) and the summary line counts each flag
+
+    `time_s` from the `.cih` (record rate / save step) or the video (`--fps` otherwise)
+
+    Pixels only. TRACKS ending in `.parquet` is written as Parquet, else CSV
+    """
     from twin.jobs.track import is_run, track_run, write_tracks
     from twin.tracking.sources import source_frame_rate
 
@@ -180,7 +223,15 @@ def score_command(
     scaling: ScalingOption = "projection",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Track a rendered run and score it against its ground truth (per marker and axis)."""
+    """Track a rendered run and score it against its ground truth (per marker and axis).
+
+    Synopsis: twin score RUN_DIR [--json]
+
+    Tracks a rendered run and scores it against its ground truth: per marker and axis
+    `rmse_mm`, `max_error_mm`, `bias_mm`, `noise_mm`, `rmse_px`, flagged frames
+
+    Writes `score.json` and `score.png` (tracked against true)
+    """
     from twin.jobs.track import score_run
 
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")

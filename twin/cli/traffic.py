@@ -11,7 +11,9 @@ import typer
 from twin.cli.common import console, print_json
 from twin.errors import TwinError
 
-app = typer.Typer(help="Traffic counting (thesis §4.3.3).", no_args_is_help=True)
+app = typer.Typer(
+    rich_markup_mode=None, help="Traffic counting (thesis §4.3.3).", no_args_is_help=True
+)
 
 
 def _config(path: Path):
@@ -39,7 +41,17 @@ def count_command(
 ) -> None:
     """Count vehicles: background subtraction, blobs merged within 10 px, vehicles ≥ 60 px
     wide, two detection lines; per vehicle the direction, crossing time, speed and length
-    (per-lane mm/px)."""
+    (per-lane mm/px).
+
+    Synopsis: twin traffic count VIDEO_OR_RUN --out TABLE [--config FILE] [--json]
+
+    The §4.3.3 counting pipeline on a video file (or a folder of frames; `--config` names
+    the lanes, rows, detection lines and per-lane m/px) or on a field run folder (uses its
+    `side_view.avi` and `counting.json`): per vehicle id, direction, crossing time, speed
+    (km/h) and length (m)
+
+    `.csv` or `.parquet`
+    """
     from rich.progress import Progress
 
     from twin.tracking.sources import iter_frames
@@ -77,8 +89,14 @@ def config_command(
         Path | None, typer.Option("--out", help="Write here instead of printing.")
     ] = None,
 ) -> None:
-    """The counting configuration of the thesis's side camera (1920×1080, 60 fps, lanes
-    at 36.55 and 38.38 mm/px): edit its rows, lines and scales for another camera."""
+    """The counting configuration of the thesis's side camera (1920×1080, 60 fps, lanes at
+    36.55 and 38.38 mm/px): edit its rows, lines and scales for another camera.
+
+    Synopsis: twin traffic config [--out FILE]
+
+    The counting configuration of the thesis's side camera (1920 × 1080, 60 fps, 36.55 /
+    38.38 mm/px) to edit for another camera
+    """
     from twin.fileio import atomic_text
     from twin.traffic.counting import CountingConfig
     from twin.traffic.sideview import SideView

@@ -74,6 +74,47 @@ class SceneLayout:
         return next(m for m in self.markers if m.id == marker_id)
 
 
+def _marker_row(
+    scene: Scene,
+    mk,
+    chain: tuple[PlaneMirror, ...],
+    cam: CameraModel,
+    dof: tuple[float, float],
+) -> dict:
+    """One marker's :class:`MarkerLayout` fields (all but its overlaps)."""
+    lens, pitch, model = scene.lens, scene.sensor.pixel_pitch_m, scene.lens.scale_model
+    u0, v0, w, h = scene.sensor.roi_box
+    virtual = unfold_points(mk.position_m, chain)
+    trace = trace_through(cam.position_m, mk.position_m, chain)
+    sight = virtual - np.asarray(cam.position_m)
+    dist = float(np.linalg.norm(sight))
+    f, n, focus = lens.focal_length_m, lens.f_number, lens.focus_distance_m
+    c = float(perpendicular_scaling_factor(dist, f, pitch, focus_distance_m=focus, model=model))
+    ax_l = unfold_vectors(LATERAL, chain)
+    ax_v = unfold_vectors(VERTICAL, chain)
+    uv = cam.project(virtual)
+    blur = float(blur_diameter(dist, f, n, focus))
+    phi = float(apparent_diameter(dist, mk.diameter_m, f, n, focus, scale_model=model))
+    return dict(
+        id=mk.id,
+        side=mk.side,
+        view=" → ".join(mk.view) if mk.view else "direct",
+        optical_path_m=dist,
+        blur_px=blur / pitch,
+        apparent_diameter_px=phi / pitch,
+        u_px=float(uv[0]),
+        v_px=float(uv[1]),
+        in_roi=bool(u0 <= uv[0] <= u0 + w - 1 and v0 <= uv[1] <= v0 + h - 1),
+        sf_lateral_mm_per_px=1e3 * c / float(slant_cosine(sight, ax_l)),
+        sf_vertical_mm_per_px=1e3 * c / float(slant_cosine(sight, ax_v)),
+        sf_lateral_projection_mm_per_px=1e3 * float(cam.scaling_factor(virtual, ax_l)),
+        sf_vertical_projection_mm_per_px=1e3 * float(cam.scaling_factor(virtual, ax_v)),
+        scale_model=model,
+        in_depth_of_field=bool(dof[0] <= dist <= dof[1]),
+        mirrors_hit=trace.ok,
+    )
+
+
 def scene_layout(scene: Scene) -> SceneLayout:
     """Compute :class:`MarkerLayout` for every marker of ``scene``.
 
@@ -92,56 +133,10 @@ def scene_layout(scene: Scene) -> SceneLayout:
     near, far, depth = depth_of_field(
         lens.focal_length_m, lens.f_number, lens.focus_distance_m, lens.permissible_blur_px * pitch
     )
-    u0, v0, w, h = sensor.roi_box
-    rows = []
-    for mk, chain in zip(scene.markers, chains, strict=True):
-        virtual = unfold_points(mk.position_m, chain)
-        trace = trace_through(cam.position_m, mk.position_m, chain)
-        sight = virtual - np.asarray(cam.position_m)
-        dist = float(np.linalg.norm(sight))
-        c = float(
-            perpendicular_scaling_factor(
-                dist,
-                lens.focal_length_m,
-                pitch,
-                focus_distance_m=lens.focus_distance_m,
-                model=model,
-            )
-        )
-        ax_l = unfold_vectors(LATERAL, chain)
-        ax_v = unfold_vectors(VERTICAL, chain)
-        uv = cam.project(virtual)
-        blur = float(blur_diameter(dist, lens.focal_length_m, lens.f_number, lens.focus_distance_m))
-        phi = float(
-            apparent_diameter(
-                dist,
-                mk.diameter_m,
-                lens.focal_length_m,
-                lens.f_number,
-                lens.focus_distance_m,
-                scale_model=model,
-            )
-        )
-        rows.append(
-            dict(
-                id=mk.id,
-                side=mk.side,
-                view=" → ".join(mk.view) if mk.view else "direct",
-                optical_path_m=dist,
-                blur_px=blur / pitch,
-                apparent_diameter_px=phi / pitch,
-                u_px=float(uv[0]),
-                v_px=float(uv[1]),
-                in_roi=bool(u0 <= uv[0] <= u0 + w - 1 and v0 <= uv[1] <= v0 + h - 1),
-                sf_lateral_mm_per_px=1e3 * c / float(slant_cosine(sight, ax_l)),
-                sf_vertical_mm_per_px=1e3 * c / float(slant_cosine(sight, ax_v)),
-                sf_lateral_projection_mm_per_px=1e3 * float(cam.scaling_factor(virtual, ax_l)),
-                sf_vertical_projection_mm_per_px=1e3 * float(cam.scaling_factor(virtual, ax_v)),
-                scale_model=model,
-                in_depth_of_field=bool(near <= dist <= far),
-                mirrors_hit=trace.ok,
-            )
-        )
+    rows = [
+        _marker_row(scene, mk, chain, cam, (near, far))
+        for mk, chain in zip(scene.markers, chains, strict=True)
+    ]
     uvs = np.array([[r["u_px"], r["v_px"]] for r in rows])
     diams = np.array([r["apparent_diameter_px"] for r in rows])
     clash = images_overlap(uvs[:, None, :], uvs[None, :, :], diams[:, None], diams[None, :])

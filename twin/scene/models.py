@@ -245,14 +245,22 @@ class Mirror(_Model):
         description="Width (horizontal) and height of the rectangle."
     )
     reflectance: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
-        default=0.95, description="Fraction of light reflected."
+        default=0.95,
+        description="Fraction of light reflected (default 0.95; a beam splitter's 0.5).",
     )
     transmittance: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
-        default=0.0, description="Fraction of light transmitted (0.5 for a 50/50 splitter)."
+        default=0.0,
+        description="Fraction of light transmitted (default 0; a beam splitter's 0.5).",
     )
 
     @model_validator(mode="after")
     def _physical(self) -> Mirror:
+        if self.kind == "beam_splitter":
+            # a splitter left without its figures is the thesis's 50/50 plate (a plate
+            # mirror's 0.95 / 0 would let no light through to the camera)
+            unset = {"reflectance", "transmittance"} - self.model_fields_set
+            if unset:
+                self = self.model_copy(update=dict.fromkeys(unset, 0.5))
         if self.reflectance + self.transmittance > 1.0 + 1e-9:
             raise ValueError("reflectance + transmittance exceeds 1")
         return self

@@ -33,12 +33,31 @@ def pixel_to_world(scene: Scene, *, layout: SceneLayout | None = None) -> np.nda
 
 def rest_position(values: np.ndarray, frames: slice = slice(0, 1)) -> np.ndarray:
     """Rest position per marker: the mean over ``frames`` (default t = 0, just before the
-    tap as in Fig. 3.15), ignoring NaN."""
+    tap as in Fig. 3.15), ignoring NaN; a marker with no valid sample there (lost or
+    saturated in those frames) is at rest where it is first seen after them — one bad
+    frame must not take the whole record's displacements with it."""
     sel = values[frames]
     count = np.isfinite(sel).sum(axis=0)
     total = np.nansum(sel, axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(count > 0, total / count, np.nan)
+        rest = np.where(count > 0, total / count, np.nan)
+    for idx in zip(*np.nonzero(~np.isfinite(rest)), strict=True):
+        col = values[(slice(None), *idx)]
+        seen = np.flatnonzero(np.isfinite(col))
+        if seen.size:
+            rest[idx] = col[seen[0]]
+    return rest
+
+
+def quiet_frames(scene: Scene) -> slice:
+    """The frames before the load acts, whose mean is the rest position: those whose
+    exposure ends before a tap; frame 0 alone for ambient or traffic loads (which act from
+    the start)."""
+    load = scene.load
+    if load is None or load.kind != "tap":
+        return slice(0, 1)
+    fps, exposure = scene.camera.frame_rate_hz, scene.camera.exposure_s
+    return slice(0, max(1, int(np.floor((load.tap_time_s - exposure) * fps))))
 
 
 def lookup_conversion(scene: Scene, *, layout: SceneLayout | None = None) -> np.ndarray:
@@ -59,7 +78,7 @@ def displacements_m(
     tracks: Tracks,
     scene: Scene,
     *,
-    rest_frames: slice = slice(0, 1),
+    rest_frames: slice | None = None,
     fiducial: int | None = None,
     scaling: str = "projection",
     layout: SceneLayout | None = None,
@@ -72,8 +91,9 @@ def displacements_m(
         Centroids.
     scene : Scene
         For each marker's projection (scaling factors).
-    rest_frames : slice
-        Frames averaged for the rest position.
+    rest_frames : slice, optional
+        Frames averaged for the rest position (default :func:`quiet_frames`: those
+        before the tap).
     fiducial : int, optional
         A marker id on an abutment: its image motion is subtracted from every marker's
         before conversion — camera ego-motion compensation, Eq. (4.1).
@@ -91,7 +111,8 @@ def displacements_m(
         (Δx lateral, Δy vertical) in metres.
     """
     uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
-    d_px = uv - rest_position(uv, rest_frames)[None]
+    rest = quiet_frames(scene) if rest_frames is None else rest_frames
+    d_px = uv - rest_position(uv, rest)[None]
     if fiducial is not None:
         j = int(np.flatnonzero(tracks.marker_ids == fiducial)[0])
         d_px = d_px - d_px[:, j : j + 1]
