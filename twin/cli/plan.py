@@ -208,12 +208,12 @@ def _print_candidates(rows: list[dict]) -> None:
         cand.add_column(col, justify="right")
     for r in rows:
         cand.add_row(
-            f"{r.focal_length_m * 1e3:g}",
-            ", ".join(f"{v:g}" for v in r.camera_m),
-            f"{r.f_number:g}",
-            f"{r.focus_distance_m:.2f}",
-            f"{r.mean_resolution_mm:.5f}",
-            str(len(r.problems)),
+            f"{r['focal_length_m'] * 1e3:g}",
+            ", ".join(f"{v:g}" for v in r["camera_m"]),
+            f"{r['f_number']:g}",
+            f"{r['focus_distance_m']:.2f}",
+            f"{r['mean_resolution_mm']:.5f}",
+            escape("; ".join(r["problems"])) or "-",  # each named, not counted
         )
     console.print(cand)
 
