@@ -160,3 +160,46 @@ def test_plan_command_search_and_write(cli, tmp_path):
     assert r.code == 2 and "--camera-m: '1,2' needs 3 numbers" in r.err
     r = cli("plan", "cc_truss", "--focal-lengths-m", "0.3,-1")
     assert r.code == 2 and "must be > 0" in r.err
+
+
+def _beside(offset_m: float):
+    """cc_truss with marker 3 moved beside marker 2 (2 cm further, ``offset_m`` lateral):
+    1.5 s of the tap."""
+    sc = load_scene("cc_truss")
+    m = list(sc.markers)
+    a = m[2].attach_m
+    m[3] = m[3].model_copy(update={"attach_m": (a[0] + offset_m, a[1], a[2] + 0.02)})
+    load = sc.load.model_copy(update={"duration_s": 1.5})
+    return sc.model_copy(update={"markers": tuple(m), "load": load})
+
+
+def test_plan_and_run_agree_on_tracking_windows(cli, tmp_path, monkeypatch):
+    """Two images 8 px apart do not overlap [Eq. (3.6)], but each reaches into the other's
+    tracking window (image + 12 px + the record's motion): the plan says so and exits 1,
+    the run refuses, and forced, it loses both markers in every frame (at_roi_edge) — as
+    the plan said. 31 px apart the plan finds nothing and the run tracks both in every
+    frame."""
+    from twin.jobs.main import run_scene
+    from twin.render.params import RenderParams
+    from twin.scene import save_scene
+
+    monkeypatch.setenv("TWIN_FRAME_WORKERS", "1")
+    close = save_scene(_beside(0.0105), tmp_path / "close.toml")
+    res = cli("plan", str(close))
+    text = " ".join(res.out.split())
+    assert res.code == 1 and "px into marker 2's tracking window" in text
+    assert "offset one of them laterally by at least" in text
+    refused = cli("run", str(close), "--out", str(tmp_path / "refused"))
+    assert refused.code == 2 and "tracking window" in refused.err
+    assert not (tmp_path / "refused").exists()
+    for offset, lost in ((0.0105, True), (0.013, False)):
+        summary = run_scene(
+            _beside(offset), tmp_path / f"r{offset}", RenderParams(spp=4), force=True
+        )
+        pair = [s for s in summary.markers if s.marker in (2, 3)]
+        if lost:
+            assert all(s.frames == 0 and "at_roi_edge in 360 of 360" in s.reason for s in pair)
+            assert any("tracking window" in p for p in summary.problems)
+        else:
+            assert all(s.frames == 360 for s in pair)
+            assert not any("tracking window" in p for p in summary.problems)

@@ -227,3 +227,27 @@ def test_counting_config_refuses_unknown_keys_and_types(tmp_path):
     with pytest.raises(TwinError, match=r"^cfg.json: lanes.0.direction: "):
         lanes = [{**good["lanes"][0], "direction": 2}, good["lanes"][1]]
         CountingConfig.from_dict({**good, "lanes": lanes}, source="cfg.json")
+
+
+def test_a_lost_marker_gives_no_peak_rather_than_a_smaller_one():
+    """A truck's passage in which the mid-span marker is lost for most of the window: the
+    event's peak is None with the marker and the count named — never the largest of the
+    samples that were left (−4.42 mm reported against a true −15.04 mm before)."""
+    from twin.traffic.counting import CountedVehicle
+    from twin.traffic.events import vehicle_effects
+
+    t = np.arange(0, 12, 1 / 60)
+    bump = -np.exp(-(((t - 6.0) / 0.8) ** 2))
+    d = np.stack([15.04 * bump, 6.0 * bump], axis=1)  # mid-span (3) and near a support (7)
+    truck = CountedVehicle(1, "westbound", "left", 6.0, 5.5, 11.1, 14.3, 200.0)
+    (full,) = vehicle_effects([truck], t, d, [3, 7], d[:, 0] - d[:, 1])
+    assert full["peak_mm"] == pytest.approx(-15.04, abs=1e-3) and full["peak_marker"] == 3
+    assert full["coverage"] == 1.0 and full["peak_reason"] is None
+    lost = d.copy()
+    lost[(t > 5.0) & (t < 7.5), 0] = np.nan  # lost while the truck is on the span
+    (row,) = vehicle_effects([truck], t, lost, [3, 7], lost[:, 0] - lost[:, 1])
+    window = int(((t >= 4.0) & (t <= 9.0)).sum())
+    assert row["peak_mm"] is None and row["differential_mm"] is None
+    assert row["peak_reason"] == f"marker 3 lost in 149 of {window} frames of the passage"
+    assert row["differential_reason"].startswith("differential lost in 149 of")
+    assert row["coverage"] == pytest.approx(1 - 149 / window, abs=1e-4)

@@ -192,6 +192,7 @@ def _candidate_rows(found: Search) -> list[dict]:
         {
             "focal_length_m": c.focal_length_m,
             "camera_m": list(c.camera_m),
+            "look_at_m": list(c.look_at_m) if c.look_at_m else None,
             "f_number": c.plan.f_number,
             "focus_distance_m": c.plan.focus_distance_m,
             "mean_resolution_mm": c.mean_resolution_mm,
@@ -204,12 +205,13 @@ def _candidate_rows(found: Search) -> list[dict]:
 
 def _print_candidates(rows: list[dict]) -> None:
     cand = Table(title="candidates")
-    for col in ("f mm", "camera m", "F", "focus m", "mean resolution mm", "problems"):
+    for col in ("f mm", "camera m", "aim m", "F", "focus m", "mean resolution mm", "problems"):
         cand.add_column(col, justify="right")
     for r in rows:
         cand.add_row(
             f"{r['focal_length_m'] * 1e3:g}",
             ", ".join(f"{v:g}" for v in r["camera_m"]),
+            ", ".join(f"{v:.3g}" for v in r["look_at_m"] or ()),
             f"{r['f_number']:g}",
             f"{r['focus_distance_m']:.2f}",
             f"{r['mean_resolution_mm']:.5f}",

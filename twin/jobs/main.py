@@ -32,6 +32,7 @@ from twin.jobs.render_track import render_and_track, workers_asked
 from twin.jobs.track import write_tracks
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.plan.checks import measurability_problems, require_measurable
+from twin.plan.windows import record_motion_px, window_findings
 from twin.render.params import RenderParams
 from twin.report.summary import FEMode, MarkerOptics, OpticsSummary, RunSummary
 from twin.scene.io import save_scene
@@ -143,7 +144,9 @@ def _traffic(scene: Scene, gt: GroundTruth, d_m: np.ndarray, out: Path, step) ->
     return traffic_stage(scene, out, gt.times_s, ids, vertical, progress=step)
 
 
-def _optics(scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi]) -> OpticsSummary:
+def _optics(
+    scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi], motion_px: np.ndarray
+) -> OpticsSummary:
     from twin.optics.calibration_budget import scene_gain_uncertainty
     from twin.plan.brightness import marker_brightness
 
@@ -159,6 +162,7 @@ def _optics(scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi]) 
         depth_of_field_m=(layout.near_m, layout.far_m),
         all_in_depth_of_field=all(m.in_depth_of_field for m in layout.markers),
         overlapping_rois=overlapping(rois),
+        window_problems=[text for _, text in window_findings(scene, layout, motion_px)],
         overlapping_images=sorted(
             {tuple(sorted((m.id, o))) for m in layout.markers for o in m.overlaps}
         ),
@@ -181,15 +185,11 @@ def _optics(scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi]) 
     )
 
 
-def _structure(scene: Scene, out: Path, step: Progress) -> tuple:
-    """Simulate the record; write the ground truth and the scene (and frames/)."""
-    step("structure", 0, 1)
-    gt, model, basis = simulate(scene)
+def _write_structure(scene: Scene, gt: GroundTruth, out: Path) -> None:
+    """Write the ground truth and the scene (and make frames/)."""
     (out / "frames").mkdir(parents=True, exist_ok=True)
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
-    step("structure", 1, 1)
-    return gt, model, basis
 
 
 def run_scene(
@@ -228,14 +228,19 @@ def run_scene(
     """
     params = params or RenderParams()
     layout = scene_layout(scene)  # the run's one optical layout, passed to every stage
-    if not force:
-        require_measurable(scene, layout=layout)  # before anything is rendered or written
     choose_variant(params.variant)  # a CUDA request without a device: refused before writing
     workers_asked()  # so is a bad TWIN_FRAME_WORKERS
-    out = claim_folder(out_dir, "run", scene)
     step = _quiet(progress)
-    gt, model, basis = _structure(scene, out, step)
-    tracks, rois = render_and_track(scene, gt, out, params, sample_every, step, layout)
+    step("structure", 0, 1)
+    gt, model, basis = simulate(scene)
+    # the windows are sized for the motion this record has: the plan's windows
+    motion = record_motion_px(scene, layout, gt)
+    if not force:  # before anything is rendered or written
+        require_measurable(scene, layout=layout, motion_px=motion)
+    out = claim_folder(out_dir, "run", scene)
+    _write_structure(scene, gt, out)
+    step("structure", 1, 1)
+    tracks, rois = render_and_track(scene, gt, out, params, sample_every, step, layout, motion)
     fiducial = eq_4_1_fiducial(scene)
     d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial, layout=layout)
     scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial, layout=layout)
@@ -249,7 +254,9 @@ def run_scene(
     if traffic is not None:
         analysis.field_plots += [out / name for name in traffic["plots"]]
     problems = (
-        measurability_problems(scene, layout=layout) + unscored_problems(scores) + analysis.notes
+        measurability_problems(scene, layout=layout, motion_px=motion)
+        + unscored_problems(scores)
+        + analysis.notes
     )
     summary = RunSummary(
         scene=scene.name,
@@ -259,7 +266,7 @@ def run_scene(
         modes=[m for m in analysis.modes if m.credible],
         other_poles=[m for m in analysis.modes if not m.credible],
         fe_modes=_fe_modes(basis),
-        optics=_optics(scene, layout, tracks, rois),
+        optics=_optics(scene, layout, tracks, rois, motion),
         deflection_events=analysis.events,
         eq_4_1_fiducial=fiducial,
         problems=problems + ([views_note] if views_note else []),

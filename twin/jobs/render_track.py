@@ -21,12 +21,13 @@ from twin.errors import TwinError
 from twin.fileio import write_png
 from twin.jobs.background import children_pay
 from twin.optics.layout import SceneLayout
+from twin.plan.windows import tracking_windows
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
 from twin.render.staged import staged_renderer
 from twin.scene.models import Scene
 from twin.structure.truth import GroundTruth
-from twin.tracking.rois import Roi, rois_from_scene
+from twin.tracking.rois import Roi
 from twin.tracking.track import collect_tracks, track_scene_frames, tracked_by_dic
 from twin.tracking.tracks import Tracks
 
@@ -84,10 +85,13 @@ def render_and_track(
     sample_every: int,
     step,
     layout: SceneLayout,
+    motion_px: np.ndarray | None = None,
 ) -> tuple[Tracks, list[Roi]]:
     """Render the appearances, then draw every frame of the record by the fast path and
     track it; every ``sample_every``-th frame is written to ``out/frames`` as PNG.
-    ``layout`` is the scene's optical layout (camera, mirror chains, predicted images)."""
+    ``layout`` is the scene's optical layout (camera, mirror chains, predicted images),
+    ``motion_px`` each marker's largest image motion: the tracking windows are the plan's
+    (:func:`twin.plan.windows.tracking_windows`)."""
     _, renderer = staged_renderer(
         scene,
         gt,
@@ -97,7 +101,7 @@ def render_and_track(
         variant=params.variant,
         layout=layout,
     )
-    rois = rois_from_scene(scene, layout=layout)
+    rois = tracking_windows(scene, layout, motion_px)
     n = len(gt.times_s)
     workers = frame_workers(n)
 

@@ -8,24 +8,40 @@ from twin.errors import TwinError
 from twin.optics.dof import blur_diameter
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.plan.brightness import F_NUMBERS, marker_brightness, saturation_problem
+from twin.plan.windows import record_motion_px, window_findings
 from twin.scene.models import Scene
 
 #: The kinds of :func:`measurability_findings`, as ``twin run``'s refusal names them.
-KINDS = ("outside the ROI", "blur", "overlapping images", "mirror missed", "saturation")
+KINDS = (
+    "outside the ROI",
+    "blur",
+    "overlapping images",
+    "tracking windows",
+    "mirror missed",
+    "saturation",
+)
 
 
 def measurability_problems(
-    scene: Scene, *, skip: tuple[str, ...] = (), layout: SceneLayout | None = None
+    scene: Scene,
+    *,
+    skip: tuple[str, ...] = (),
+    layout: SceneLayout | None = None,
+    motion_px: np.ndarray | None = None,
 ) -> list[str]:
     """One sentence per problem, each naming the marker(s) and a fix: outside the ROI,
-    outside the depth of field, overlapping images [Eq. (3.6)], missed mirrors, saturated
-    images (:mod:`twin.plan.brightness`); problems of the ``skip`` kinds left out.
-    ``layout``: the scene's optical layout where the caller has it."""
-    return [text for kind, text in measurability_findings(scene, layout=layout) if kind not in skip]
+    outside the depth of field, overlapping images [Eq. (3.6)], tracking windows another
+    image reaches into or the sensor cuts (sized for the record's motion:
+    :mod:`twin.plan.windows`), missed mirrors, saturated images
+    (:mod:`twin.plan.brightness`); problems of the ``skip`` kinds left out. ``layout``:
+    the scene's optical layout, ``motion_px`` each marker's largest image motion, where
+    the caller has them (else computed here: the load simulated once)."""
+    found = measurability_findings(scene, layout=layout, motion_px=motion_px)
+    return [text for kind, text in found if kind not in skip]
 
 
 def measurability_findings(
-    scene: Scene, *, layout: SceneLayout | None = None
+    scene: Scene, *, layout: SceneLayout | None = None, motion_px: np.ndarray | None = None
 ) -> list[tuple[str, str]]:
     """:func:`measurability_problems` with the kind of each (one of :data:`KINDS`)."""
     lay = layout or scene_layout(scene)
@@ -72,6 +88,9 @@ def measurability_findings(
                 "[Eq. (3.6)]: "
                 f"offset one of them laterally by at least {gap * sf:.0f} mm",
             )
+    motion = record_motion_px(scene, lay) if motion_px is None else motion_px
+    for kind, text in window_findings(scene, lay, motion):
+        problems.append(kind, text)
     if not all(m.mirrors_hit for m in lay.markers):
         missed = [m.id for m in lay.markers if not m.mirrors_hit]
         problems.append(
@@ -95,9 +114,11 @@ class _Findings:
         self.found.append((kind, text))
 
 
-def require_measurable(scene: Scene, *, layout: SceneLayout | None = None) -> None:
+def require_measurable(
+    scene: Scene, *, layout: SceneLayout | None = None, motion_px: np.ndarray | None = None
+) -> None:
     """Raise a one-line TwinError listing what prevents the measurement."""
-    problems = measurability_findings(scene, layout=layout)
+    problems = measurability_findings(scene, layout=layout, motion_px=motion_px)
     if problems:
         rest = [kind for kind, _ in problems[1:]]
         kinds = ", ".join(

@@ -1,9 +1,11 @@
 """Layout search: the focal length and camera position that measure best, and the jig
 offsets that keep marker images apart [Eq. (3.6)].
 
-For every candidate (focal length × camera position, the look-at point kept) the planner
-of :mod:`twin.plan.planner` sets the focus and F-number; a candidate whose only problem is
-overlapping images gets jig offsets proposed by :func:`propose_offsets`. Among the
+For every candidate (focal length × camera position) the planner of
+:mod:`twin.plan.planner` sets the focus and F-number; a candidate that fails on framing
+(markers or their tracking windows off the sensor's ROI) is re-aimed at the markers
+(:func:`reaimed`) and planned again; a candidate whose only problem is overlapping images
+gets jig offsets proposed by :func:`propose_offsets`. Among the
 candidates with no problem left, the one with the finest mean displacement resolution
 wins (a longer lens or a closer camera, as long as every marker stays in the ROI and in
 the depth of field); when none is free of problems, the one with the fewest is shown with
@@ -32,6 +34,36 @@ def with_plan(scene: Scene, p: Plan) -> Scene:
         }
     )
     return scene.model_copy(update={"lens": lens})
+
+
+def _framing(problem: str) -> bool:
+    """Whether a plan's problem is one of framing (markers or their windows off the ROI)."""
+    return "outside the region of interest" in problem or "sensor ROI's edge" in problem
+
+
+def reaimed(scene: Scene, *, iterations: int = 3) -> Scene:
+    """``scene`` with the camera turned (position and up kept) so that the markers' images —
+    their bounding box, each image's full diameter — sit in the middle of the sensor's ROI:
+    a candidate lens that frames the layout differently is aimed at it rather than failing
+    on framing with the user's aim point."""
+    sc = scene
+    u0, v0, w, h = scene.sensor.roi_box
+    goal = np.array([u0 + (w - 1) / 2, v0 + (h - 1) / 2])
+    for _ in range(iterations):
+        lay = scene_layout(sc)
+        r = np.array([m.apparent_diameter_px / 2 for m in lay.markers])
+        uv = np.array([[m.u_px, m.v_px] for m in lay.markers])
+        centre = ((uv - r[:, None]).min(axis=0) + (uv + r[:, None]).max(axis=0)) / 2
+        cam = lay.camera
+        ray = np.array(
+            [(centre[0] - goal[0]) / cam.focal_px, (centre[1] - goal[1]) / cam.focal_px, 1.0]
+        )
+        direction = cam.rotation.T @ (ray / np.linalg.norm(ray))
+        pos = np.asarray(sc.camera.position_m, float)
+        reach = float(np.linalg.norm(np.asarray(sc.camera.look_at_m, float) - pos))
+        aim = tuple(float(v) for v in pos + direction * reach)
+        sc = sc.model_copy(update={"camera": sc.camera.model_copy(update={"look_at_m": aim})})
+    return sc
 
 
 def _overlap_pairs(scene: Scene) -> list[tuple[int, int, float]]:
@@ -100,6 +132,7 @@ class Candidate:
     offsets: list[dict]
     problems: list[str]
     mean_resolution_mm: float
+    look_at_m: tuple[float, float, float] | None = None  # where it aims (re-aimed or kept)
 
 
 @dataclass(frozen=True)
@@ -152,6 +185,9 @@ def search_layout(
                 }
             )
             p = plan(sc, f_numbers=f_numbers)
+            if any(_framing(q) for q in p.problems):  # re-aimed at the markers' images
+                sc = reaimed(sc)
+                p = plan(sc, f_numbers=f_numbers)
             planned = with_plan(sc, p)
             rows: list[dict] = []
             problems = list(p.problems)
@@ -167,7 +203,8 @@ def search_layout(
                     "more light (illumination), a longer exposure or a shorter lens"
                 )
             res = float(np.mean([m.resolution_mm for m in p.markers]))
-            tried.append((Candidate(f, tuple(cam), p, rows, problems, res), planned))
+            aim = tuple(float(v) for v in planned.camera.look_at_m)
+            tried.append((Candidate(f, tuple(cam), p, rows, problems, res, aim), planned))
     ok = [t for t in tried if not t[0].problems]
     pool = ok or sorted(tried, key=lambda t: len(t[0].problems))[:1]
     best, best_scene = min(pool, key=lambda t: t[0].mean_resolution_mm)

@@ -167,14 +167,18 @@ def _verdict(summary: RunSummary) -> str:
     pairs = opt.overlapping_rois
     images = opt.overlapping_images
     text = ", ".join(f"{a} and {b}" for a, b in pairs) if pairs else "none"
-    if pairs and not images:
+    windows = opt.window_problems
+    if windows:  # the plan's window check (twin.plan.windows): the same verdict as twin plan
+        text += "; " + "; ".join(windows)
+    elif pairs and not images:
         text += (
-            ": the tracking windows share pixels, the marker images do not [Eq. (3.6)] — "
-            "each is tracked apart while it stays inside its own window"
+            ": the tracking windows share pixels, but no marker's image (moved by its "
+            "largest motion in the record) reaches into another's window [Eq. (3.6)] — "
+            "each is tracked apart"
         )
-    elif images:
+    if images:
         text += "; images overlapping: " + ", ".join(f"{a} and {b}" for a, b in images)
-    items.append(("Overlapping ROIs", text, not images))
+    items.append(("Overlapping ROIs", text, not images and not windows))
     hot = [m.id for m in opt.markers if m.saturated]
     peak = max((m.peak_dn or 0.0 for m in opt.markers), default=0.0)
     text = f"markers {hot} saturate (see the problems)" if hot else "no marker saturates"

@@ -47,6 +47,9 @@ class OpticsSummary:
     markers: list[MarkerOptics]
     #: Pairs whose images themselves overlap [Eq. (3.6)] (ROIs may overlap without it).
     overlapping_images: list[tuple[int, int]] = field(default_factory=list)
+    #: What the tracking windows' check found (the plan's: twin.plan.windows): another
+    #: marker's image reaching into a window, a window the sensor's ROI cuts.
+    window_problems: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ def rois_from_scene(
     size_px: int | None = None,
     margin_px: int = ROI_MARGIN_PX,
     layout: SceneLayout | None = None,
+    motion_px=None,
 ) -> list[Roi]:
     """One square ROI per marker around its predicted image.
 
@@ -63,6 +64,9 @@ def rois_from_scene(
         Room around the image.
     layout : SceneLayout, optional
         The scene's optical layout where the caller has it.
+    motion_px : sequence of float, optional
+        Each marker's largest image motion over the record (px): its window grows by it
+        on every side, so the marker never leaves it (:mod:`twin.plan.windows`).
 
     Returns
     -------
@@ -71,8 +75,11 @@ def rois_from_scene(
     """
     u0, v0, w, h = scene.sensor.roi_box
     out = []
-    for m in (layout or scene_layout(scene)).markers:
-        s = size_px or 2 * math.ceil((m.apparent_diameter_px + 2 * margin_px) / 2)
+    lay = layout or scene_layout(scene)
+    moves = [0.0] * len(lay.markers) if motion_px is None else list(motion_px)
+    for m, move in zip(lay.markers, moves, strict=True):
+        room = margin_px + math.ceil(move)
+        s = size_px or 2 * math.ceil((m.apparent_diameter_px + 2 * room) / 2)
         x = min(max(round(m.u_px - u0) - s // 2, 0), w - s)
         y = min(max(round(m.v_px - v0) - s // 2, 0), h - s)
         out.append(Roi(m.id, int(x), int(y), s, s))

@@ -17,6 +17,11 @@ from twin.traffic.counting import CountedVehicle
 LARGE_VEHICLE_M = 7.9
 
 
+#: Fewest valid samples, as a fraction of a vehicle's window, that a marker needs for the
+#: window's peak to be a number: a marker lost for longer may have peaked unseen.
+MIN_COVERAGE = 0.95
+
+
 def vehicle_effects(
     vehicles: list[CountedVehicle],
     times_s: np.ndarray,
@@ -30,10 +35,18 @@ def vehicle_effects(
     """Per counted vehicle: peak displacement (mm, the marker) and peak differential
     displacement (mm) in ``[t − before_s, t + after_s]`` around its line crossing.
 
+    No number from partial data: where a marker (or either marker of the differential)
+    has fewer valid samples in the window than :data:`MIN_COVERAGE`, the figure is None
+    and ``peak_reason`` / ``differential_reason`` says which marker was lost in how many of
+    the window's frames (the lost samples may hold the peak, so the largest of the rest is
+    not reported as one). ``coverage`` is the smallest fraction of valid samples of any
+    marker in the window.
+
     Parameters
     ----------
     displacement_mm : (T, M) ndarray
-        Vertical displacement of each (non-fiducial) marker, downward negative.
+        Vertical displacement of each (non-fiducial) marker, downward negative (NaN where
+        the tracker flagged the sample).
     differential_mm : (T,) ndarray
         Eq. (4.2) differential displacement.
     """
@@ -42,11 +55,10 @@ def vehicle_effects(
         sel = (times_s >= v.time_s - before_s) & (times_s <= v.time_s + after_s)
         if not sel.any():
             continue
-        d = displacement_mm[sel]
-        flat = int(np.nanargmax(np.abs(d)))
-        k, m = np.unravel_index(flat, d.shape)
-        dd = differential_mm[sel]
-        j = int(np.nanargmax(np.abs(dd)))
+        d, dd = displacement_mm[sel], differential_mm[sel]
+        valid = np.isfinite(d).sum(axis=0)
+        peak, marker, why = _peak(d, valid, marker_ids)
+        diff_ok = np.isfinite(dd).mean() >= MIN_COVERAGE
         rows.append(
             {
                 "time_s": round(v.time_s, 3),
@@ -55,12 +67,38 @@ def vehicle_effects(
                 "length_m": round(v.length_m, 2),
                 "speed_km_h": round(v.speed_m_s * 3.6, 2),
                 "large": bool(v.length_m >= LARGE_VEHICLE_M),
-                "peak_mm": round(float(d[k, m]), 4),
-                "peak_marker": int(marker_ids[m]),
-                "differential_mm": round(float(dd[j]), 4),
+                "peak_mm": peak,
+                "peak_marker": marker,
+                "differential_mm": round(float(dd[np.nanargmax(np.abs(dd))]), 4)
+                if diff_ok
+                else None,
+                "coverage": round(float(valid.min() / len(d)), 4) if d.size else 0.0,
+                "peak_reason": why,
+                "differential_reason": None
+                if diff_ok
+                else (
+                    f"differential lost in {int((~np.isfinite(dd)).sum())} of {len(dd)} "
+                    "frames of the passage"
+                ),
             }
         )
     return rows
+
+
+def _peak(d: np.ndarray, valid: np.ndarray, marker_ids: list[int]):
+    """The window's largest |displacement| and its marker, or (None, None, why) where a
+    marker's coverage is below :data:`MIN_COVERAGE`."""
+    n = len(d)
+    short = [j for j in range(d.shape[1]) if valid[j] < MIN_COVERAGE * n]
+    if short:
+        j = min(short, key=lambda j: valid[j])
+        return (
+            None,
+            None,
+            (f"marker {marker_ids[j]} lost in {n - int(valid[j])} of {n} frames of the passage"),
+        )
+    k, m = np.unravel_index(int(np.nanargmax(np.abs(d))), d.shape)
+    return round(float(d[k, m]), 4), int(marker_ids[m]), None
 
 
 def clock(t_s: float) -> str:
@@ -77,7 +115,7 @@ def plot_traffic(out_dir, effects: list[dict], span_m: float) -> list:
     files = []
     length = np.array([e["length_m"] for e in effects])
     speed = np.array([e["speed_km_h"] for e in effects])
-    peak = np.array([abs(e["peak_mm"]) for e in effects])
+    peak = np.array([np.nan if e["peak_mm"] is None else abs(e["peak_mm"]) for e in effects])
     fig = Figure(figsize=(10, 3.6))
     axes = fig.subplots(1, 2)
     axes[0].hist(length, bins=np.arange(0, max(length.max(initial=0), 16) + 1, 1.0))

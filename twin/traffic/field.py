@@ -14,7 +14,7 @@ from twin.analysis.field import differential_displacement, span_markers
 from twin.fileio import atomic_text, write_csv_rows
 from twin.scene.models import Scene
 from twin.traffic.counting import CountingConfig, count_vehicles
-from twin.traffic.events import LARGE_VEHICLE_M, plot_traffic, vehicle_effects
+from twin.traffic.events import LARGE_VEHICLE_M, MIN_COVERAGE, plot_traffic, vehicle_effects
 from twin.traffic.score import score_counts, true_passes
 from twin.traffic.sideview import SideView, SideViewRenderer
 from twin.traffic.table import count_rows, write_counts
@@ -53,6 +53,21 @@ def _vehicle_effects(
     write_csv_rows(out / "large_vehicles.csv", large, cols)
     plots = plot_traffic(out, effects, scene.structure.length_m) if effects else []
     return large, plots
+
+
+def _largest(vertical_mm: np.ndarray, marker_ids: list[int]) -> tuple[float | None, str | None]:
+    """The record's largest |displacement|, or None with the reason where a marker's valid
+    samples are fewer than :data:`~twin.traffic.events.MIN_COVERAGE` of the record (the
+    lost ones may hold it)."""
+    if not vertical_mm.size:
+        return None, "no marker displacement recorded"
+    valid = np.isfinite(vertical_mm).sum(axis=0)
+    n = len(vertical_mm)
+    short = [j for j in range(vertical_mm.shape[1]) if valid[j] < MIN_COVERAGE * n]
+    if short:
+        j = min(short, key=lambda j: valid[j])
+        return None, f"marker {marker_ids[j]} lost in {n - int(valid[j])} of {n} frames"
+    return float(np.nanmax(np.abs(vertical_mm))), None
 
 
 def traffic_stage(
@@ -125,13 +140,14 @@ def traffic_stage(
     truth = true_passes(view, vehicles, span, n / view.frame_rate_hz)
     score = score_counts(counted, truth)
     large, plots = _vehicle_effects(scene, out, counted, times_s, marker_ids, vertical_mm)
-    peak = float(np.nanmax(np.abs(vertical_mm))) if vertical_mm.size else float("nan")
+    peak, why = _largest(vertical_mm, marker_ids)
     return {
         "counted": count_rows(counted),
         "score": score,
         "large_vehicles": large,
         "large_vehicle_threshold_m": LARGE_VEHICLE_M,
         "largest_displacement_mm": peak,
+        "largest_displacement_reason": why,
         "span_over_1000_mm": scene.structure.length_m,
         "plots": [p.name for p in plots],
     }

@@ -29,11 +29,13 @@ def truth_at_frames(gt: GroundTruth, scene: Scene, frame_index: np.ndarray) -> n
 class AxisScore:
     """Tracked against true displacement of one marker axis.
 
-    The error figures are ``None`` when no frame has a valid sample (``frames == 0``):
-    there is no number without data; ``reason`` then says why ("saturated in 2,400 of
-    2,400 frames"). A fiducial whose motion is subtracted from the others [Eq. (4.1)] is
-    the reference: its error figures are ``None`` too (they would be 0 by construction)
-    and ``role`` is ``"reference"``.
+    The error figures are ``None`` when no frame has a valid sample (``frames == 0``), or
+    fewer than :data:`MIN_SCORED_FRACTION` of the record (a figure from the part that
+    survived is not the record's): there is no number without data; ``reason`` then says
+    why ("saturated in 2,400 of 2,400 frames", "valid in only 300 of 2,400 frames: …").
+    A fiducial whose motion is subtracted from the others [Eq. (4.1)] is the reference:
+    its error figures are ``None`` too (they would be 0 by construction) and ``role`` is
+    ``"reference"``.
     """
 
     marker: int
@@ -57,6 +59,11 @@ class AxisScore:
     def to_dict(self) -> dict:
         """Plain mapping for JSON."""
         return asdict(self)
+
+
+#: Fewest valid frames, as a fraction of the record, for an axis to be scored: the figures
+#: of a record most of which was lost would describe the frames that survived.
+MIN_SCORED_FRACTION = 0.5
 
 
 def score_tracks(
@@ -110,8 +117,16 @@ def score_tracks(
                 rows.append(_reference_axis(int(mid), axis, len(err)))
                 continue
             e = err[good] * 1e3
+            why = None
+            if not e.size:
+                why = "no valid sample: " + flag_summary(tracks.flags[:, j])
+            elif e.size < MIN_SCORED_FRACTION * len(err):
+                # no figure from the part of a record that survived
+                why = f"valid in only {e.size:,} of {len(err):,} frames: " + flag_summary(
+                    tracks.flags[:, j]
+                )
+                e = e[:0]
             rmse = float(np.sqrt(np.mean(e**2))) if e.size else None
-            why = None if e.size else "no valid sample: " + flag_summary(tracks.flags[:, j])
             rows.append(
                 AxisScore(
                     marker=int(mid),

@@ -1,0 +1,129 @@
+"""The tracking windows a run will use, and whether they can work: one model for the plan
+and the run.
+
+A binarised-moment tracker measures each marker inside its window (ROI): the predicted
+image [Eq. (3.5)] plus a margin of :data:`twin.tracking.rois.ROI_MARGIN_PX` and the largest
+image motion the scene's load produces (the FE response of the record, projected through
+each marker's scaling factors, plus the camera's sway). The planner, ``twin run``'s refusal
+and the report's rows all take these windows from :func:`tracking_windows` — the tracker's
+own :func:`twin.tracking.rois.rois_from_scene` — and judge them by :func:`window_findings`:
+
+- another marker's image (moved by its own largest motion) reaching into a window puts its
+  light on the window's border: every sample is flagged ``at_roi_edge``;
+- a window that would reach beyond the sensor's ROI is shifted inside it, and the marker
+  can then leave it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twin.optics.layout import SceneLayout
+from twin.scene.models import Scene
+from twin.structure.truth import GroundTruth
+from twin.tracking.rois import ROI_MARGIN_PX, Roi, rois_from_scene
+from twin.tracking.track import tracked_by_dic
+
+
+def record_motion_px(
+    scene: Scene, layout: SceneLayout, gt: GroundTruth | None = None
+) -> np.ndarray:
+    """Each marker's largest image motion over the record (px): its largest lateral and
+    vertical displacement (of ``gt``, else of the scene's load simulated here) over the
+    exact projection's scaling factors, the larger of the two, plus the camera's sway
+    (amplitude × focal length in px)."""
+    peak = peak_displacement_m(scene) if gt is None else _peak(gt)
+    sway = max(abs(a) for a in scene.camera.sway_amplitude_rad) * layout.camera.focal_px
+    out = []
+    for j, m in enumerate(layout.markers):
+        u = peak[j, 0] / (m.sf_lateral_projection_mm_per_px * 1e-3)
+        v = peak[j, 1] / (m.sf_vertical_projection_mm_per_px * 1e-3)
+        out.append(float(max(u, v)) + sway)
+    return np.array(out)
+
+
+def _peak(gt: GroundTruth) -> np.ndarray:
+    d = gt.marker_displacement_m[..., :2]
+    return np.abs(d).max(axis=0) if len(d) else np.zeros(d.shape[1:])
+
+
+#: Peak displacements already simulated, by the scene parts that decide them.
+_PEAKS: dict[str, np.ndarray] = {}
+
+
+def peak_displacement_m(scene: Scene) -> np.ndarray:
+    """(markers, 2) largest |lateral| and |vertical| displacement of every marker over the
+    scene's record, from its FE response (zeros for a scene without a structure). Computed
+    once per structure, load, frame rate and markers: the planner's candidates (lenses,
+    camera positions, stops) share it."""
+    if scene.structure is None:
+        return np.zeros((len(scene.markers), 2))
+    from twin.structure.simulate import simulate
+
+    parts = (scene.structure, scene.load, scene.camera, *scene.markers)
+    key = "|".join("-" if p is None else p.model_dump_json() for p in parts)
+    if key not in _PEAKS:
+        if len(_PEAKS) >= 32:
+            _PEAKS.clear()
+        _PEAKS[key] = _peak(simulate(scene)[0])
+    return _PEAKS[key].copy()
+
+
+def tracking_windows(scene: Scene, layout: SceneLayout, motion_px: np.ndarray | None) -> list[Roi]:
+    """The windows the run tracks in: sized for the record's motion where centroids are
+    measured; DIC (printed targets) keeps its subsets (its search follows the motion)."""
+    grow = None if tracked_by_dic(scene) else motion_px
+    return rois_from_scene(scene, layout=layout, motion_px=grow)
+
+
+def window_findings(
+    scene: Scene, layout: SceneLayout, motion_px: np.ndarray | None
+) -> list[tuple[str, str]]:
+    """("tracking windows", sentence) for each window another marker's image reaches into
+    and each window the sensor's ROI cuts, each with its fix."""
+    motion = np.zeros(len(layout.markers)) if motion_px is None else np.asarray(motion_px)
+    rois = tracking_windows(scene, layout, motion)
+    u0, v0, *_ = scene.sensor.roi_box
+    found = []
+    for i, (roi, mi) in enumerate(zip(rois, layout.markers, strict=True)):
+        for j, mj in enumerate(layout.markers):
+            if i == j:
+                continue
+            reach = mj.apparent_diameter_px / 2 + motion[j]
+            gap = _disk_box_gap(mj.u_px - u0, mj.v_px - v0, roi)
+            if gap < reach:
+                sf = min(mi.sf_lateral_mm_per_px, mj.sf_lateral_mm_per_px)
+                found.append(
+                    (
+                        "tracking windows",
+                        f"the image of marker {mj.id} (moving up to {motion[j]:.1f} px) reaches "
+                        f"{reach - gap:.0f} px into marker {mi.id}'s tracking window "
+                        f"({roi.width} px: the image + {ROI_MARGIN_PX} px + its own motion on "
+                        "each side): every sample would be flagged at_roi_edge — offset one "
+                        f"of them laterally by at least {(reach - gap) * sf:.0f} mm "
+                        "(jig_offset_m), use smaller markers, or a longer lens",
+                    )
+                )
+        # the sensor's edges shift a window inside the ROI: does the image, moved by its
+        # largest motion, still stay off the window's border?
+        cu, cv = mi.u_px - u0, mi.v_px - v0
+        inside = min(cu - roi.x0, roi.x0 + roi.width - 1 - cu, cv - roi.y0)
+        inside = min(inside, roi.y0 + roi.height - 1 - cv)
+        short = mi.apparent_diameter_px / 2 + motion[i] + 1 - inside
+        if short > 0:
+            found.append(
+                (
+                    "tracking windows",
+                    f"marker {mi.id}'s image (moving up to {motion[i]:.1f} px) comes within "
+                    f"{short:.0f} px of the sensor ROI's edge, where its window is cut: aim the "
+                    "camera (camera.look_at_m) at it or enlarge sensor.roi",
+                )
+            )
+    return found
+
+
+def _disk_box_gap(cx: float, cy: float, roi: Roi) -> float:
+    """Distance (px) from a point to the nearest pixel edge of a window (0 inside it)."""
+    dx = max(roi.x0 - 0.5 - cx, 0.0, cx - (roi.x0 + roi.width - 0.5))
+    dy = max(roi.y0 - 0.5 - cy, 0.0, cy - (roi.y0 + roi.height - 0.5))
+    return float(np.hypot(dx, dy))
