@@ -264,3 +264,20 @@ def test_field_plots_and_deflection_events(cli, tmp_path):
     assert {"spectrogram.png", "deflection.png"} <= {p.name for p in (tmp_path / "p").iterdir()}
     text = " ".join(res.out.split())
     assert "event at 12.0 s" in text and "31.2 mm (span/800): pass" in text
+
+
+@pytest.mark.parametrize("channels", [1, 2])
+def test_analyze_on_one_or_two_channels(cli, tmp_path, channels):
+    """SSI-cov on one or two channels: 40 block rows give at most 39·channels model orders
+    (one channel crashed with 'expected square matrix' when order 60 was asked of 39 rows):
+    the free decay's first mode is found at its frequency; too short a record is one line."""
+    y, _ = records(10.0, ambient=False)
+    chans = [(j, "vertical") for j in range(channels)]
+    path = tracks_csv(tmp_path / "tracks.csv", y[:, :channels], chans)
+    res = cli("analyze", str(path), "--fs", "240", "--json")
+    assert res.code == 0, res.err
+    credible = [m for m in json.loads(res.out) if m["credible"]]
+    assert any(abs(m["frequency_hz"] / FREQS[0] - 1) < 0.005 for m in credible)
+    short = tracks_csv(tmp_path / "short.csv", y[:60, :channels], chans)
+    bad = cli("analyze", str(short), "--fs", "240")
+    assert bad.code == 2 and bad.err.startswith("error: ") and bad.err.count("\n") == 1

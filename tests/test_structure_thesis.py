@@ -123,3 +123,52 @@ def test_static_check_of_girder_stiffness():
     ei = 4 * girder.material.youngs_modulus_pa * girder.section.iz_m4
     w = -np.mean([u[6 * model.node(f"girder_{g}_10") + 1] for g in range(4)])
     assert w == pytest.approx(p * 25.0**3 / (48 * ei), rel=0.03)
+
+
+def test_plate_girder_height_and_sections_are_the_users():
+    """The girder's height_m is its steel depth (the web fills it between the flanges):
+    1.0 and 1.8 m change the first bending frequency as Euler–Bernoulli says, f ∝ √(EI/μ),
+    with EI of the composite section (the steel I and the slab transformed by n = Eₛ/E_c,
+    parallel axes about their common centroid) written out here — within 0.5 % (measured
+    0.08 and 0.29 %; the model takes the steel's centroid at mid-depth). A web that does
+    not fit is refused."""
+    from twin.errors import SceneError
+    from twin.scene import scene_from_dict
+    from twin.structure.sections import CONCRETE, STEEL
+
+    n = STEEL.youngs_modulus_pa / CONCRETE.youngs_modulus_pa
+
+    def composite_iz(h):
+        bt, tt, bb, tb, tw, share, ts = 0.40, 0.025, 0.50, 0.032, 0.012, 12.4 / 4, 0.22
+        hw = h - tt - tb
+        parts = [
+            (bb * tb, tb / 2, bb * tb**3 / 12),
+            (hw * tw, tb + hw / 2, tw * hw**3 / 12),
+            (bt * tt, tb + hw + tt / 2, bt * tt**3 / 12),
+            (share / n * ts, h + ts / 2, share / n * ts**3 / 12),
+        ]
+        area = sum(a for a, _, _ in parts)
+        y = sum(a * c for a, c, _ in parts) / area
+        return sum(i + a * (c - y) ** 2 for a, c, i in parts)
+
+    sc = load_scene("field_girder")
+    assert sc.structure.height_m == 1.357  # the thesis girder: 1,300 mm web + flanges
+    found = {}
+    for h in (1.0, 1.357, 1.8):
+        s = sc.model_copy(update={"structure": sc.structure.model_copy(update={"height_m": h})})
+        model = build_model(s)
+        basis = scene_modes(s, model)
+        found[h] = (basis.frequencies_hz[basis.first("vertical")], model.total_mass())
+    f0, m0 = found[1.357]
+    for h in (1.0, 1.8):
+        f, m = found[h]
+        euler = np.sqrt(composite_iz(h) / composite_iz(1.357) * m0 / m)
+        assert f / f0 == pytest.approx(euler, rel=0.005), h
+    data = sc.model_dump(mode="json")
+    data["structure"]["girder_flanges_m"] = [0.3, 0.02, 0.3, 0.02]
+    data["structure"]["girder_web_thickness_m"] = 0.01
+    thin = build_model(scene_from_dict(data))
+    assert thin.total_mass() < build_model(sc).total_mass()
+    data["structure"]["height_m"] = 0.03
+    with pytest.raises(SceneError, match="structure.height_m: .*leaves no web"):
+        scene_from_dict(data)

@@ -228,3 +228,14 @@ def test_heat_haze_sweep_has_a_cn2_column_and_the_haze_in_its_error(tmp_path, ba
     at = {(r.cn2_m23, r.distance_m): r for r in df.itertuples()}
     assert at[(1e-14, 100.0)].rmse_mm > 1.5 * at[(0.0, 100.0)].rmse_mm
     assert at[(1e-14, 100.0)].predicted_resolution_mm > 4 * at[(0.0, 100.0)].predicted_resolution_mm
+
+
+def test_saturated_cases_are_not_scored(tmp_path, base, cli):
+    """A case whose image reaches 255 DN has no error figure (NaN in the results, 'saturated'
+    on the map) instead of looking best: the plateau asked for is above the full scale."""
+    spec = SweepSpec(base_scene="cc_truss", marker=4, frames=6, spp=8, peak_dn=400.0)
+    s = run_case(base, spec, {"distance_m": 10.0, "blur_px": 10.0}, seed=1)
+    assert s["saturated"] == 1.0 and s["peak_dn"] == 255.0
+    assert np.isnan(s["rmse_mm"]) and np.isnan(s["max_error_mm"])
+    fine = run_case(base, spec.model_copy(update={"peak_dn": 120.0}), {"distance_m": 10.0}, 1)
+    assert fine["saturated"] == 0.0 and np.isfinite(fine["rmse_mm"])

@@ -110,6 +110,10 @@ class StructureMember(_Model):
     )
 
 
+#: The thesis bridge's steel I (§4.3.2): top flange 400 × 25, bottom flange 500 × 32 mm.
+GIRDER_FLANGES_M = (0.40, 0.025, 0.50, 0.032)
+
+
 class Structure(_Model):
     """The structure the markers sit on: a thesis generator or a user table."""
 
@@ -163,6 +167,21 @@ class Structure(_Model):
     )
     girders: Annotated[int, Field(ge=2)] = Field(default=4, description="Girder lines.")
     girder_spacing_m: PositiveFloat = Field(default=3.0, description="Girder spacing.")
+    girder_flanges_m: tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat] | None = (
+        Field(
+            default=None,
+            description="plate_girder: the steel I's top flange width and thickness, bottom "
+            "flange width and thickness (default the thesis bridge's 0.40, 0.025, 0.50, "
+            "0.032); its web fills height_m (the steel depth) between them.",
+        )
+    )
+    girder_web_thickness_m: PositiveFloat | None = Field(
+        default=None, description="plate_girder: web thickness (default 0.012)."
+    )
+    slab_thickness_m: PositiveFloat | None = Field(
+        default=None,
+        description="plate_girder: concrete deck slab acting with the girders (default 0.22).",
+    )
     modes: Annotated[int, Field(ge=1)] = Field(default=30, description="Modes kept.")
     damping_ratio: Annotated[float, Field(ge=0.0, lt=1.0)] = Field(
         default=0.02, description="Modal damping ratio (every mode, or at the Rayleigh points)."
@@ -195,6 +214,14 @@ class Structure(_Model):
             for key, value in given.items():
                 if value is None:
                     raise ValueError(f"{key}: required for a {self.kind} structure")
+        if self.kind == "plate_girder":
+            _, top, _, bottom = self.girder_flanges_m or GIRDER_FLANGES_M
+            if self.height_m <= top + bottom:
+                raise ValueError(
+                    f"height_m: the steel depth {self.height_m:g} m leaves no web between "
+                    f"flanges {top:g} m and {bottom:g} m thick"
+                )
+        if self.kind != "custom":
             if self.origin_m is None:
                 object.__setattr__(self, "origin_m", (0.0, 0.0, 0.0))
             return self

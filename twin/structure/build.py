@@ -6,6 +6,7 @@ import numpy as np
 
 from twin.errors import TwinError
 from twin.scene.models import Scene, Structure
+from twin.scene.structure_models import GIRDER_FLANGES_M
 from twin.structure import sections as S
 from twin.structure.generators import TrussOptions, plate_girder, warren_truss
 from twin.structure.model import DOF_NAMES, SUPPORTS, FEModel
@@ -197,6 +198,10 @@ def _build(st: Structure) -> FEModel:
             girders=st.girders,
             girder_spacing_m=st.girder_spacing_m,
             segments=10 * st.segments,
+            height_m=st.height_m,
+            flanges_m=st.girder_flanges_m or GIRDER_FLANGES_M,
+            web_thickness_m=st.girder_web_thickness_m or 0.012,
+            slab_thickness_m=st.slab_thickness_m or 0.22,
         )
     return _custom(st)
 

@@ -253,6 +253,9 @@ def plate_girder(
     slab_thickness_m: float = 0.22,
     surfacing_kg_m2: float = 180.0,
     guardrail_kg_m: float = 60.0,
+    height_m: float = 0.032 + 1.30 + 0.025,
+    flanges_m: tuple[float, float, float, float] = (0.40, 0.025, 0.50, 0.032),
+    web_thickness_m: float = 0.012,
 ) -> FEModel:
     """A simply supported steel plate-girder span with a concrete deck (thesis ch. 4).
 
@@ -261,22 +264,25 @@ def plate_girder(
     (k = 0 … segments) lie at deck level. Girders are pinned at the front end and on
     rollers at the back. Each girder is a welded I (web 1300×12, top flange 400×25, bottom
     flange 500×32 mm) acting compositely with its share of the slab; the slab, surfacing
-    and guardrail masses ride on the girder and edge lines.
+    and guardrail masses ride on the girder and edge lines. ``height_m`` is the steel
+    depth (the web fills it between the flanges), ``flanges_m`` the top flange's width and
+    thickness and the bottom flange's, ``web_thickness_m`` the web's: a user's girder.
     """
     ox, oy, oz = origin_m
     model = FEModel(name="plate girder")
     share = width_m / girders
+    top_w, top_t, bottom_w, bottom_t = flanges_m
     girder, girder_mass = composite_girder(
         i_girder(
-            0.40,
-            0.025,
-            1.30,
-            0.012,
-            bottom_flange_width_m=0.50,
-            bottom_flange_thickness_m=0.032,
+            top_w,
+            top_t,
+            height_m - top_t - bottom_t,
+            web_thickness_m,
+            bottom_flange_width_m=bottom_w,
+            bottom_flange_thickness_m=bottom_t,
             name="steel I",
         ),
-        steel_depth_m=0.032 + 1.30 + 0.025,
+        steel_depth_m=height_m,
         slab_width_m=share,
         slab_thickness_m=slab_thickness_m,
     )

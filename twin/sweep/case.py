@@ -143,14 +143,21 @@ def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) 
     true = motion[:, 1] - motion[0, 1]
     err = -(vt.tracked_px[:, 1] - vt.tracked_px[0, 1]) * sf - true  # image v points down
     werr = -(vt.weighted_px[:, 1] - vt.weighted_px[0, 1]) * sf - true
+    peak = float(np.max(vt.peak_dn))
+    # a case whose image reaches the sensor's saturation level is not scored: its error
+    # figures would describe clipped images (NaN: null in the results, "saturated" on the
+    # accuracy map), and `saturated` says why
+    hot = peak >= scene.sensor.saturation_dn
+    nan = float("nan")
     out.update(
         diameter_px=float(np.nanmean(vt.diameter_px)),
-        peak_dn=float(np.max(vt.peak_dn)),
-        rmse_mm=float(np.sqrt(np.nanmean(err**2)) * 1e3),
-        rmse_px=float(np.sqrt(np.nanmean(err**2)) / sf),
-        bias_mm=float(np.nanmean(err) * 1e3),
-        max_error_mm=float(np.nanmax(np.abs(err)) * 1e3),
-        weighted_rmse_mm=float(np.sqrt(np.nanmean(werr**2)) * 1e3),
+        peak_dn=peak,
+        saturated=float(hot),
+        rmse_mm=nan if hot else float(np.sqrt(np.nanmean(err**2)) * 1e3),
+        rmse_px=nan if hot else float(np.sqrt(np.nanmean(err**2)) / sf),
+        bias_mm=nan if hot else float(np.nanmean(err) * 1e3),
+        max_error_mm=nan if hot else float(np.nanmax(np.abs(err)) * 1e3),
+        weighted_rmse_mm=nan if hot else float(np.sqrt(np.nanmean(werr**2)) * 1e3),
     )
     return out
 

@@ -66,6 +66,17 @@ def score_grid(df, score: str, x: str, y: str) -> tuple[np.ndarray, np.ndarray, 
     return xs, ys, grid
 
 
+def _saturated_cells(df, x: str, y: str, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """(len(ys), len(xs)) whether every finished case of a cell saturated the sensor."""
+    hot = np.zeros((len(ys), len(xs)), bool)
+    if "saturated" not in df.columns:
+        return hot
+    done = df[df.status == "ok"]
+    for (yv, xv), v in done.groupby([y, x])["saturated"].min().items():
+        hot[np.searchsorted(ys, yv), np.searchsorted(xs, xv)] = bool(v >= 1.0)
+    return hot
+
+
 def plot_sweep(
     folder: str | os.PathLike[str],
     *,
@@ -112,12 +123,15 @@ def plot_sweep(
         ax.set_xlabel(x)
         ax.set_ylabel(y)
         fig.colorbar(im, ax=ax, label=score)
+        hot = _saturated_cells(df, x, y, xs, ys)
         for i in range(len(ys)):
             for j in range(len(xs)):
                 if np.isfinite(grid[i, j]):
                     ax.text(
                         j, i, f"{grid[i, j]:.3g}", ha="center", va="center", color="w", fontsize=7
                     )
+                elif hot[i, j]:  # not scored: the image saturated the sensor
+                    ax.text(j, i, "saturated", ha="center", va="center", color="C3", fontsize=7)
     others = [n for n in varied if n not in (x, y)] if not scattered else []
     failed = int((df.status != "ok").sum())
     ax.set_title(

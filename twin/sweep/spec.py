@@ -60,6 +60,8 @@ SCORES = {
     "focus_distance_m": "focus distance used",
     "diameter_px": "measured binarised diameter, Eq. (3.8)",
     "peak_dn": "brightest pixel read out",
+    "saturated": "1 where the image reached the sensor's saturation level (then no error "
+    "figure: NaN, 'saturated' on the map)",
     "rmse_mm": "RMSE of the tracked displacement against the truth",
     "rmse_px": "the same in pixels",
     "bias_mm": "mean error",
