@@ -170,5 +170,5 @@ def test_plate_girder_height_and_sections_are_the_users():
     thin = build_model(scene_from_dict(data))
     assert thin.total_mass() < build_model(sc).total_mass()
     data["structure"]["height_m"] = 0.03
-    with pytest.raises(SceneError, match="structure.height_m: .*leaves no web"):
+    with pytest.raises(SceneError, match=r"structure\.height_m: .*leaves no web"):
         scene_from_dict(data)
