@@ -131,7 +131,9 @@ def test_offsets_separate_overlapping_images():
     assert len(_overlap_pairs(sc)) >= 7  # 12 cm apart: every neighbour overlaps
     fixed, rows = propose_offsets(sc)
     assert _overlap_pairs(fixed) == [] and measurability_problems(fixed) == []
-    assert all(abs(r["moved_mm"]) < 15 for r in rows)  # a few mm on a jig
+    # each image kept off its neighbours' tracking windows (image + 12 px + its motion in
+    # the tap, ~10 px): neighbours ~13 mm apart sideways at ~0.1 mm/px, a few cm at most
+    assert all(abs(r["moved_mm"]) < 40 for r in rows)
     signs = {np.sign(r["moved_mm"]) for r in rows}
     assert signs == {-1.0, 1.0}  # alternating sides
     s = search_layout(sc)
@@ -185,10 +187,12 @@ def test_plan_and_run_agree_on_tracking_windows(cli, tmp_path, monkeypatch):
 
     monkeypatch.setenv("TWIN_FRAME_WORKERS", "1")
     close = save_scene(_beside(0.0105), tmp_path / "close.toml")
-    res = cli("plan", str(close))
+    res = cli("plan", str(close), "--no-offsets")
     text = " ".join(res.out.split())
     assert res.code == 1 and "px into marker 2's tracking window" in text
     assert "offset one of them laterally by at least" in text
+    fixed = cli("plan", str(close), "--write", str(tmp_path / "fixed.toml"))  # offsets found
+    assert fixed.code == 0 and "jig_offset_m" in fixed.out
     refused = cli("run", str(close), "--out", str(tmp_path / "refused"))
     assert refused.code == 2 and "tracking window" in refused.err
     assert not (tmp_path / "refused").exists()

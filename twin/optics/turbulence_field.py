@@ -151,7 +151,9 @@ def scene_tilt_std_rad(scene: Scene, paths_m: np.ndarray) -> np.ndarray:
     aperture = scene.lens.focal_length_m / scene.lens.f_number
     out = []
     for d in paths:
-        z = profile_grid(atm, float(d))
+        # the closed form (infinite outer scale) integrates a smooth weight on the fine grid;
+        # von Kármán's numerical κ integral needs far fewer path samples (layer edges kept)
+        z = profile_grid(atm, float(d), n=2001 if not np.isfinite(atm.outer_scale) else 201)
         out.append(tilt_variance_rad2(z, cn2_at(atm, z), float(d), aperture, atm.outer_scale))
     return np.sqrt(np.array(out))
 

@@ -21,6 +21,7 @@ import numpy as np
 from twin.optics.layout import scene_layout
 from twin.plan.brightness import MIN_PEAK_DN
 from twin.plan.planner import F_NUMBERS, Plan, plan
+from twin.plan.windows import record_motion_px, window_intrusions
 from twin.scene.models import Scene
 
 
@@ -83,21 +84,35 @@ def _overlap_pairs(scene: Scene) -> list[tuple[int, int, float]]:
     return out
 
 
+def _window_deficits(scene: Scene) -> list[tuple[int, int, float]]:
+    """(id, id, px) for every pair of markers one of whose images reaches into the other's
+    tracking window (:func:`twin.plan.windows.window_intrusions`), by how far."""
+    lay = scene_layout(scene)
+    ids = [m.id for m in lay.markers]
+    worst: dict[tuple[int, int], float] = {}
+    for i, j, depth in window_intrusions(scene, lay, record_motion_px(scene, lay)):
+        key = (min(ids[i], ids[j]), max(ids[i], ids[j]))
+        worst[key] = max(worst.get(key, 0.0), depth)
+    return [(a, b, d) for (a, b), d in worst.items()]
+
+
 def propose_offsets(
     scene: Scene, *, margin_px: float = 4.0, max_steps: int = 60
 ) -> tuple[Scene, list[dict]]:
-    """Lateral jig offsets that separate overlapping marker images.
+    """Lateral jig offsets that keep every marker's image out of the others' tracking
+    windows (so its images do not overlap either, Eq. (3.6)).
 
-    Greedy: for each overlapping pair the further marker is moved sideways (world x,
-    alternating sides along the line) by the overlap plus ``margin_px``, converted with its
-    lateral scaling factor; repeated until no images overlap. Returns the scene with the
+    Greedy: for each pair too close the further marker is moved sideways (world x,
+    alternating sides along the line) by the shortfall plus ``margin_px``, converted with
+    its lateral scaling factor; repeated until no image reaches into another's window
+    (:func:`_window_deficits`, the windows of :mod:`twin.plan.windows`). Returns the scene with the
     offsets and one row per moved marker (``id``, ``jig_offset_m``, ``moved_mm``).
     """
     markers = {m.id: m for m in scene.markers}
     moved: dict[int, float] = {}
     sc = scene
     for _ in range(max_steps):
-        pairs = _overlap_pairs(sc)
+        pairs = _window_deficits(sc)
         if not pairs:
             break
         lay = {m.id: m for m in scene_layout(sc).markers}
@@ -191,7 +206,7 @@ def search_layout(
             planned = with_plan(sc, p)
             rows: list[dict] = []
             problems = list(p.problems)
-            if offsets and any("overlap" in q for q in problems):
+            if offsets and any("overlap" in q or "tracking window" in q for q in problems):
                 planned, rows = propose_offsets(planned)
                 p = plan(planned, f_numbers=f_numbers)
                 planned = with_plan(planned, p)

@@ -54,14 +54,18 @@ _PEAKS: dict[str, np.ndarray] = {}
 def peak_displacement_m(scene: Scene) -> np.ndarray:
     """(markers, 2) largest |lateral| and |vertical| displacement of every marker over the
     scene's record, from its FE response (zeros for a scene without a structure). Computed
-    once per structure, load, frame rate and markers: the planner's candidates (lenses,
-    camera positions, stops) share it."""
+    once per structure, load, camera and markers (their jig offsets aside): the planner's
+    candidates (lenses, stops, offsets) share it."""
     if scene.structure is None:
         return np.zeros((len(scene.markers), 2))
     from twin.structure.simulate import simulate
 
-    parts = (scene.structure, scene.load, scene.camera, *scene.markers)
-    key = "|".join("-" if p is None else p.model_dump_json() for p in parts)
+    # a jig offset moves a marker rigidly with its node: its motion does not change
+    parts = (scene.structure, scene.load, scene.camera)
+    key = "|".join("-" if p is None else p.model_dump_json() for p in parts) + "|".join(
+        m.model_copy(update={"jig_offset_m": (0.0, 0.0, 0.0)}).model_dump_json()
+        for m in scene.markers
+    )
     if key not in _PEAKS:
         if len(_PEAKS) >= 32:
             _PEAKS.clear()
@@ -85,13 +89,12 @@ def window_findings(
     rois = tracking_windows(scene, layout, motion)
     u0, v0, *_ = scene.sensor.roi_box
     found = []
+    intrusions = {(i, j): depth for i, j, depth in window_intrusions(scene, layout, motion)}
     for i, (roi, mi) in enumerate(zip(rois, layout.markers, strict=True)):
         for j, mj in enumerate(layout.markers):
-            if i == j:
-                continue
-            reach = mj.apparent_diameter_px / 2 + motion[j]
-            gap = _disk_box_gap(mj.u_px - u0, mj.v_px - v0, roi)
-            if gap < reach:
+            if (i, j) in intrusions:
+                reach = mj.apparent_diameter_px / 2 + motion[j]
+                gap = reach - intrusions[i, j]
                 sf = min(mi.sf_lateral_mm_per_px, mj.sf_lateral_mm_per_px)
                 found.append(
                     (
@@ -120,6 +123,25 @@ def window_findings(
                 )
             )
     return found
+
+
+def window_intrusions(
+    scene: Scene, layout: SceneLayout, motion_px: np.ndarray | None
+) -> list[tuple[int, int, float]]:
+    """(i, j, px) for every marker j whose image, moved by its largest motion, reaches px
+    into marker i's tracking window (scene marker order)."""
+    motion = np.zeros(len(layout.markers)) if motion_px is None else np.asarray(motion_px)
+    rois = tracking_windows(scene, layout, motion)
+    u0, v0, *_ = scene.sensor.roi_box
+    out = []
+    for i, roi in enumerate(rois):
+        for j, mj in enumerate(layout.markers):
+            if i != j:
+                reach = mj.apparent_diameter_px / 2 + motion[j]
+                gap = _disk_box_gap(mj.u_px - u0, mj.v_px - v0, roi)
+                if gap < reach:
+                    out.append((i, j, float(reach - gap)))
+    return out
 
 
 def _disk_box_gap(cx: float, cy: float, roi: Roi) -> float:
