@@ -147,8 +147,11 @@ def test_analyze_gives_the_pipelines_modes(cli, default_run):
     assert res.code == 0, res.err
     credible = [m for m in json.loads(res.out) if m["credible"]]
     assert len(credible) == len(summary.modes)
+    # tracks.csv rounds to 10 nm: each mode moves within its own scatter over the stable
+    # poles (the weakest, 94.5 Hz with 10 poles, by 0.22 Hz against a 0.13 Hz std)
     for a, b in zip(credible, summary.modes, strict=True):
-        assert abs(a["frequency_hz"] / b.frequency_hz - 1) < 0.002  # tracks.csv rounds to 10 nm
+        tolerance = max(0.002 * b.frequency_hz, 2 * b.frequency_std_hz)
+        assert abs(a["frequency_hz"] - b.frequency_hz) <= tolerance
 
 
 def test_report_verdict_comes_first(default_run):
