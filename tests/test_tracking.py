@@ -163,7 +163,7 @@ def test_a_12_bit_recording_is_tracked_and_flagged_at_4095(cli, tmp_path):
         "1000",
     )
     assert res.code == 0, res.err
-    assert "12-bit frames (saturation at 4095 DN)" in res.out
+    assert "a Photron .cih/.mraw recording: 12-bit (saturation at 4095 DN)" in res.out
     rows = [r for r in csv.DictReader(out.open()) if r["axis"] == "lateral"]
     px = [float(r["px"]) if r["px"] else np.nan for r in rows]
     assert px[:3] == pytest.approx([0.0, 0.5, 1.0], abs=0.02)
@@ -420,3 +420,43 @@ def test_a_marker_lost_in_the_first_frame_keeps_its_record():
     assert quiet_frames(sc) == slice(0, 119)
     ambient = sc.model_copy(update={"load": sc.load.model_copy(update={"kind": "ambient"})})
     assert quiet_frames(ambient) == slice(0, 1)
+
+
+def test_jpeg_and_colour_frames_are_read_as_luminance(cli, tmp_path):
+    """A folder of colour JPEG frames (a phone's or a machine-vision camera's export) is
+    read, each frame as its luminance, and the summary says what was read (the folder was
+    refused: "no PNG or TIFF frames"). A bright disk moved 0.5 / 0.25 px a frame, drawn
+    8 × 8 supersampled independently of the tracker, is followed by the intensity-weighted
+    centroid within 0.05 px through the JPEG compression."""
+    import json
+
+    import cv2
+
+    frames = tmp_path / "jpg"
+    frames.mkdir()
+    truth = []
+    for k in range(6):
+        cx, cy = 60.3 + 0.5 * k, 58.7 + 0.25 * k
+        yy, xx = np.mgrid[0 : 120 * 8, 0 : 128 * 8] / 8 + 1 / 16
+        disk = (np.hypot(xx - cx, yy - cy) < 15).reshape(120, 8, 128, 8).mean(axis=(1, 3))
+        grey = (200 * disk).astype(np.uint8)  # a dark surround, below θ = 10 DN
+        colour = np.stack([grey, grey, grey], axis=-1)  # BGR: its luminance is grey itself
+        cv2.imwrite(str(frames / f"img_{k:03d}.jpg"), colour, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        truth.append((cx - 0.5, cy - 0.5))  # pixel centres at integers
+    rois = tmp_path / "rois.json"
+    rois.write_text(json.dumps([{"marker_id": 1, "x0": 30, "y0": 30, "width": 64, "height": 60}]))
+    out = tmp_path / "t.csv"
+    res = cli("track", str(frames), "--rois", str(rois), "--out", str(out), "--method", "weighted")
+    assert res.code == 0, res.err
+    assert "read a folder of 6 JPG frames, colour read as luminance: 8-bit" in res.out
+    rows = [r.split(",") for r in out.read_text().splitlines()[1:]]
+    x = np.array([float(r[4]) for r in rows if r[3] == "lateral"])
+    y = np.array([float(r[4]) for r in rows if r[3] == "vertical"])
+    t = np.array(truth)
+    np.testing.assert_allclose(x - x[0], t[:, 0] - t[0, 0], atol=0.05)
+    np.testing.assert_allclose(y - y[0], t[:, 1] - t[0, 1], atol=0.05)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "notes.txt").write_text("no frames")
+    bad = cli("track", str(empty), "--rois", str(rois), "--out", str(tmp_path / "x.csv"))
+    assert bad.code == 2 and "no image frames (looked for PNG, TIF, TIFF, JPG" in bad.err

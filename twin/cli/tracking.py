@@ -179,7 +179,7 @@ def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, 
     from dataclasses import replace
 
     from twin.tracking.rois import load_rois, overlapping
-    from twin.tracking.sources import iter_frames, source_bit_depth
+    from twin.tracking.sources import describe_source, iter_frames, source_bit_depth
     from twin.tracking.track import track
 
     frames = iter_frames(source)
@@ -189,7 +189,7 @@ def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, 
         console.print(f"warning: ROIs of markers {a} and {b} overlap")
     bits = source_bit_depth(source, first[1])
     saturation_dn = 2**bits - 1
-    console.print(f"{bits}-bit frames (saturation at {saturation_dn} DN)")
+    console.print(f"read {describe_source(source)}: {bits}-bit (saturation at {saturation_dn} DN)")
     if dic is not None:
         dic = replace(dic, saturation_dn=saturation_dn)
 

@@ -1,4 +1,5 @@
-"""Frame sources: a rendered run, a folder of PNG/TIFF images, a video file, Photron MRAW."""
+"""Frame sources: a rendered run, a folder of images (PNG, TIFF, JPEG, BMP, PGM/PPM, WebP;
+colour read as its luminance), a video file, Photron MRAW."""
 
 from __future__ import annotations
 
@@ -11,15 +12,31 @@ import numpy as np
 
 from twin.errors import TwinError
 
-IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
+#: Image files a frame folder may hold (read by OpenCV, at their own depth).
+IMAGE_SUFFIXES = (
+    ".png",
+    ".tif",
+    ".tiff",
+    ".jpg",
+    ".jpeg",
+    ".bmp",
+    ".pgm",
+    ".ppm",
+    ".pnm",
+    ".webp",
+    ".jp2",
+)
 
 
 def _check(frame: np.ndarray | None, name: str, first: np.ndarray | None) -> np.ndarray:
     """The frame as grey, checked against the first frame's size and pixel type."""
     if frame is None:
         raise TwinError(f"{name}: not a readable image")
-    if frame.ndim == 3:
-        frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    if frame.ndim == 3 and frame.shape[2] == 1:
+        frame = frame[..., 0]
+    elif frame.ndim == 3:  # colour: its luminance (Rec. 601 weights, OpenCV's grey)
+        code = cv2.COLOR_BGRA2GRAY if frame.shape[2] == 4 else cv2.COLOR_BGR2GRAY
+        frame = cv2.cvtColor(frame, code)
     if frame.dtype not in (np.uint8, np.uint16):
         raise TwinError(f"{name}: pixel type {frame.dtype} (need 8- or 16-bit grey)")
     if first is not None and frame.shape != first.shape:
@@ -112,7 +129,8 @@ def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarra
     if p.is_dir():
         files = sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
-            raise TwinError(f"{p}: no PNG or TIFF frames")
+            kinds = ", ".join(x.lstrip(".").upper() for x in IMAGE_SUFFIXES)
+            raise TwinError(f"{p}: no image frames (looked for {kinds})")
         first = None
         for i, f in enumerate(files):
             digits = "".join(c for c in f.stem if c.isdigit())
@@ -142,6 +160,25 @@ def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarra
         cap.release()
     if k == 0:
         raise TwinError(f"{p}: the video has no frames")
+
+
+def describe_source(source: str | os.PathLike[str]) -> str:
+    """What :func:`iter_frames` reads from ``source``, in words: "a folder of 240 JPEG
+    frames, colour read as luminance", "a video (.mp4)", "a Photron .cih/.mraw"."""
+    p = Path(source)
+    if (p / "frames").is_dir():
+        p = p / "frames"
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        kinds = sorted({f.suffix.lower().lstrip(".").upper().replace("JPEG", "JPG") for f in files})
+        first = cv2.imread(str(files[0]), cv2.IMREAD_UNCHANGED) if files else None
+        colour = first is not None and first.ndim == 3 and first.shape[2] > 1
+        return f"a folder of {len(files)} {'/'.join(kinds)} frames" + (
+            ", colour read as luminance" if colour else ""
+        )
+    if p.suffix.lower() == ".cih":
+        return "a Photron .cih/.mraw recording"
+    return f"a video ({p.suffix.lower() or 'no extension'})"
 
 
 def _cih_header(cih: Path) -> dict[str, str]:
