@@ -13,7 +13,7 @@ from twin.backend import choose_variant
 from twin.errors import TwinError
 from twin.fileio import atomic_text, write_png
 from twin.jobs.folder import claim_folder, finish_folder
-from twin.plan.brightness import peak_saturates
+from twin.plan.brightness import peak_saturates, peak_sigma_dn
 from twin.render.appearance import MarkerAppearance, photometric_factor
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
@@ -201,12 +201,14 @@ def _marker_meta(
     scene: Scene, renderer: FrameRenderer, app: MarkerAppearance, marker: Marker
 ) -> dict:
     """Crop, rest position, photometric factor, expected peak and saturation of a marker."""
-    peak = float(renderer.sensor.mean_dn(app.image, scene.camera.exposure_s).max())
+    mean = renderer.sensor.mean_dn(app.image, scene.camera.exposure_s)
+    peak = float(mean.max())
+    near_peak = float((mean >= peak - peak_sigma_dn(peak, renderer.sensor)).sum())
     return {
         "id": app.marker_id,
         "crop_px": [app.crop.u0, app.crop.v0, app.crop.width, app.crop.height],
         "rest_uv_px": list(app.rest_uv_px),
         "photometric_factor": photometric_factor(scene, marker),
         "peak_mean_dn": peak,
-        "saturated": peak_saturates(peak, renderer.sensor),
+        "saturated": peak_saturates(peak, renderer.sensor, near_peak),
     }

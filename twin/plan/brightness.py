@@ -34,8 +34,9 @@ from twin.scene.models import Scene
 F_NUMBERS = (2.8, 4.0, 5.6, 8.0, 11.0, 16.0, 22.0, 32.0, 45.0, 64.0)
 #: Dimmest plateau that binarised tracking at θ = 10 DN still reads robustly.
 MIN_PEAK_DN = 30.0
-#: Noise standard deviations kept between the expected peak and the saturation level.
-SATURATION_MARGIN_SIGMA = 4.0
+#: Fraction of frames allowed a saturated pixel: the tracker flags a sample as soon as one
+#: pixel of its window reaches the saturation level.
+SATURATED_FRAMES = 0.01
 #: The tracker's default binarisation level θ (DN), for the predicted binarised diameter.
 DEFAULT_THRESHOLD_DN = 10.0
 
@@ -60,11 +61,23 @@ def peak_sigma_dn(peak_dn: float, sensor: SensorResponse) -> float:
     return sensor.gain_dn_per_e * float(np.sqrt(electrons + sensor.read_noise_e**2))
 
 
-def peak_saturates(peak_dn: float, sensor: SensorResponse) -> bool:
-    """Whether an image whose expected peak is ``peak_dn`` will read saturated pixels: the
-    peak plus ``SATURATION_MARGIN_SIGMA`` noise deviations reaches ``saturation_dn``."""
-    margin = SATURATION_MARGIN_SIGMA * peak_sigma_dn(peak_dn, sensor)
-    return peak_dn + margin >= sensor.saturation_dn
+def saturation_margin_sigma(peak_pixels: float) -> float:
+    """Noise deviations to keep between the expected peak and the saturation level so that
+    at most :data:`SATURATED_FRAMES` of the frames hold a saturated pixel, for an image
+    with ``peak_pixels`` pixels at its peak level: z with N·(1 − Φ(z)) = that fraction
+    (an image's plateau of 2,300 pixels needs 4.45σ; a single peak pixel 2.33σ)."""
+    from scipy.stats import norm
+
+    return float(norm.isf(SATURATED_FRAMES / max(peak_pixels, 1.0)))
+
+
+def peak_saturates(peak_dn: float, sensor: SensorResponse, peak_pixels: float = 1.0) -> bool:
+    """Whether an image whose expected peak is ``peak_dn`` over ``peak_pixels`` pixels will
+    read a saturated pixel in more than :data:`SATURATED_FRAMES` of the frames (each
+    flagged by the tracker): the peak plus :func:`saturation_margin_sigma` noise deviations
+    reaches half a DN below ``saturation_dn`` (the read-out rounds to whole DN)."""
+    margin = saturation_margin_sigma(peak_pixels) * peak_sigma_dn(peak_dn, sensor)
+    return peak_dn + margin >= sensor.saturation_dn - 0.5
 
 
 @dataclass(frozen=True)
@@ -82,6 +95,8 @@ class MarkerBrightness:
     peak_sigma_dn: float
     saturation_dn: int
     saturated: bool
+    #: Pixels at (about) the peak level: the plateau of a disk larger than its blur.
+    peak_pixels: float
     #: Diameter where the blurred profile crosses θ (None when the peak stays below θ).
     binarised_diameter_px: float | None
 
@@ -125,6 +140,7 @@ def marker_brightness(
         plateau = radiance * sensor.electrons_per_radiance_s * exposure * sensor.gain_dn_per_e
         peak = float(sensor.mean_dn(radiance * fraction, exposure))
         cut = (threshold_dn - dark) / plateau if plateau > 0 else np.inf
+        pixels = max(np.pi * max(disk_r - blur_r, 0.0) ** 2, 1.0)  # the flat top of the image
         diameter = None
         if 0 < cut < fraction:
             diameter = binarised_diameter(disk_r, blur_r, cut)
@@ -136,7 +152,8 @@ def marker_brightness(
                 unclipped_peak_dn=float(electrons * sensor.gain_dn_per_e + dark),
                 peak_sigma_dn=peak_sigma_dn(peak, sensor),
                 saturation_dn=sat,
-                saturated=peak_saturates(peak, sensor),
+                saturated=peak_saturates(peak, sensor, pixels),
+                peak_pixels=pixels,
                 binarised_diameter_px=diameter,
             )
         )
@@ -169,7 +186,7 @@ def saturation_problem(
     dark = scene.sensor.dark_level_dn
     # the exposure and the radiance scale the peak above the black level linearly
     scale = min(
-        max(sat - SATURATION_MARGIN_SIGMA * b.peak_sigma_dn - dark, 1.0)
+        max(sat - 0.5 - saturation_margin_sigma(b.peak_pixels) * b.peak_sigma_dn - dark, 1.0)
         / (b.unclipped_peak_dn - dark)
         for b in hot
     )
