@@ -81,7 +81,7 @@ def test_roi_files(tmp_path):
     with pytest.raises(TwinError, match="outside the 100×60 frame"):
         load_rois(tmp_path / "r.json", (60, 100))
     (tmp_path / "bad.json").write_text('[{"marker_id": 0, "x0": 1}]')
-    with pytest.raises(TwinError, match=r"bad.json: \[0\]: needs integer"):
+    with pytest.raises(TwinError, match=r"bad.json: \[0\].y0: missing"):
         load_rois(tmp_path / "bad.json")
 
 

@@ -23,33 +23,85 @@ from twin.scene.models import Scene
 
 
 def read_tracks(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[tuple[int, str]], str]:
-    """Channels (T, C) of a tracks table (CSV or Parquet): millimetres when present, else
-    pixels; returns the data, the (marker, axis) of each channel and the unit."""
+    """Channels (T, C) of a tracks table (CSV or Parquet): millimetres when any row has
+    them, else pixels; returns the data, the (marker, axis) of each channel and the unit.
+
+    Strict: a file that is not UTF-8 text, lacks the columns (frame, marker, axis, px or
+    mm), has a short row, a frame or marker that is not a whole number, a value that is
+    not a finite number, or a sample given twice is refused in one line naming the file,
+    the line and the column. An empty cell (or "nan", as twin writes a lost pixel
+    position) is a lost sample."""
     p = Path(path)
     if not p.is_file():
         raise TwinError(f"{p}: no such tracks file")
-    if p.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        rows = pq.read_table(p).to_pylist()
-    else:
-        with p.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    if not rows or not {"frame", "marker", "axis"} <= set(rows[0]):
+    rows = _rows(p)
+    cols = set(rows[0]) if rows else set()
+    if not rows or not {"frame", "marker", "axis"} <= cols or not cols & {"px", "mm"}:
         raise TwinError(f"{p}: not a tracks table (needs frame, marker, axis, px/mm columns)")
-
-    def num(v: object) -> float:
-        return float(v) if v not in ("", None) else float("nan")
-
-    unit = "mm" if any(r.get("mm") not in ("", None) for r in rows[:50]) else "px"
-    frames = sorted({int(r["frame"]) for r in rows})
-    chans = sorted({(int(r["marker"]), str(r["axis"])) for r in rows})
+    unit = "mm" if "mm" in cols and any(r.get("mm") not in ("", None) for r in rows) else "px"
+    parsed = [_parse_row(p, n, r, unit) for n, r in enumerate(rows, start=2)]
+    frames = sorted({f for f, _, _ in parsed})
+    chans = sorted({c for _, c, _ in parsed})
     fi = {f: i for i, f in enumerate(frames)}
     ci = {c: i for i, c in enumerate(chans)}
     data = np.full((len(frames), len(chans)), np.nan)
-    for r in rows:
-        data[fi[int(r["frame"])], ci[(int(r["marker"]), str(r["axis"]))]] = num(r[unit])
+    seen = np.zeros(data.shape, bool)
+    for n, (f, c, v) in enumerate(parsed, start=2):
+        if seen[fi[f], ci[c]]:
+            raise TwinError(f"{p}: line {n}: frame {f}, marker {c[0]} {c[1]} given twice")
+        seen[fi[f], ci[c]] = True
+        data[fi[f], ci[c]] = v
     return data, chans, unit
+
+
+def _rows(p: Path) -> list[dict]:
+    """The table's rows as dicts (Parquet or CSV), one line for an unreadable file."""
+    if p.suffix.lower() == ".parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            return pq.read_table(p).to_pylist()
+        except (OSError, pa.ArrowException) as exc:
+            raise TwinError(f"{p}: not a readable Parquet table ({exc})") from None
+    try:
+        with p.open(newline="", encoding="utf-8") as fh:
+            return list(csv.DictReader(fh))
+    except UnicodeDecodeError as exc:
+        raise TwinError(f"{p}: not a text CSV (byte {exc.start} is not UTF-8)") from None
+    except csv.Error as exc:
+        raise TwinError(f"{p}: not a readable CSV ({exc})") from None
+
+
+def _parse_row(p: Path, line: int, r: dict, unit: str) -> tuple[int, tuple[int, str], float]:
+    """(frame, (marker, axis), value) of one row, or a one-line error naming the cell."""
+    if None in r or any(v is None for v in r.values()):
+        raise TwinError(f"{p}: line {line}: the row has a different number of columns")
+
+    def whole(key: str) -> int:
+        v = r[key]
+        try:
+            value = float(v)
+        except (TypeError, ValueError):
+            value = float("nan")
+        if isinstance(v, bool) or not np.isfinite(value) or value != int(value):
+            raise TwinError(f"{p}: line {line}: {key}: {v!r} is not a whole number")
+        return int(value)
+
+    raw = r[unit]
+    if raw in ("", None) or str(raw).strip().lower() == "nan":  # a lost sample
+        value = float("nan")
+    else:
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            raise TwinError(f"{p}: line {line}: {unit}: {raw!r} is not a number") from None
+        if not np.isfinite(value):
+            raise TwinError(f"{p}: line {line}: {unit}: {raw!r} is not a finite number")
+    axis = str(r["axis"]).strip()
+    if not axis:
+        raise TwinError(f"{p}: line {line}: axis: empty")
+    return whole("frame"), (whole("marker"), axis), value
 
 
 @dataclass(frozen=True)

@@ -149,6 +149,10 @@ def track_command(
             raise TwinError(f"{source}: --rois: needed for frames that are not a rendered run")
         if out is None:
             raise TwinError(f"{source}: --out: name the tracks file")
+        if out.is_dir():
+            raise TwinError(f"--out: {out} is a folder: name a .csv or .parquet file")
+        if not out.parent.is_dir():
+            raise TwinError(f"--out: {out.parent} is not a folder")
         dic = None
         if method == "dic":
             from twin.tracking.dic import DicOptions
@@ -166,7 +170,13 @@ def track_command(
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
         d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
         dest = out
-        write_tracks(dest, tracks, fps or source_frame_rate(source), d_px, None)
+        rate = fps or source_frame_rate(source)
+        if rate is None:  # said, not silently left out
+            console.print(
+                f"no frame rate in {source} (an image folder, or a record rate of 0): "
+                "time_s is left empty — give --fps"
+            )
+        write_tracks(dest, tracks, rate, d_px, None)
     console.print(
         f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
         f"({_flag_counts(tracks.flags)}) → {dest}"

@@ -101,12 +101,16 @@ def save_rois(rois: list[Roi], path: str | os.PathLike[str]) -> None:
     atomic_text(path, json.dumps([asdict(r) for r in rois], indent=2))
 
 
+#: Most ROIs a file may hold, and the largest coordinate or size (px) an ROI may give.
+MAX_ROIS = 10_000
+MAX_ROI_PX = 1 << 20
+
 #: The keys an ROI file's entries may hold.
 ROI_KEYS = ("marker_id", "x0", "y0", "width", "height", "subset_px", "search_px", "step_px")
 
 
 def _optional_int(r: dict, key: str) -> int | None:
-    return None if r.get(key) is None else int(r[key])
+    return r.get(key)
 
 
 def load_rois(
@@ -122,28 +126,40 @@ def load_rois(
         raise TwinError(f"{p}: cannot read ROIs ({exc})") from None
     if not isinstance(rows, list) or not rows:
         raise TwinError(f"{p}: expected a non-empty JSON list of ROIs")
-    out = []
+    if len(rows) > MAX_ROIS:
+        raise TwinError(f"{p}: {len(rows):,} ROIs (at most {MAX_ROIS:,})")
+    out, ids = [], set()
     for i, r in enumerate(rows):
         unknown = sorted(set(r) - set(ROI_KEYS)) if isinstance(r, dict) else []
         if unknown:
             raise TwinError(
                 f"{p}: [{i}].{unknown[0]}: unknown key (an ROI has {', '.join(ROI_KEYS)})"
             )
-        try:
-            roi = Roi(
-                int(r["marker_id"]),
-                int(r["x0"]),
-                int(r["y0"]),
-                int(r["width"]),
-                int(r["height"]),
-                _optional_int(r, "subset_px"),
-                _optional_int(r, "search_px"),
-                _optional_int(r, "step_px"),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
+        if not isinstance(r, dict):
+            raise TwinError(f"{p}: [{i}]: an ROI is an object {{marker_id, x0, y0, width, height}}")
+        missing = [k for k in ROI_KEYS[:5] if k not in r]
+        if missing:
             raise TwinError(
-                f"{p}: [{i}]: needs integer marker_id, x0, y0, width, height ({exc})"
-            ) from None
+                f"{p}: [{i}].{missing[0]}: missing (an ROI needs {', '.join(ROI_KEYS[:5])})"
+            )
+        for key in ROI_KEYS:
+            v = r.get(key)
+            if key in r and (v is not None or key in ROI_KEYS[:5]) and not _json_int(v):
+                raise TwinError(f"{p}: [{i}].{key}: {v!r} is not a whole number (JSON integer)")
+            if isinstance(v, int) and abs(v) > MAX_ROI_PX:
+                raise TwinError(f"{p}: [{i}].{key}: {v} is beyond {MAX_ROI_PX:,} px")
+        if r["marker_id"] < 0:
+            raise TwinError(f"{p}: [{i}].marker_id: must be >= 0 (got {r['marker_id']})")
+        roi = Roi(
+            r["marker_id"],
+            r["x0"],
+            r["y0"],
+            r["width"],
+            r["height"],
+            _optional_int(r, "subset_px"),
+            _optional_int(r, "search_px"),
+            _optional_int(r, "step_px"),
+        )
         if roi.subset_px is not None and (roi.subset_px < 5 or roi.subset_px % 2 == 0):
             raise TwinError(f"{p}: [{i}].subset_px: must be odd and >= 5 (got {roi.subset_px})")
         for key in ("search_px", "step_px"):
@@ -157,7 +173,14 @@ def load_rois(
             raise TwinError(
                 f"{p}: [{i}]: ROI extends outside the {frame_shape[1]}×{frame_shape[0]} frame"
             )
-        if any(o.marker_id == roi.marker_id for o in out):
+        if roi.marker_id in ids:
             raise TwinError(f"{p}: [{i}].marker_id: duplicate marker id {roi.marker_id}")
+        ids.add(roi.marker_id)
         out.append(roi)
     return out
+
+
+def _json_int(v: object) -> bool:
+    """Whether ``v`` is a JSON integer (not a boolean, a float such as 1e400 or
+    Infinity, or a string)."""
+    return isinstance(v, int) and not isinstance(v, bool)

@@ -53,6 +53,9 @@ def _check(frame: np.ndarray | None, name: str, first: np.ndarray | None) -> np.
     return frame
 
 
+#: Largest image side or frame count a .cih header may give.
+MAX_MRAW_SIDE_OR_FRAMES = 10_000_000
+
 #: Bytes per pixel of a Photron MRAW at each "Color Bit" (12-bit is packed: 3 bytes, 2 px).
 MRAW_BYTES_PER_PX = {8: 1.0, 12: 1.5, 16: 2.0}
 
@@ -76,6 +79,9 @@ def _mraw_layout(cih: Path) -> tuple[int, int, int, int]:
         bits = int(meta.get("Color Bit", meta.get("EffectiveBit Depth", "8")))
     except (KeyError, ValueError) as exc:
         raise TwinError(f"{cih}: not a Photron .cih header ({exc})") from None
+    for key, value in (("Image Width", w), ("Image Height", h), ("Total Frame", n)):
+        if not 1 <= value <= MAX_MRAW_SIDE_OR_FRAMES:
+            raise TwinError(f"{cih}: {key}: {value} (must be 1 … {MAX_MRAW_SIDE_OR_FRAMES:,})")
     if bits not in MRAW_BYTES_PER_PX:
         raise TwinError(f"{cih}: Color Bit: {bits} (MRAW files hold 8, 12 or 16 bits)")
     if bits == 12 and (w * h) % 2:
@@ -91,12 +97,13 @@ def _mraw(cih: Path) -> Iterator[tuple[int, np.ndarray]]:
     if not mraw.is_file():
         raise TwinError(f"{mraw}: no such file (the frames of {cih.name})")
     frame_bytes = int(w * h * MRAW_BYTES_PER_PX[bits])
-    raw = np.memmap(mraw, dtype=np.uint8, mode="r")
-    if raw.size < n * frame_bytes:
+    size = mraw.stat().st_size
+    if size < n * frame_bytes:
         raise TwinError(
-            f"{mraw}: holds {raw.size} bytes, needs {n * frame_bytes} "
+            f"{mraw}: holds {size} bytes, needs {n * frame_bytes} "
             f"({n} frames of {w}×{h} px at {bits} bits)"
         )
+    raw = np.memmap(mraw, dtype=np.uint8, mode="r")
     for k in range(n):
         chunk = raw[k * frame_bytes : (k + 1) * frame_bytes]
         if bits == 8:
