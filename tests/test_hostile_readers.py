@@ -137,3 +137,55 @@ def test_a_record_rate_of_zero_is_said(cli, tmp_path):
         "track", str(tmp_path / "rec.cih"), "--rois", str(rois), "--out", str(tmp_path / "t.csv")
     )
     assert res.code == 0 and "time_s is left empty — give --fps" in " ".join(res.out.split())
+
+
+def _girder_with(edit) -> dict:
+    from test_custom_structure import _girder
+
+    data = _girder()
+    edit(data["structure"])
+    return data
+
+
+STRUCTURE_CASES = {
+    "density 0": (
+        lambda st: st["materials"][0].update(density_kg_m3=0.0),
+        "materials[0].density_kg_m3: Input should be greater than 0",
+    ),
+    "E 1e300": (
+        lambda st: st["materials"][0].update(youngs_modulus_pa=1e300),
+        "materials[0].youngs_modulus_pa: Input should be less than or equal to",
+    ),
+    "negative width": (
+        lambda st: st["sections"].__setitem__(
+            0, {"name": "box", "shape": "rectangle", "dims_m": {"width_m": -0.1, "height_m": 0.2}}
+        ),
+        "sections[0].dims_m.width_m: Input should be greater than 0",
+    ),
+    "zero area": (
+        lambda st: st["sections"][0]["dims_m"].update(area_m2=0.0),
+        "sections[0].dims_m.area_m2: Input should be greater than 0",
+    ),
+    "duplicate material": (
+        lambda st: st["materials"].append(dict(st["materials"][0])),
+        "materials[1].name: duplicate material name 'weathering'",
+    ),
+    "duplicate section": (
+        lambda st: st["sections"].append(dict(st["sections"][0])),
+        "sections[1].name: duplicate section name 'box'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(STRUCTURE_CASES))
+@pytest.mark.parametrize("command", ["modes", "scene check"])
+def test_structure_tables(cli, tmp_path, case, command):
+    """Nonsense in a custom structure's tables: refused by the validator (they were a
+    ZeroDivisionError, a LinAlgError, modes at 10^150 Hz, or silently the last of two
+    same-named rows)."""
+    import tomli_w
+
+    edit, expected = STRUCTURE_CASES[case]
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps(_girder_with(edit)))
+    _one_line(cli(*command.split(), str(path)), "bad.toml", expected)

@@ -42,14 +42,18 @@ class StructureMaterial(_Model):
     """A user material (isotropic, linear elastic)."""
 
     name: str = Field(description="Name members refer to (may shadow a built-in one).")
-    youngs_modulus_pa: PositiveFloat = Field(description="Young's modulus E.")
-    shear_modulus_pa: PositiveFloat | None = Field(
-        default=None, description="Shear modulus G (or give poissons_ratio)."
+    youngs_modulus_pa: Annotated[float, Field(ge=1e3, le=1e13)] = Field(
+        description="Young's modulus E (1 kPa … 10 TPa: from soft elastomers to diamond)."
+    )
+    shear_modulus_pa: Annotated[float, Field(ge=1e3, le=1e13)] | None = Field(
+        default=None, description="Shear modulus G (or give poissons_ratio; 1 kPa … 10 TPa)."
     )
     poissons_ratio: Annotated[float, Field(gt=-1.0, lt=0.5)] | None = Field(
         default=None, description="ν, giving G = E / (2 (1 + ν))."
     )
-    density_kg_m3: Annotated[float, Field(ge=0.0)] = Field(description="Density ρ.")
+    density_kg_m3: Annotated[float, Field(gt=0.0, le=1e5)] = Field(
+        description="Density ρ (> 0: a massless member leaves DOFs without mass; ≤ 1e5)."
+    )
 
     @model_validator(mode="after")
     def _one_shear(self) -> StructureMaterial:
@@ -74,10 +78,11 @@ class StructureSection(_Model):
     shape: Literal["rectangle", "flat_bar", "hollow_rectangle", "angle", "i_girder", "generic"] = (
         Field(description="Shape; dimensions go in `dims_m`, or properties for 'generic'.")
     )
-    dims_m: dict[str, float] = Field(
+    dims_m: dict[str, Annotated[float, Field(gt=0.0, le=1e4)]] = Field(
         default_factory=dict,
         description="Arguments of the shape's constructor in twin.structure.sections, e.g. "
-        "{width_m, height_m}; for 'generic': area_m2, iy_m4, iz_m4, j_m4, shear areas.",
+        "{width_m, height_m}; for 'generic': area_m2, iy_m4, iz_m4, j_m4, shear areas "
+        "(every one > 0).",
     )
 
 
@@ -108,6 +113,16 @@ class StructureMember(_Model):
         description="Rotary inertia about the member axis beyond the section's own ρ(Iy+Iz), "
         "kg·m²/m (e.g. a deck of mass μ and width b: μ b²/12).",
     )
+
+
+def _unique(items, field: str, what: str) -> None:
+    """A ValueError naming the first repeated name of a table (nodes, sections, materials:
+    two with one name would leave which one a member means to the order of the file)."""
+    seen: set[str] = set()
+    for i, item in enumerate(items):
+        if item.name in seen:
+            raise ValueError(f"{field}[{i}].name: duplicate {what} name {item.name!r}")
+        seen.add(item.name)
 
 
 #: The thesis bridge's steel I (§4.3.2): top flange 400 × 25, bottom flange 500 × 32 mm.
@@ -247,11 +262,9 @@ class Structure(_Model):
         if self.kind == "custom":
             if not self.nodes or not self.members:
                 raise ValueError("members: a custom structure needs nodes and members")
-            seen: set[str] = set()
-            for i, n in enumerate(self.nodes):
-                if n.name in seen:
-                    raise ValueError(f"nodes[{i}].name: duplicate node name {n.name!r}")
-                seen.add(n.name)
+            for table, label in ((self.nodes, "node"), (self.sections, "section")):
+                _unique(table, f"{label}s", label)
+            _unique(self.materials, "materials", "material")
             names = {n.name for n in self.nodes}
             secs = {s.name for s in self.sections}
             mats = {m.name for m in self.materials} | set(BUILT_IN_MATERIALS)
