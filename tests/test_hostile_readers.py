@@ -133,10 +133,12 @@ def test_a_record_rate_of_zero_is_said(cli, tmp_path):
     (tmp_path / "rec.mraw").write_bytes(bytes(512))
     rois = tmp_path / "rois.json"
     rois.write_text(json.dumps([GOOD_ROI]))
-    res = cli(
-        "track", str(tmp_path / "rec.cih"), "--rois", str(rois), "--out", str(tmp_path / "t.csv")
-    )
+    args = ["--rois", str(rois), "--out", str(tmp_path / "t.csv"), "--threshold", "10"]
+    res = cli("track", str(tmp_path / "rec.cih"), *args)
     assert res.code == 0 and "time_s is left empty — give --fps" in " ".join(res.out.split())
+    # blank frames and no θ: no level separates a target from its surround — said so
+    blank = cli("track", str(tmp_path / "rec.cih"), *args[:4])
+    _one_line(blank, "the ROIs of the first frame are uniform")
 
 
 def _girder_with(edit) -> dict:

@@ -460,3 +460,57 @@ def test_jpeg_and_colour_frames_are_read_as_luminance(cli, tmp_path):
     (empty / "notes.txt").write_text("no frames")
     bad = cli("track", str(empty), "--rois", str(rois), "--out", str(tmp_path / "x.csv"))
     assert bad.code == 2 and "no image frames (looked for PNG, TIF, TIFF, JPG" in bad.err
+
+
+def test_dark_printed_dots_in_jpeg_frames_by_default(cli, tmp_path):
+    """A folder of JPEG frames of dark printed dots on white (a hand-pushed model: 32 px
+    dots 80 px apart, jumping up to 8 px a frame), drawn 8 × 8 supersampled and blurred
+    like a photograph (σ 1.5 px), nothing of the tracker's in the drawing: default binary
+    tracking (polarity read from the first frame, θ by Otsu) is valid in every frame and
+    follows the truth within 0.08 px RMS (measured 0.056 / 0.069 px: the binarised edge's
+    pixel locking, 0.065 px for 20 px dots), the intensity-weighted centroid on the same
+    inverted frames within 0.02 px (measured 0.014 / 0.009 px)."""
+    import json
+
+    import cv2
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(4)
+    folder = tmp_path / "dots"
+    folder.mkdir()
+    centres = np.array([[50.3, 50.6], [130.7, 49.2], [210.2, 51.9]])
+    truth = []
+    for k in range(40):
+        shift = rng.uniform(-8, 8, 2) if k else np.zeros(2)
+        pos = centres + shift
+        yy, xx = np.mgrid[0 : 100 * 8, 0 : 260 * 8] / 8 + 1 / 16 - 0.5
+        dots = sum(np.hypot(xx - cx, yy - cy) < 16 for cx, cy in pos)
+        ink = dots.reshape(100, 8, 260, 8).mean(axis=(1, 3))
+        img = gaussian_filter(230 - 200 * ink, 1.5) + rng.normal(0, 2.0, ink.shape)
+        cv2.imwrite(str(folder / f"{k:04d}.jpg"), np.clip(img, 0, 255).astype(np.uint8))
+        truth.append(pos)
+    truth = np.array(truth)
+    rois = [
+        {"marker_id": i, "x0": int(cx) - 34, "y0": 8, "width": 68, "height": 84}
+        for i, (cx, _) in enumerate(centres)
+    ]
+    (tmp_path / "rois.json").write_text(json.dumps(rois))
+    for method, bound in (("binary", 0.08), ("weighted", 0.02)):
+        out = tmp_path / f"{method}.csv"
+        args = ["--rois", str(tmp_path / "rois.json"), "--out", str(out)]
+        res = cli(
+            "track", str(folder), *args, *(["--method", method] if method != "binary" else [])
+        )
+        assert res.code == 0, res.err
+        text = " ".join(res.out.split())
+        assert "dark targets, θ =" in text and "Otsu's level" in text
+        rows = [r.split(",") for r in out.read_text().splitlines()[1:]]
+        assert not any(r[7] for r in rows)  # no sample flagged
+        for axis, col in (("lateral", 0), ("vertical", 1)):
+            got = np.array([[float(r[4]) for r in rows if r[3] == axis and int(r[2]) == i]
+                            for i in range(3)]).T  # fmt: skip
+            err = (got - got[0]) - (truth[:, :, col] - truth[0, :, col])
+            assert np.sqrt(np.mean(err**2)) < bound, (method, axis)
+    bright = cli("track", str(folder), "--rois", str(tmp_path / "rois.json"), "--out",
+                 str(tmp_path / "b.csv"), "--polarity", "bright")  # fmt: skip
+    assert bright.code == 0 and "at_roi_edge" in bright.out  # the white surround, as before

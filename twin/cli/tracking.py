@@ -61,7 +61,14 @@ def track_command(
         Path | None,
         typer.Option("--out", help="Tracks table, .csv or .parquet (default RUN/tracks.csv)."),
     ] = None,
-    threshold_dn: ThresholdOption = 10.0,
+    threshold_dn: Annotated[
+        float | None,
+        typer.Option(
+            "--threshold",
+            help="Binarisation threshold θ (DN; default 10 for a rendered run, Otsu's level of "
+            "the first frame's ROIs for external frames).",
+        ),
+    ] = None,
     method: Annotated[
         str,
         typer.Option(
@@ -83,6 +90,14 @@ def track_command(
         float | None,
         typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
     ] = None,
+    polarity: Annotated[
+        str,
+        typer.Option(
+            "--polarity",
+            help="External frames: targets bright (cubes, LEDs) or dark (printed dots) on "
+            "their surround, or auto (read from the first frame).",
+        ),
+    ] = "auto",
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -131,7 +146,11 @@ def track_command(
     from twin.jobs.track import is_run, track_run, write_tracks
     from twin.tracking.sources import source_frame_rate
 
-    require(threshold_dn >= 0, "--threshold", f"must be >= 0 (got {threshold_dn:g})")
+    require(
+        threshold_dn is None or threshold_dn >= 0,
+        "--threshold",
+        f"must be >= 0 (got {threshold_dn})",
+    )
     method = method.lower()
     require(
         method in ("binary", "weighted", "dic"), "--method", f"{method!r}: not binary|weighted|dic"
@@ -139,8 +158,9 @@ def track_command(
     require(fps is None or fps > 0, "--fps", f"must be > 0 (got {fps})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     if is_run(source):
+        theta = 10.0 if threshold_dn is None else threshold_dn
         tracks, d_px, d_m, scene = track_run(
-            source, threshold_dn=threshold_dn, method=method, fiducial=fiducial, scaling=scaling
+            source, threshold_dn=theta, method=method, fiducial=fiducial, scaling=scaling
         )
         dest = out or source / "tracks.csv"
         write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
@@ -166,7 +186,7 @@ def track_command(
                 step_px=step_px,
             )
             dic.check()
-        tracks = _track_external(source, rois, method, threshold_dn, dic)
+        tracks = _track_external(source, rois, method, threshold_dn, dic, polarity)
         uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
         d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
         dest = out
@@ -183,11 +203,15 @@ def track_command(
     )
 
 
-def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, dic) -> Tracks:
+def _track_external(
+    source: Path, rois: Path, method: str, threshold_dn: float | None, dic, polarity: str
+) -> Tracks:
     """Track real footage (frames, video, .cih) in the ROIs of a JSON file, at the
-    footage's own bit depth (a 12-bit recording saturates at 4095 DN)."""
+    footage's own bit depth (a 12-bit recording saturates at 4095 DN); dark targets on the
+    inverted frames, θ from Otsu where not given (:mod:`twin.tracking.polarity`)."""
     from dataclasses import replace
 
+    from twin.tracking.polarity import frames_polarity, invert, otsu_threshold, rois_pixels
     from twin.tracking.rois import load_rois, overlapping
     from twin.tracking.sources import describe_source, iter_frames, source_bit_depth
     from twin.tracking.track import track
@@ -211,8 +235,23 @@ def _track_external(source: Path, rois: Path, method: str, threshold_dn: float, 
         from twin.tracking.dic import track_dic
 
         return track_dic(chained(), roi_list, options=dic)
+    kind = frames_polarity(first[1], roi_list, polarity)
+    if kind == "dark":  # measured on full scale − I: a pixel clipped at black (0) flags it
+        source_frames = ((k, invert(f, saturation_dn)) for k, f in chained())
+        theta = None if threshold_dn is None else saturation_dn - threshold_dn
+    else:
+        source_frames, theta = chained(), threshold_dn
+    first_seen = invert(first[1], saturation_dn) if kind == "dark" else first[1]
+    if theta is None:
+        theta = otsu_threshold(rois_pixels(first_seen, roi_list), saturation_dn)
+    shown = theta if kind == "bright" else saturation_dn - theta
+    console.print(
+        f"{kind} targets, θ = {shown:g} DN"
+        + (" (Otsu's level of the first frame's ROIs)" if threshold_dn is None else "")
+        + (": pixels darker than θ are the target" if kind == "dark" else "")
+    )
     return track(
-        chained(), roi_list, threshold_dn=threshold_dn, method=method, saturation_dn=saturation_dn
+        source_frames, roi_list, threshold_dn=theta, method=method, saturation_dn=saturation_dn
     )
 
 
