@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from twin.cli.common import about_scene, console, print_json
+from twin.cli.common import about_scene, console, print_json, stage_progress
 from twin.errors import TwinError
 from twin.scene.io import load_scene
 
@@ -97,6 +97,7 @@ def plan_command(
 
     Says which constraint fails when nothing works
     """
+    import contextlib
     from dataclasses import asdict
 
     from twin.plan.planner import capacity_note
@@ -107,7 +108,15 @@ def plan_command(
     changes = _damage(sc, damage, scene) if damage else None
     fls = _floats(focal_lengths, "--focal-lengths-m") if focal_lengths else None
     cams = tuple(_floats(c, "--camera-m", 3) for c in cameras) if cameras else None
-    found = search_layout(sc, focal_lengths_m=fls, cameras_m=cams, offsets=offsets)
+    quiet = contextlib.nullcontext(lambda stage, done, total: None)
+    with quiet if as_json else stage_progress() as step:  # a bar over the candidates
+        found = search_layout(
+            sc,
+            focal_lengths_m=fls,
+            cameras_m=cams,
+            offsets=offsets,
+            progress=lambda done, total: step("candidates", done, total),
+        )
     p = found.best.plan
     if write is not None:
         save_scene(found.scene, write)

@@ -144,7 +144,6 @@ def track_command(
     Pixels only. TRACKS ending in `.parquet` is written as Parquet, else CSV
     """
     from twin.jobs.track import is_run, track_run, write_tracks
-    from twin.tracking.sources import source_frame_rate
 
     require(
         threshold_dn is None or threshold_dn >= 0,
@@ -165,42 +164,58 @@ def track_command(
         dest = out or source / "tracks.csv"
         write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
     else:
-        if rois is None:
-            raise TwinError(f"{source}: --rois: needed for frames that are not a rendered run")
-        if out is None:
-            raise TwinError(f"{source}: --out: name the tracks file")
-        if out.is_dir():
-            raise TwinError(f"--out: {out} is a folder: name a .csv or .parquet file")
-        if not out.parent.is_dir():
-            raise TwinError(f"--out: {out.parent} is not a folder")
-        dic = None
-        if method == "dic":
-            from twin.tracking.dic import DicOptions
-
-            dic = DicOptions(
-                subset_px=subset_px,
-                search_px=search_px,
-                reference=reference,
-                min_zncc=min_zncc,
-                prefilter_sigma_px=prefilter_px,
-                step_px=step_px,
-            )
-            dic.check()
-        tracks = _track_external(source, rois, method, threshold_dn, dic, polarity)
-        uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
-        d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
-        dest = out
-        rate = fps or source_frame_rate(source)
-        if rate is None:  # said, not silently left out
-            console.print(
-                f"no frame rate in {source} (an image folder, or a record rate of 0): "
-                "time_s is left empty — give --fps"
-            )
-        write_tracks(dest, tracks, rate, d_px, None)
+        dic = (
+            _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
+            if method == "dic"
+            else None
+        )
+        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, polarity, fps)
     console.print(
         f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
         f"({_flag_counts(tracks.flags)}) → {dest}"
     )
+
+
+def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px):
+    """The DIC options of ``twin track --method dic``, checked."""
+    from twin.tracking.dic import DicOptions
+
+    dic = DicOptions(
+        subset_px=subset_px,
+        search_px=search_px,
+        reference=reference,
+        min_zncc=min_zncc,
+        prefilter_sigma_px=prefilter_px,
+        step_px=step_px,
+    )
+    dic.check()
+    return dic
+
+
+def _external(source: Path, rois, out, method, threshold_dn, dic, polarity, fps):
+    """Track external footage into ``out`` (pixels only); the tracks and where they went."""
+    from twin.jobs.track import write_tracks
+    from twin.tracking.sources import source_frame_rate
+
+    if rois is None:
+        raise TwinError(f"{source}: --rois: needed for frames that are not a rendered run")
+    if out is None:
+        raise TwinError(f"{source}: --out: name the tracks file")
+    if out.is_dir():
+        raise TwinError(f"--out: {out} is a folder: name a .csv or .parquet file")
+    if not out.parent.is_dir():
+        raise TwinError(f"--out: {out.parent} is not a folder")
+    tracks = _track_external(source, rois, method, threshold_dn, dic, polarity)
+    uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
+    d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
+    rate = fps or source_frame_rate(source)
+    if rate is None:  # said, not silently left out
+        console.print(
+            f"no frame rate in {source} (an image folder, or a record rate of 0): "
+            "time_s is left empty — give --fps"
+        )
+    write_tracks(out, tracks, rate, d_px, None)
+    return tracks, out
 
 
 def _track_external(

@@ -14,6 +14,7 @@ its problems.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -166,6 +167,7 @@ def search_layout(
     cameras_m: tuple[tuple[float, float, float], ...] | None = None,
     offsets: bool = True,
     f_numbers: tuple[float, ...] = F_NUMBERS,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Search:
     """Try every focal length × camera position; return the best measurable set-up.
 
@@ -181,6 +183,8 @@ def search_layout(
         Propose lateral jig offsets where images overlap [Eq. (3.6)].
     f_numbers : tuple of float
         The lens's stops.
+    progress : callable, optional
+        ``progress(done, total)`` after each candidate.
 
     Returns
     -------
@@ -220,6 +224,8 @@ def search_layout(
             res = float(np.mean([m.resolution_mm for m in p.markers]))
             aim = tuple(float(v) for v in planned.camera.look_at_m)
             tried.append((Candidate(f, tuple(cam), p, rows, problems, res, aim), planned))
+            if progress:
+                progress(len(tried), len(cams) * len(fls))
     ok = [t for t in tried if not t[0].problems]
     pool = ok or sorted(tried, key=lambda t: len(t[0].problems))[:1]
     best, best_scene = min(pool, key=lambda t: t[0].mean_resolution_mm)

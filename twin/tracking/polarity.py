@@ -64,7 +64,10 @@ def otsu_threshold(values: np.ndarray, full_scale: int) -> float:
     mean1 = np.divide(m0[-1] - m0, w1, out=np.zeros_like(m0), where=w1 > 0)
     between = w0 * w1 * (mean0 - mean1) ** 2
     if not np.any(between > 0):
-        raise TwinError("the ROIs of the first frame are uniform: no threshold separates a target")
+        raise TwinError(
+            "the ROIs of the first frame are uniform: no threshold separates a target "
+            "(give --threshold)"
+        )
     return float(np.argmax(between))
 
 
