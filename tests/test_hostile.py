@@ -281,29 +281,16 @@ def test_tracking_inputs_that_do_not_fit_together(cli, tmp_path):
     cv2.imwrite(str(frames / "f_001.png"), np.full((40, 40), 300, np.uint16))
     rois = tmp_path / "rois.json"
     roi = {"marker_id": 1, "x0": 0, "y0": 0, "width": 10, "height": 10}
+
+    def track():
+        args = ["--rois", str(rois), "--out", str(tmp_path / "t.csv"), "--threshold", "10"]
+        return cli("track", str(frames), *args)
+
     rois.write_text(json.dumps([roi, {**roi, "x0": 20}]))
-    res = cli(
-        "track",
-        str(frames),
-        "--rois",
-        str(rois),
-        "--out",
-        str(tmp_path / "t.csv"),
-        "--threshold",
-        "10",
-    )
+    res = track()
     assert res.code == 2 and "[1].marker_id: duplicate marker id 1" in res.err
     rois.write_text(json.dumps([roi]))
-    res = cli(
-        "track",
-        str(frames),
-        "--rois",
-        str(rois),
-        "--out",
-        str(tmp_path / "t.csv"),
-        "--threshold",
-        "10",
-    )
+    res = track()
     assert res.code == 2 and "f_001.png: pixel type 16-bit, the others are 8-bit" in res.err
     assert not (tmp_path / "t.csv").exists()
 
