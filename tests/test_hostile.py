@@ -310,7 +310,8 @@ def test_verify_refuses_a_manifest_that_points_outside(cli, tmp_path):
     (ds / "a.txt").write_text("x")
     entry = {"sha256": "0" * 64, "bytes": 1}
     for rel in ("../x", "/etc/hostname"):
-        (ds / "manifest.json").write_text(json.dumps({"files": {rel: entry}}))
+        manifest = {"format_version": 1, "files": {rel: entry}}
+        (ds / "manifest.json").write_text(json.dumps(manifest))
         res = cli("dataset", "verify", str(ds))
         assert res.code == 2 and "points outside the dataset" in res.err
     res = cli("dataset", "verify", str(tmp_path / "nothing"))

@@ -181,13 +181,25 @@ def version_command() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI; user errors print one line and exit with code 2."""
+    from rich.markup import escape
+
     try:
         app(args=argv, prog_name="twin")
     except TwinError as exc:
-        from rich.markup import escape
-
         # escaped: "[structure]" in a message is text, not console markup
         err_console.print(
             f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
         )
         sys.exit(exc.exit_code)
+    except OSError as exc:
+        if exc.filename is None:
+            raise  # not about a path the user gave: a fault to see in full
+        # a path the user gave that the system refuses (under a file, a symlink loop, a
+        # read-only or full disc): one line naming the path, as for any other user error
+        where = f"{exc.filename} → {exc.filename2}" if exc.filename2 else str(exc.filename)
+        err_console.print(
+            f"[bold red]error:[/] {escape(where)}: {escape(exc.strerror or str(exc))}",
+            highlight=False,
+            soft_wrap=True,
+        )
+        sys.exit(2)

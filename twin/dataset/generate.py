@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -38,13 +39,18 @@ from twin.dataset.manifest import (
     INFO,
     JOURNAL,
     MANIFEST,
+    OWN_FILES,
+    OWN_STORES,
     Journal,
     frame_name,
+    own_files,
+    read_manifest,
     write_manifest,
 )
 from twin.dataset.truth import truth_arrays, truth_dataset, truth_table
 from twin.errors import TwinError
 from twin.fileio import atomic_bytes, atomic_text, atomic_write, encode_frame, output_folder
+from twin.jobs.lock import claim_new_or_existing, release_folder
 from twin.jobs.render import parse_frames, render_metadata
 from twin.render.frames import FrameRenderer
 from twin.render.params import RenderParams
@@ -80,34 +86,35 @@ def dataset_scene(scene: Scene, fmt: str) -> Scene:
     return scene
 
 
-#: What a dataset folder holds besides other people's files: ``--overwrite`` removes these
-#: and nothing else.
-DATASET_ENTRIES = (
-    "frames",
-    "frames.zarr",
-    "truth.nc",
-    "truth.zarr",
-    "truth.parquet",
-    "truth.csv",
-    "ground_truth.npz",
-    "markers.csv",
-    "modes.json",
-    "render.json",
-    "scene.toml",
-    INFO,
-    MANIFEST,
-    JOURNAL,
-)
+_FRAME_FILE = re.compile(r"frames/frame_\d{6}\.(png|tiff)")
+
+
+def _own_name(rel: str) -> bool:
+    """A path only a dataset writes (a manifest of an older twin may list other files)."""
+    top = rel.split("/", 1)[0]
+    return rel in OWN_FILES or top in OWN_STORES or bool(_FRAME_FILE.fullmatch(rel))
 
 
 def _remove_dataset(out: Path) -> None:
-    """Remove a dataset's own files from ``out`` (never anything else in the folder)."""
-    for name in DATASET_ENTRIES:
-        p = out / name
-        if p.is_dir() and not p.is_symlink():
-            shutil.rmtree(p)
-        else:
-            p.unlink(missing_ok=True)
+    """Remove the dataset's own files from ``out`` — those its manifest or journal lists,
+    its fixed files and its Zarr stores — and never a file it did not write."""
+    listed = set(Journal.read(out).entries)
+    try:
+        listed |= set(read_manifest(out)["files"])
+    except TwinError:
+        pass  # interrupted (no manifest) or unreadable: the journal and the fixed names
+    root = out.resolve()
+    for rel in {r for r in listed if _own_name(r)} | set(own_files(out, [])):
+        p = out / rel
+        if p.is_file() and not p.is_symlink() and p.resolve().is_relative_to(root):
+            p.unlink()
+    for name in (MANIFEST, JOURNAL):
+        (out / name).unlink(missing_ok=True)
+    for top in ("frames", *OWN_STORES):
+        dirs = [d for d in (out / top).rglob("*") if d.is_dir()] if (out / top).is_dir() else []
+        for d in sorted([*dirs, out / top], key=lambda d: -len(d.parts)):
+            if d.is_dir() and not d.is_symlink() and not any(d.iterdir()):
+                d.rmdir()  # folders left empty; one holding a user's file stays
 
 
 def _prepare(out: Path, config: dict, overwrite: bool) -> bool:
@@ -360,8 +367,22 @@ def generate_dataset(
     scene = dataset_scene(scene, fmt)
     config = _config(scene, params, fmt, zarr, chunk)
     choose_variant(params.variant)  # a CUDA request without a device: refused before writing
+    output_folder(out)
+    created = claim_new_or_existing(out)
+    try:
+        return _generate(scene, out, params, config, fmt, zarr, chunk, overwrite, progress)
+    except TwinError:
+        if created and not any(out.iterdir()):
+            out.rmdir()  # refused before anything was written: no empty folder left
+        raise
+    finally:
+        release_folder(out)
+
+
+def _generate(scene, out, params, config, fmt, zarr, chunk, overwrite, progress) -> dict:
+    """:func:`generate_dataset` in a folder this process has locked."""
     if _prepare(out, config, overwrite):
-        n = len(json.loads((out / MANIFEST).read_text())["files"])
+        n = len(read_manifest(out)["files"])
         return {"status": "complete", "frames": 0, "files": n, "path": str(out)}
     gt, _, _ = simulate(scene)
     indices = parse_frames(params.frames, len(gt.times_s))  # before anything is written

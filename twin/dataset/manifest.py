@@ -75,26 +75,73 @@ class Journal:
             os.fsync(fh.fileno())
 
 
+#: What a dataset writes at its top level: its own files, and folders whose every file
+#: is its own (frames are its own only as journalled; a user's file in ``frames/`` is not).
+OWN_FILES = (
+    "truth.nc",
+    "truth.parquet",
+    "truth.csv",
+    "ground_truth.npz",
+    "markers.csv",
+    "modes.json",
+    "render.json",
+    "scene.toml",
+    INFO,
+)
+OWN_STORES = ("frames.zarr", "truth.zarr")
+
+
+def _temporary(p: Path) -> bool:
+    return p.name.startswith(".") and p.name.endswith(".tmp")
+
+
 def data_files(folder: Path) -> list[str]:
-    """Relative paths of every file of a dataset (the manifest, the journal and temporary
-    files of unfinished writes aside)."""
-    out = []
-    for p in sorted(folder.rglob("*")):
-        temporary = p.name.startswith(".") and p.name.endswith(".tmp")
-        if p.is_file() and not temporary and p.name not in (MANIFEST, JOURNAL):
-            out.append(p.relative_to(folder).as_posix())
-    return out
+    """Relative paths of every file in a dataset's folder (the manifest, the journal and
+    temporary files of unfinished writes aside) — the dataset's and anyone else's."""
+    return [
+        p.relative_to(folder).as_posix()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and not _temporary(p) and p.name not in (MANIFEST, JOURNAL)
+    ]
+
+
+def own_files(folder: Path, frames: list[str]) -> list[str]:
+    """The files the dataset wrote: :data:`OWN_FILES` present, every file of its Zarr
+    stores and the journalled ``frames`` — never a file someone put beside or among them.
+
+    Parameters
+    ----------
+    folder : Path
+        The dataset.
+    frames : list of str
+        Relative paths of the frame files it wrote (its journal).
+
+    Returns
+    -------
+    list of str
+        Sorted relative paths.
+    """
+    out = [n for n in OWN_FILES if (folder / n).is_file()]
+    for store in OWN_STORES:
+        if (folder / store).is_dir() and not (folder / store).is_symlink():
+            out += [
+                p.relative_to(folder).as_posix()
+                for p in (folder / store).rglob("*")
+                if p.is_file() and not _temporary(p)
+            ]
+    out += [f for f in frames if (folder / f).is_file()]
+    return sorted(set(out))
 
 
 def write_manifest(folder: Path, known: dict[str, tuple[str, int]]) -> dict:
-    """Checksum every file of a dataset and write ``manifest.json`` (atomically, last).
+    """Checksum the dataset's own files and write ``manifest.json`` (atomically, last).
 
     Parameters
     ----------
     folder : Path
         The dataset.
     known : dict
-        Relative path → (SHA-256, size) already journalled (not read again).
+        Relative path → (SHA-256, size) of the frames journalled (not read again).
 
     Returns
     -------
@@ -102,7 +149,7 @@ def write_manifest(folder: Path, known: dict[str, tuple[str, int]]) -> dict:
         The manifest written.
     """
     files = {}
-    for rel in data_files(folder):
+    for rel in own_files(folder, list(known)):
         size = (folder / rel).stat().st_size
         k = known.get(rel)
         digest = k[0] if k and k[1] == size else sha256_file(folder / rel)
@@ -112,22 +159,62 @@ def write_manifest(folder: Path, known: dict[str, tuple[str, int]]) -> dict:
     return manifest
 
 
+_HEX = frozenset("0123456789abcdef")
+
+
+def _entry_problem(root: Path, rel: object, entry: object) -> str | None:
+    """Why one ``files`` entry of a manifest is not a file record, or None."""
+    if not isinstance(rel, str) or not rel or "\x00" in rel:
+        return f"{rel!r} is not a file name"
+    if Path(rel).is_absolute() or not (root / rel).resolve().is_relative_to(root):
+        return f"{rel!r} points outside the dataset (tampered manifest)"
+    if not isinstance(entry, dict) or set(entry) != {"sha256", "bytes"}:
+        return f"{rel!r}: expected {{sha256, bytes}}, got {entry!r:.60}"
+    digest, size = entry["sha256"], entry["bytes"]
+    if not (isinstance(digest, str) and len(digest) == 64 and set(digest) <= _HEX):
+        return f"{rel!r}.sha256: {digest!r:.70} is not a SHA-256 (64 hex digits)"
+    if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+        return f"{rel!r}.bytes: {size!r} is not a size in bytes"
+    return None
+
+
 def read_manifest(folder: Path) -> dict:
-    """The manifest of a complete dataset; every entry must name a file inside it."""
+    """The manifest of a complete dataset, checked entry by entry.
+
+    Raises
+    ------
+    TwinError
+        One line naming the manifest, the entry and the reason: not JSON, an unknown or
+        newer ``format_version``, ``files`` not a non-empty mapping, an entry that is not
+        ``{sha256, bytes}`` or points outside the dataset.
+    """
+    from twin.reading import read_json
+
     if not folder.is_dir():
         raise TwinError(f"{folder}: no such dataset folder")
     p = folder / MANIFEST
     if not p.exists():
         raise TwinError(f"{p}: missing — the dataset is incomplete (rerun the generation)")
-    try:
-        m = json.loads(p.read_text())
-        names = list(m["files"])
-    except (ValueError, KeyError, TypeError):
-        raise TwinError(f"{p}: not a twin dataset manifest") from None
+    m = read_json(p, "dataset manifest")
+    if not isinstance(m, dict) or set(m) != {"format_version", "files"}:
+        raise TwinError(f"{p}: not a twin dataset manifest ({{format_version, files}})")
+    version = m["format_version"]
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise TwinError(f"{p}: format_version: {version!r} is not a layout version")
+    if version > FORMAT_VERSION:
+        raise TwinError(
+            f"{p}: format_version: {version} is newer than this twin reads "
+            f"({FORMAT_VERSION}): upgrade twin"
+        )
+    files = m["files"]
+    if not isinstance(files, dict) or not files:
+        raise TwinError(f"{p}: files: {'empty' if files == {} else 'not a mapping'} — "
+                        "a dataset lists its files (rerun the generation)")  # fmt: skip
     root = folder.resolve()
-    for rel in names:
-        if Path(rel).is_absolute() or not (root / rel).resolve().is_relative_to(root):
-            raise TwinError(f"{p}: files: {rel!r} points outside the dataset (tampered manifest)")
+    for rel, entry in files.items():
+        problem = _entry_problem(root, rel, entry)
+        if problem:
+            raise TwinError(f"{p}: files: {problem}")
     return m
 
 
@@ -169,7 +256,7 @@ def verify(folder: str | os.PathLike[str], progress=None) -> VerifyReport:
         p = root / rel
         if not p.exists():
             missing.append(rel)
-        elif p.stat().st_size != e["bytes"] or sha256_file(p) != e["sha256"]:
+        elif not p.is_file() or p.stat().st_size != e["bytes"] or sha256_file(p) != e["sha256"]:
             corrupt.append(rel)
         if progress:
             progress("verify", n + 1, len(files))

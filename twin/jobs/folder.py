@@ -12,6 +12,7 @@ when the work started and — once it finishes — every file it wrote. ``twin t
   gives the same files as a fresh run. Nothing else in the folder is touched.
 - A folder holding another command's or another scene's output, or files twin did not
   write, is refused in one line.
+- A folder another command is writing now is refused in one line (``twin.jobs.lock``).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pathlib import Path
 
 from twin.errors import TwinError
 from twin.fileio import atomic_text, output_folder
+from twin.jobs.lock import claim_new_or_existing, release_folder
 from twin.scene.io import scene_to_toml
 from twin.scene.models import Scene
 
@@ -62,25 +64,20 @@ def _remove(out: Path, files: Iterable[Path]) -> None:
             d.rmdir()  # folders the work made and left empty
 
 
-def claim_folder(out_dir: str | os.PathLike[str], command: str, scene: Scene) -> Path:
-    """Claim ``out_dir`` for ``command`` on ``scene`` (see the module docstring).
+def _holder(out: Path) -> str:
+    """Who wrote the folder's record last (for a refusal of a busy folder)."""
+    try:
+        record = json.loads((out / RECORD).read_text())
+        return f"`twin {record['command']}`, process {record['pid']}"
+    except (OSError, ValueError, KeyError, TypeError):
+        return ""
 
-    Returns
-    -------
-    Path
-        The folder, created when missing, cleaned of the same command's earlier output.
 
-    Raises
-    ------
-    TwinError
-        When the folder is a file, or holds output of another command or scene, or files
-        twin did not write.
-    """
-    out = output_folder(out_dir)
-    digest = scene_digest(scene)
-    record = _read(out) if out.is_dir() else None
+def _check_and_clean(out: Path, command: str, digest: str) -> None:
+    """Refuse a folder of another command, scene or owner; clean the same work's files."""
+    record = _read(out)
     if record is None:
-        if out.is_dir() and any(out.iterdir()):
+        if any(out.iterdir()):
             raise TwinError(
                 f"--out: {out} holds files twin did not write: use an empty or new folder"
             )
@@ -97,10 +94,36 @@ def claim_folder(out_dir: str | os.PathLike[str], command: str, scene: Scene) ->
         listed = [out / f for f in record.get("files", [])]
         late = _written_since(out, float(record.get("started", 0.0)))
         _remove(out, [*listed, *(late if not record.get("complete") else ())])
-    out.mkdir(parents=True, exist_ok=True)
+
+
+def claim_folder(out_dir: str | os.PathLike[str], command: str, scene: Scene) -> Path:
+    """Claim ``out_dir`` for ``command`` on ``scene`` (see the module docstring).
+
+    Returns
+    -------
+    Path
+        The folder, created when missing, cleaned of the same command's earlier output.
+
+    Raises
+    ------
+    TwinError
+        When the folder is a file, or holds output of another command or scene, or files
+        twin did not write.
+    """
+    out = output_folder(out_dir)
+    digest = scene_digest(scene)
+    created = claim_new_or_existing(out, _holder(out))
+    try:
+        _check_and_clean(out, command, digest)
+    except TwinError:
+        release_folder(out)
+        if created:
+            out.rmdir()
+        raise
     started = time.time()
     _write(out, {"command": command, "scene": scene.name, "scene_sha256": digest,
-                 "started": started, "complete": False, "files": []})  # fmt: skip
+                 "started": started, "complete": False, "files": [],
+                 "pid": os.getpid()})  # fmt: skip
     return out
 
 
@@ -118,6 +141,7 @@ def finish_folder(out_dir: str | os.PathLike[str]) -> list[str]:
         p.relative_to(out).as_posix() for p in _written_since(out, float(record["started"]))
     )
     _write(out, {**record, "complete": True, "files": files})
+    release_folder(out)
     return files
 
 

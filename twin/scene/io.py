@@ -5,7 +5,6 @@ from __future__ import annotations
 import difflib
 import json
 import os
-import tomllib
 from pathlib import Path
 
 import tomli_w
@@ -144,14 +143,10 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     SceneError
         Naming the file, the field path and the reason.
     """
+    from twin.reading import read_toml
+
     p = resolve_scene_path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(str(p), "", f"not valid TOML ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(str(p), "", f"cannot be read ({exc})") from None
-    return scene_from_dict(data, source=str(p))
+    return scene_from_dict(read_toml(p, "scene file"), source=str(p))
 
 
 def scene_to_toml(scene: Scene) -> str:

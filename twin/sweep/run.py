@@ -22,6 +22,7 @@ from pathlib import Path
 
 from twin.errors import TwinError
 from twin.fileio import atomic_text, atomic_write, output_folder
+from twin.jobs.lock import claim_new_or_existing, release_folder
 from twin.scene.io import save_scene
 from twin.scene.models import Scene
 from twin.sweep.spec import SweepSpec, case_id
@@ -167,6 +168,7 @@ class _Recorder:
 def _claim_folder(out: Path, spec: SweepSpec, base: Scene) -> None:
     """Refuse a folder holding another sweep; write the sweep's spec and base scene."""
     output_folder(out)
+    claim_new_or_existing(out)  # one sweep per folder, until it ends
     (out / "cases").mkdir(parents=True, exist_ok=True)
     stamp = hashlib.sha256(spec.model_dump_json().encode()).hexdigest()
     old = out / "sweep.json"
@@ -275,6 +277,7 @@ def run_sweep(
                     cluster.close()
     seconds = time.perf_counter() - t0
     results = write_results(out, spec, records)
+    release_folder(out)
     return {
         "cases": len(cases),
         "ran": len(todo),

@@ -24,14 +24,11 @@ import hashlib
 import itertools
 import json
 import os
-import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
-
-from twin.errors import SceneError, TwinError
 
 #: Named parameters a case understands (SI units) and what they set.
 PARAMETERS = {
@@ -176,15 +173,11 @@ def load_sweep(path: str | os.PathLike[str]) -> tuple[SweepSpec, Path]:
     SceneError
         One line naming the file, the field and the reason.
     """
+    from twin.reading import read_toml
     from twin.scene.io import format_validation_error, resolve_scene_path
 
     p = Path(path)
-    if not p.is_file():
-        raise TwinError(f"{p}: no such sweep file")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(str(p), "", f"not valid TOML ({exc})") from None
+    data = read_toml(p, "sweep file")
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
