@@ -78,7 +78,8 @@ def schema_command(
 
     Synopsis: twin scene schema [--json]
 
-    Every field of the scene format: type, default, meaning (`--json`: JSON Schema)
+    Every field of the scene format: type, default, allowed range, meaning (`--json`: JSON
+    Schema)
     """
     from rich.table import Table
 
@@ -89,7 +90,7 @@ def schema_command(
         print_json(Scene.model_json_schema())
         return
     table = Table(title="scene file fields (SI units; unit in the name)")
-    for col in ("field", "type", "default", "description"):
+    for col in ("field", "type", "default", "range", "description"):
         table.add_column(col, overflow="fold")
     for row in field_reference():
         table.add_row(*row.values())

@@ -26,6 +26,12 @@ def _run(
 
     spec, scene_path = load_sweep(sweep_file)
     base = load_scene(scene_path)
+    ids = [m.id for m in base.markers]
+    require(
+        spec.marker in ids,
+        f"{sweep_file}: marker",
+        f"the base scene {scene_path.name} has no marker {spec.marker} (it has {ids})",
+    )
     with Progress(*progress_columns("state"), console=console, disable=as_json) as bar:
         task = bar.add_task("sweep", total=len(spec.cases()), state="")
 
@@ -40,7 +46,13 @@ def _run(
         res = run_sweep(spec, base, out, scheduler=scheduler, workers=workers, progress=progress)
     if as_json:
         print_json(res)
-        return
+    else:
+        _say(res, out)
+    if res["ran"] and res["failed"] == res["ran"]:
+        raise typer.Exit(1)  # not one case of this run gave a result
+
+
+def _say(res: dict, out: Path) -> None:
     console.print(
         f"{res['cases']} cases: {res['ran']} run now ({res['failed']} failed), "
         f"{res['skipped']} finished before; {res['seconds']:.1f} s; results: {res['results']}"

@@ -9,6 +9,9 @@ from pydantic import Field, model_validator
 from twin.scene.base import _Model
 
 NonNeg = Annotated[float, Field(ge=0.0)]
+#: Cn² (m^-2/3) from none to 1e-10, a hundred times the strongest optical turbulence
+#: measured near hot ground (~1e-12): a larger value is a unit mistake.
+Cn2 = Annotated[float, Field(ge=0.0, le=1e-10)]
 
 #: Documented conditions (Cn² near the ground, m^-2/3): night, overcast day, sunny asphalt.
 CONDITIONS_CN2 = {"night": 1e-16, "overcast": 1e-15, "sunny": 1e-13}
@@ -19,7 +22,7 @@ class TurbulenceLayer(_Model):
 
     from_m: NonNeg = Field(description="Start of the layer, m from the camera's lens.")
     to_m: Annotated[float, Field(gt=0.0)] = Field(description="End of the layer, m.")
-    cn2_m23: NonNeg = Field(description="Its Cn² (m^-2/3), added to the background.")
+    cn2_m23: Cn2 = Field(description="Its Cn² (m^-2/3), added to the background.")
 
     @model_validator(mode="after")
     def _ordered(self) -> TurbulenceLayer:
@@ -32,10 +35,10 @@ class Atmosphere(_Model):
     """Kolmogorov turbulence: a constant Cn² plus layers, carried by a crosswind."""
 
     enabled: bool = Field(default=True, description="Off: no turbulence at all.")
-    cn2_m23: NonNeg = Field(
+    cn2_m23: Cn2 = Field(
         default=0.0,
         description="Background Cn² along the whole path (m^-2/3): night 1e-16, overcast "
-        "1e-15, sunny asphalt 1e-13.",
+        "1e-15, sunny asphalt 1e-13 (at most 1e-10).",
     )
     layers: tuple[TurbulenceLayer, ...] = Field(
         default=(),

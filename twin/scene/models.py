@@ -479,8 +479,46 @@ def models_in(ann: object) -> list[type[BaseModel]]:
     return out
 
 
+_BOUNDS = (("ge", "≥"), ("gt", ">"), ("le", "≤"), ("lt", "<"))
+
+
+def _constraints(ann: object) -> list[object]:
+    """Constraint objects inside an annotation (``Annotated`` metadata, in unions too)."""
+    import typing
+
+    out: list[object] = []
+    if typing.get_origin(ann) is typing.Annotated:
+        out += list(ann.__metadata__)
+        ann = typing.get_args(ann)[0]
+    for arg in typing.get_args(ann):
+        out += _constraints(arg)
+    return out
+
+
+def range_text(info: object) -> str:
+    """A field's allowed range as text (``≥ 0, ≤ 10``; empty when unbounded).
+
+    Parameters
+    ----------
+    info : pydantic FieldInfo
+        The field.
+
+    Returns
+    -------
+    str
+    """
+    parts = []
+    for c in [*info.metadata, *_constraints(info.annotation)]:
+        for attr, sign in _BOUNDS:
+            value = getattr(c, attr, None)
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                parts.append(f"{sign} {value:g}")
+    return ", ".join(dict.fromkeys(parts))
+
+
 def field_reference(model: type[BaseModel] = Scene, prefix: str = "") -> list[dict[str, str]]:
-    """Every field of the scene format: dotted path, type, default and description."""
+    """Every field of the scene format: dotted path, type, default, allowed range and
+    description."""
     rows: list[dict[str, str]] = []
     for name, info in model.model_fields.items():
         ann = info.annotation
@@ -498,6 +536,7 @@ def field_reference(model: type[BaseModel] = Scene, prefix: str = "") -> list[di
                 "field": path,
                 "type": _type_name(ann),
                 "default": default,
+                "range": range_text(info),
                 "description": info.description or "",
             }
         )

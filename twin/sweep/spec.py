@@ -23,28 +23,44 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import os
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
-#: Named parameters a case understands (SI units) and what they set.
-PARAMETERS = {
-    "distance_m": "marker distance along the optical axis",
-    "f_number": "lens F-number",
-    "focus_distance_m": "lens focus distance",
-    "focal_length_m": "lens focal length",
-    "blur_px": "blur at the marker; sets the focus distance in front of it [Eq. (3.4) inverted]",
-    "marker_diameter_m": "marker diameter",
-    "read_noise_e": "sensor read noise (electrons)",
-    "radiance": "illumination radiance (relative)",
-    "exposure_s": "exposure time",
-    "amplitude_m": "amplitude of the vertical test motion",
-    "cn2_m23": "turbulence strength Cn² along the path (m^-2/3; 0: none)",
-    "crosswind_m_s": "crosswind carrying the turbulence across the line of sight",
+#: Named parameters a case understands (SI units), what they set and the physical range a
+#: value must lie in (inclusive; refused outside it, naming the parameter).
+PARAMETER_RANGES = {
+    "distance_m": ("marker distance along the optical axis", 0.1, 1e4),
+    "f_number": ("lens F-number", 0.5, 256.0),
+    "focus_distance_m": ("lens focus distance", 0.1, 1e5),
+    "focal_length_m": ("lens focal length", 1e-3, 10.0),
+    "blur_px": (
+        "blur at the marker; sets the focus distance in front of it [Eq. (3.4) inverted]",
+        0.0,
+        1e3,
+    ),
+    "marker_diameter_m": ("marker diameter", 1e-4, 10.0),
+    "read_noise_e": ("sensor read noise (electrons)", 0.0, 1e4),
+    "radiance": ("illumination radiance (relative)", 1e-9, 1e6),
+    "exposure_s": ("exposure time", 1e-7, 10.0),
+    "amplitude_m": ("amplitude of the vertical test motion", 1e-7, 1.0),
+    "cn2_m23": ("turbulence strength Cn² along the path (m^-2/3; 0: none)", 0.0, 1e-10),
+    "crosswind_m_s": ("crosswind carrying the turbulence across the line of sight", -100.0, 100.0),
 }
+PARAMETERS = {k: v[0] for k, v in PARAMETER_RANGES.items()}
+#: The most cases one sweep may hold (counted before any is built).
+MAX_CASES = 100_000
 
 #: Scores a case returns.
 SCORES = {
@@ -83,23 +99,31 @@ class _Model(BaseModel):
 class RandomSpec(_Model):
     """Random cases: ``samples`` uniform draws of each range, combined with the grid."""
 
-    samples: Annotated[int, Field(ge=0)] = 0
-    seed: int = 0
-    ranges: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    samples: Annotated[int, Field(ge=0, le=MAX_CASES)] = 0
+    seed: Annotated[int, Field(ge=0)] = 0
+    ranges: dict[str, tuple[Value, Value]] = Field(default_factory=dict)
 
     @field_validator("ranges")
     @classmethod
     def _known(cls, v: dict) -> dict:
         for k, (lo, hi) in v.items():
-            _check_param(k)
+            _check_param(k, lo, hi)
             if not hi >= lo:
                 raise ValueError(f"{k}: upper bound {hi} below lower bound {lo}")
         return v
 
 
-def _check_param(name: str) -> None:
+def _check_param(name: str, *values: float) -> None:
     if name not in PARAMETERS:
         raise ValueError(f"{name}: unknown parameter (known: {', '.join(PARAMETERS)})")
+    _, lo, hi = PARAMETER_RANGES[name]
+    for v in values:
+        if not lo <= v <= hi:
+            raise ValueError(f"{name}: {v:g} is outside the physical range [{lo:g}, {hi:g}]")
+
+
+#: A parameter value: a finite number written as one (a string, a boolean, NaN: refused).
+Value = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 
 
 class SweepSpec(_Model):
@@ -117,17 +141,34 @@ class SweepSpec(_Model):
         default=None, description="Scale the illumination so the predicted peak is this (DN)."
     )
     seed: int = 0
-    grid: dict[str, tuple[float, ...]] = Field(default_factory=dict)
+    grid: dict[str, tuple[Value, ...]] = Field(default_factory=dict)
     random: RandomSpec = Field(default_factory=RandomSpec)
 
     @field_validator("grid")
     @classmethod
     def _grid_known(cls, v: dict) -> dict:
         for k, vals in v.items():
-            _check_param(k)
+            _check_param(k, *vals)
             if not vals:
                 raise ValueError(f"{k}: needs at least one value")
         return v
+
+    @model_validator(mode="after")
+    def _bounded(self) -> SweepSpec:
+        n = self.case_count
+        if n > MAX_CASES:
+            raise ValueError(
+                f"grid × random: {n:.3g} cases is beyond the {MAX_CASES:,} a sweep may hold "
+                "(split the study, or sample it at random)"
+            )
+        return self
+
+    @property
+    def case_count(self) -> int:
+        """How many cases :meth:`cases` will give (counted, not built)."""
+        n = math.prod(len(v) for v in self.grid.values())
+        r = self.random
+        return n * (r.samples if r.samples and r.ranges else 1)
 
     @field_validator("scores")
     @classmethod
