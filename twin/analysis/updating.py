@@ -88,6 +88,48 @@ def parse_parameter(text: str) -> Parameter:
     return Parameter(name.strip(), lower, upper)
 
 
+def check_parameters(scene: Scene, params: list[Parameter]) -> None:
+    """Refuse, in one line, parameters the fit cannot vary: one named twice, a field that
+    is not a continuous number of ``[structure]`` (an integer such as ``panels`` is not
+    fitted by least squares), bounds outside the field's own domain, a factor ≤ 0.
+
+    Raises
+    ------
+    TwinError
+        Naming ``--param`` and the parameter.
+    """
+    from pydantic import ValidationError
+
+    from twin.scene.io import format_validation_error
+    from twin.scene.structure_models import Structure
+
+    seen: set[str] = set()
+    st = scene.structure
+    for p in params:
+        if p.name in seen:
+            raise TwinError(f"--param {p.name}: given twice")
+        seen.add(p.name)
+        if p.group is not None:
+            if not p.lower > 0:
+                raise TwinError(f"--param {p.name}: a stiffness factor is > 0 (got {p.lower:g})")
+            continue
+        value = getattr(st, p.name, None)
+        if isinstance(value, bool | int) and not isinstance(value, float):
+            raise TwinError(
+                f"--param {p.name}: a whole-number field (now {value}) is not fitted as a "
+                "continuous parameter: try its values one by one"
+            )
+        current_value(scene, p)  # a numeric field of [structure], else refused
+        for bound in (p.lower, p.upper):
+            try:
+                Structure.model_validate({**st.model_dump(), p.name: bound})
+            except ValidationError as exc:
+                reason = str(format_validation_error("--param", exc)).split(": ", 1)[1]
+                raise TwinError(
+                    f"--param {p.name}: {bound:g} is outside its domain ({reason})"
+                ) from None
+
+
 def current_value(scene: Scene, p: Parameter) -> float:
     """The parameter's value in ``scene`` (a group's factor defaults to 1)."""
     st = scene.structure

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -18,6 +17,7 @@ from twin.scene.io import load_scene
 def _measured(modes: Path | None, tracks: Path | None, fs_hz: float | None, scene) -> list:
     """The measured modes: a JSON file (``twin run``'s summary.json, or the list
     ``twin analyze --json`` prints), or identified here from a tracks table."""
+    from twin.analysis.modes_file import read_modes
     from twin.analysis.updating import MeasuredMode
 
     if (modes is None) == (tracks is None):
@@ -28,35 +28,9 @@ def _measured(modes: Path | None, tracks: Path | None, fs_hz: float | None, scen
         require(fs_hz is not None and fs_hz > 0, "--fs", "the tracks' frame rate (Hz) is needed")
         data, channels, _ = read_tracks(tracks)
         found, _ = analyse_tracks(data, channels, fs_hz, scene=scene)
-        rows = [m.to_dict() for m in found.credible]
-    else:
-        try:
-            doc = json.loads(Path(modes).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise TwinError(f"{modes}: cannot read modes ({exc})") from None
-        rows = doc.get("modes") if isinstance(doc, dict) else doc
-        if not isinstance(rows, list):
-            raise TwinError(f"{modes}: no list of modes (a summary.json or twin analyze --json)")
-    out = []
-    for i, r in enumerate(rows):
-        try:
-            f = float(r["frequency_hz"])
-        except (KeyError, TypeError, ValueError):
-            raise TwinError(
-                f"{modes or tracks}: modes[{i}].frequency_hz: missing or not a number"
-            ) from None
-        if not f > 0:
-            raise TwinError(f"{modes or tracks}: modes[{i}].frequency_hz: must be > 0")
-        # a direction pairs a mode that has no shape (a thesis table); with a shape, MAC does
-        direction = r.get("direction") if r.get("shape") is None else None
-        if direction not in (None, "lateral", "vertical", "torsional"):
-            raise TwinError(
-                f"{modes or tracks}: modes[{i}].direction: {direction!r} is not "
-                "'lateral', 'vertical' or 'torsional'"
-            )
-        if r.get("credible", True):
-            out.append(MeasuredMode(f, r.get("frequency_std_hz"), r.get("shape"), direction))
-    return out
+        # identified here: shapes pair the modes (MAC), not their directions
+        return [MeasuredMode(m.frequency_hz, m.frequency_std_hz, m.shape) for m in found.credible]
+    return read_modes(modes)
 
 
 def _plot(cal, path: Path) -> Path:
@@ -179,12 +153,13 @@ def calibrate_command(
     `experiments/table_3_4.py`: the truss's unknowns fitted to Table 3.4 over four plate
     counts at once)
     """
-    from twin.analysis.updating import calibrate, parse_parameter
+    from twin.analysis.updating import calibrate, check_parameters, parse_parameter
     from twin.scene.io import save_scene
 
     require(bool(param), "--param", "name at least one parameter to fit")
     params = [parse_parameter(p) for p in param]
     sc = load_scene(scene)
+    check_parameters(sc, params)
     with about_scene(scene):
         measured = _measured(modes, tracks, fs_hz, sc)
         with console.status(f"fitting {len(params)} parameters to {len(measured)} modes"):
