@@ -70,6 +70,7 @@ def _girder(restrain=("rz",)) -> dict:
     for m in base["markers"]:
         m.pop("node", None)
     base["markers"][1]["node"] = "s0-s1/20"  # a generated node, by name: mid first span
+    base["markers"][1]["attach_m"][2] = 5.0 + SPAN_M / 2  # hung at it
     return base
 
 
@@ -129,7 +130,9 @@ def test_a_girder_free_to_twist_is_refused_in_one_line(cli, tmp_path):
     import tomli_w
 
     sc = scene_from_dict(_girder(restrain=()))
-    with pytest.raises(TwinError, match=r"rigid-body or mechanism mode.*mostly rz.*restrain rz"):
+    with pytest.raises(
+        TwinError, match=r"zero-frequency mode.*mostly rz.*whole structure moving.*restrain rz"
+    ):
         scene_modes(sc, build_model(sc))
     path = tmp_path / "free.toml"
     path.write_text(tomli_w.dumps(_girder(restrain=())))

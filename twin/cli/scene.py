@@ -18,22 +18,24 @@ def check_command(
     scenes: Annotated[list[Path], typer.Argument(help="Scene files to validate.")],
 ) -> None:
     """Validate scene files: every field, every cross-reference (mirrors, nodes, sensors, tap
-    nodes) and the structural model's size. The first bad file gives a one-line error
+    nodes) and the structural model itself. The first bad file gives a one-line error
     listing all its problems, and exit code 2.
 
     Synopsis: twin scene check FILE…
 
     Validates scene files: every field, every cross-reference (mirrors, structure nodes,
-    sensors, tap nodes) and the FE model's size
+    sensors, tap nodes, each marker within reach of its node), the FE model's size, and
+    its modes — so it refuses what `twin modes` refuses (mass on a DOF nothing stiffens, a
+    rigid-body motion, a mechanism)
     """
     from twin.cli.common import about_scene
-    from twin.structure.build import build_model
+    from twin.structure.build import build_model, scene_modes
 
     for path in scenes:
         sc = load_scene(path)
         if sc.structure is not None:
             with about_scene(path):
-                build_model(sc)  # node references and the FE model's size
+                scene_modes(sc, build_model(sc))  # references, size, and the model itself
         console.print(f"{path}: ok ({sc.name}; {len(sc.markers)} markers)")
 
 

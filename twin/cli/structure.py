@@ -117,8 +117,9 @@ def nodes_command(
     `N1-N2/k`): position, held DOFs, springs, point mass and the markers, contact sensors
     and taps on it
 
-    A structure with a rigid-body or mechanism mode is refused by `modes`, `simulate` and
-    `run` in one line naming the DOF to restrain
+    A structure with mass on a DOF nothing stiffens, a rigid-body motion or a mechanism is
+    refused by `scene check`, `modes`, `simulate` and `run` in one line naming the node, the
+    DOF and the fix (restrain it, brace it, or add a spring)
     """
     from twin.structure.build import build_model
     from twin.structure.model import DOF_NAMES

@@ -9,6 +9,7 @@ from twin.scene.models import Scene, Structure
 from twin.scene.structure_models import GIRDER_FLANGES_M
 from twin.structure import sections as S
 from twin.structure.generators import TrussOptions, plate_girder, warren_truss
+from twin.structure.mechanisms import rigid_body_problem, unstiffened_mass_problem
 from twin.structure.model import DOF_NAMES, SUPPORTS, FEModel
 from twin.structure.modes import ModalBasis, modal_analysis, rayleigh_coefficients, rayleigh_ratios
 
@@ -116,14 +117,50 @@ def estimated_dofs(st: Structure) -> int:
     return 6 * nodes
 
 
+#: How far a marker's attachment point may lie from its node (m) along the structure's
+#: long axis, and across it. The jig and the cross-section carry the marker as a rigid
+#: lever (``twin.structure.kinematics``): true across a deck (a spine model's node carries
+#: its edges), not along the span, where the deck between nodes bends — farther along is
+#: a mistyped point or node; farther across than any deck is wide, too.
+MAX_ALONG_NODE_M = 1.0
+MAX_ACROSS_NODE_M = 20.0
+
+
+def _far_from_node(scene: Scene, model: FEModel) -> list[str]:
+    from twin.structure.kinematics import attachment_node
+    from twin.structure.modes import structure_axes
+
+    axis, _ = structure_axes(model.coords)
+    out = []
+    for i, m in enumerate(scene.markers):
+        if m.fiducial or (m.node is not None and m.node not in model.node_names):
+            continue
+        n = attachment_node(model, m)
+        offset = np.asarray(m.attach_m) - model.coords[n]
+        along = abs(float(offset[axis]))
+        across = float(np.hypot(*np.delete(offset, axis)))
+        if along > MAX_ALONG_NODE_M or across > MAX_ACROSS_NODE_M:
+            name = next(k for k, v in model.node_names.items() if v == n)
+            out.append(
+                f"markers[{i}].attach_m: {np.linalg.norm(offset):.2f} m from its node "
+                f"{name!r} ({along:.2f} m along the structure, at most "
+                f"{MAX_ALONG_NODE_M:g}; {across:.2f} m across, at most {MAX_ACROSS_NODE_M:g}: "
+                "the jig is a rigid lever) — check the point or name the node it hangs on"
+            )
+    return out
+
+
 def reference_problems(scene: Scene, model: FEModel) -> list[str]:
-    """Every node name the scene refers to that the structural model lacks."""
+    """Every node name the scene refers to that the structural model lacks, and every
+    marker farther from its node than :data:`MAX_ALONG_NODE_M` along the structure or
+    :data:`MAX_ACROSS_NODE_M` across it."""
     names = model.node_names
     out = [
         f"markers[{i}].node: the structure has no node {m.node!r}"
         for i, m in enumerate(scene.markers)
         if m.node is not None and not m.fiducial and m.node not in names
     ]
+    out += _far_from_node(scene, model)
     out += [
         f"contact_sensors[{i}].node: the structure has no node {c.node!r}"
         for i, c in enumerate(scene.contact_sensors)
@@ -206,33 +243,6 @@ def _build(st: Structure) -> FEModel:
     return _custom(st)
 
 
-#: A mode whose ω² is below this fraction of the stiffest DOF's k/m is a rigid-body motion
-#: or a mechanism (the eigensolver's round-off, not a frequency).
-RIGID_BODY_FRACTION = 1e-9
-
-
-def rigid_body_problem(basis: ModalBasis, k_mat, m_mat) -> str | None:
-    """A one-line explanation when the lowest mode of ``basis`` (of the model whose
-    assembled stiffness and mass are ``k_mat``, ``m_mat``) is a rigid-body motion or a
-    mechanism (ω² ≈ 0: supports missing a DOF, or an unbraced joint), else None."""
-    kd, md = k_mat.diagonal(), m_mat.diagonal()
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = float(np.nanmax(np.where(md > 0, kd / md, np.nan)))
-    omega2 = basis.omega**2
-    zero = np.flatnonzero(omega2 < RIGID_BODY_FRACTION * scale)
-    if not len(zero):
-        return None
-    phi = basis.shapes[:, zero[0]].reshape(-1, 6)
-    energy = (md.reshape(-1, 6) * phi**2).sum(axis=0)
-    dof = DOF_NAMES[int(np.argmax(energy))]
-    return (
-        f"structure: {len(zero)} rigid-body or mechanism mode(s) (the lowest at "
-        f"{basis.frequencies_hz[zero[0]]:.2g} Hz, mostly {dof}): the supports leave the "
-        f"structure free to move — restrain {dof} at a support (node restrain = ['{dof}']) "
-        "or add a spring"
-    )
-
-
 def scene_modes(
     scene: Scene, model: FEModel | None = None, n_modes: int | None = None
 ) -> ModalBasis:
@@ -241,15 +251,19 @@ def scene_modes(
     Raises
     ------
     TwinError
-        When the structure has a rigid-body or mechanism mode (:func:`rigid_body_problem`).
+        When a DOF carries mass but no stiffness, or the structure has a rigid-body or
+        mechanism mode (``twin.structure.mechanisms``).
     """
     st = scene.structure
     model = model or build_model(scene)
     k_mat, m_mat = model.assemble()
+    problem = unstiffened_mass_problem(model, k_mat, m_mat)
+    if problem:
+        raise TwinError(problem)
     basis = modal_analysis(
         model, n_modes or st.modes, damping_ratio=st.damping_ratio, matrices=(k_mat, m_mat)
     )
-    problem = rigid_body_problem(basis, k_mat, m_mat)
+    problem = rigid_body_problem(model, basis, k_mat, m_mat)
     if problem:
         raise TwinError(problem)
     if st.rayleigh_hz is not None:

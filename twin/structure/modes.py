@@ -10,7 +10,15 @@ import scipy.sparse.linalg as spla
 
 from twin.structure.model import FEModel
 
-KINDS = ("vertical", "lateral", "torsional", "axial", "local")
+KINDS = (
+    "vertical",
+    "lateral",
+    "torsional",
+    "axial",
+    "local",
+    "bending about x",
+    "bending about z",
+)
 
 
 @dataclass(frozen=True)
@@ -24,7 +32,9 @@ class ModalBasis:
     shapes : (n_dof, n) ndarray
         Mass-normalised mode shapes over all 6·N DOFs (Φᵀ M Φ = I; zero at supports).
     kinds : tuple of str
-        "vertical", "lateral", "torsional", "axial" or "local" (member modes).
+        "vertical", "lateral", "torsional", "axial" or "local" (member modes); a vertical
+        structure (a tower) bends "bending about x" / "bending about z" instead of
+        vertical / lateral (:func:`structure_axes`).
     damping_ratios : (n,) ndarray
         Modal damping ratio ζ of each mode.
     """
@@ -74,49 +84,77 @@ def rayleigh_ratios(frequencies_hz: np.ndarray, alpha: float, beta: float) -> np
     return alpha / (2 * w) + beta * w / 2
 
 
-def classify_modes(model: FEModel, shapes: np.ndarray, m_diag: np.ndarray) -> tuple[str, ...]:
-    """Kind of each mode from how its cross-sections move.
+def structure_axes(coords: np.ndarray) -> tuple[int, dict[int, str]]:
+    """The structure's own long axis (the world axis of its largest extent) and the name of
+    bending that translates along each of the two others.
 
-    Nodes are grouped into stations along the bridge axis (same z within 1 mm). Each
-    station's motion is split into a mean lateral, vertical and axial translation and a
-    rigid twist about its centroid; what is left is member-local motion. The rotary
-    inertia of the nodes counts too: rotation about the lateral axis (rx) is vertical
-    bending, about the vertical axis (ry) lateral bending, about the bridge axis (rz)
-    twist — so a coarse mesh whose bending mode lives in the end rotations (a one-element
-    span: no node translates) is not called "axial" from a trace of sliding. The kind is
-    the part with the most kinetic energy (mass-weighted squares).
+    A horizontal structure (a deck along z, or along x) bends "vertical" (along world y)
+    and "lateral" (the other horizontal axis); a vertical one (a tower, a pylon) bends
+    "bending about x" (translating along z) and "bending about z" (along x).
+
+    Parameters
+    ----------
+    coords : (N, 3) ndarray
+        Node positions (world).
+
+    Returns
+    -------
+    axis : int
+        0, 1 or 2 (x, y, z).
+    bending : dict
+        Transverse world axis → kind name.
+    """
+    axis = int(np.argmax(np.ptp(coords, axis=0))) if len(coords) else 2
+    if axis == 1:
+        return axis, {0: "bending about z", 2: "bending about x"}
+    return axis, {1: "vertical", 2 - axis: "lateral"}
+
+
+def classify_modes(model: FEModel, shapes: np.ndarray, m_diag: np.ndarray) -> tuple[str, ...]:
+    """Kind of each mode from how its cross-sections move, in the structure's own axes.
+
+    Nodes are grouped into stations along the structure's long axis (same coordinate
+    within 1 mm; :func:`structure_axes`). Each station's motion is split into a mean
+    translation along each transverse axis (bending: "vertical"/"lateral" for a deck,
+    "bending about x/z" for a tower), along the long axis ("axial") and a rigid twist
+    about its centroid ("torsional"); what is left is member-local motion. The rotary
+    inertia of the nodes counts too: rotation about a transverse axis is bending along
+    the other one, about the long axis twist — so a coarse mesh whose bending mode lives in
+    the end rotations (a one-element span: no node translates) is not called "axial" from
+    a trace of sliding. The kind is the part with the most kinetic energy (mass-weighted
+    squares).
     """
     xyz = model.coords
-    mass = m_diag.reshape(-1, 6)[:, :3].mean(axis=1)
-    inertia = m_diag.reshape(-1, 6)[:, 3:5]  # rotary inertia about x and y
-    spin = m_diag.reshape(-1, 6)[:, 5]  # rotary inertia about the bridge axis
-    stations = np.round(xyz[:, 2], 3)
+    axis, bending = structure_axes(xyz)
+    t1, t2 = sorted(bending)
+    m6 = m_diag.reshape(-1, 6)
+    mass = m6[:, :3].mean(axis=1)
+    stations = np.round(xyz[:, axis], 3)
+    groups = [np.flatnonzero(stations == s) for s in np.unique(stations)]
     kinds = []
     for phi in shapes.T:
-        u = phi.reshape(-1, 6)[:, :3]
+        u, rot = phi.reshape(-1, 6)[:, :3], phi.reshape(-1, 6)[:, 3:]
         energy = dict.fromkeys(KINDS, 0.0)
-        rot = phi.reshape(-1, 6)[:, 3:]
-        energy["torsional"] = float(spin @ rot[:, 2] ** 2)
-        energy["vertical"] = float(inertia[:, 0] @ rot[:, 0] ** 2)
-        energy["lateral"] = float(inertia[:, 1] @ rot[:, 1] ** 2)
-        for s in np.unique(stations):
-            idx = np.flatnonzero(stations == s)
+        energy["torsional"] = float(m6[:, 3 + axis] @ rot[:, axis] ** 2)
+        energy[bending[t2]] += float(m6[:, 3 + t1] @ rot[:, t1] ** 2)
+        energy[bending[t1]] += float(m6[:, 3 + t2] @ rot[:, t2] ** 2)
+        for idx in groups:
             m = mass[idx]
             if m.sum() <= 0:
                 continue
-            w = m / m.sum()
-            mean = w @ u[idx]
-            cx, cy = w @ xyz[idx, 0], w @ xyz[idx, 1]
-            dx, dy = xyz[idx, 0] - cx, xyz[idx, 1] - cy
-            r2 = dx**2 + dy**2
+            mean = (m / m.sum()) @ u[idx]
+            d = xyz[idx] - (m / m.sum()) @ xyz[idx]
+            r2 = d[:, t1] ** 2 + d[:, t2] ** 2
             rel = u[idx] - mean
-            theta = (m @ (dx * rel[:, 1] - dy * rel[:, 0]) / (m @ r2)) if m @ r2 > 0 else 0.0
-            rigid = np.stack([-theta * dy, theta * dx], axis=1)
-            energy["lateral"] += m.sum() * mean[0] ** 2
-            energy["vertical"] += m.sum() * mean[1] ** 2
-            energy["axial"] += m.sum() * mean[2] ** 2
+            twist = m @ (d[:, t1] * rel[:, t2] - d[:, t2] * rel[:, t1])
+            theta = twist / (m @ r2) if m @ r2 > 0 else 0.0
+            rigid = np.zeros_like(rel)
+            rigid[:, t1], rigid[:, t2] = -theta * d[:, t2], theta * d[:, t1]
+            for t in (t1, t2):
+                energy[bending[t]] += m.sum() * mean[t] ** 2
+            energy["axial"] += m.sum() * mean[axis] ** 2
             energy["torsional"] += theta**2 * (m @ r2)
-            energy["local"] += m @ np.sum((rel[:, :2] - rigid) ** 2, axis=1) + m @ rel[:, 2] ** 2
+            energy["local"] += m @ np.sum((rel - rigid) ** 2, axis=1)
         kinds.append(max(energy, key=energy.get))
     return tuple(kinds)
 
@@ -152,9 +190,9 @@ def modal_analysis(
     free = model.free_dofs(k_mat)
     kf = k_mat[free][:, free]
     mf = m_mat[free][:, free]
-    n = min(n_modes, len(free) - 1)
-    if n < 1:
+    if not len(free):
         raise ValueError("the model has no free degrees of freedom")
+    n = min(n_modes, len(free))  # a dense solve gives all of them; ARPACK fewer than n
     if len(free) <= 3000:
         vals, vecs = sla.eigh(kf.toarray(), mf.toarray(), subset_by_index=[0, n - 1])
     else:
