@@ -220,7 +220,9 @@ def test_stored_version_1_example_reads(scene):
 
 def test_overwrite_removes_only_the_datasets_own_files(tmp_path, cli):
     """``--overwrite`` never deletes a folder that is not a dataset, and on a dataset it
-    removes the files the dataset wrote, keeping the user's."""
+    removes the files the dataset wrote, keeping the user's — beside the dataset and inside
+    its ``frames/`` — none of which the manifest lists (was: ``frames/`` removed whole, and
+    top-level user files absorbed into the manifest)."""
     busy = tmp_path / "busy"
     (busy / "notes").mkdir(parents=True)
     (busy / "notes" / "keep.txt").write_text("mine")
@@ -231,9 +233,24 @@ def test_overwrite_removes_only_the_datasets_own_files(tmp_path, cli):
     args = ("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(out), "--spp", "8")
     assert cli(*args, "--frames", "118:120").code == 0
     (out / "my_notes.txt").write_text("mine")
+    (out / "frames" / "my_crop.png").write_bytes(b"mine")
     assert cli(*args, "--frames", "118:119").code == 2  # other settings: refused
     assert cli(*args, "--frames", "118:119", "--overwrite").code == 0
     assert (out / "my_notes.txt").read_text() == "mine"
-    assert sorted(p.name for p in (out / "frames").iterdir()) == ["frame_000118.png"]
+    assert (out / "frames" / "my_crop.png").read_bytes() == b"mine"
+    frames = sorted(p.name for p in (out / "frames").iterdir())
+    assert frames == ["frame_000118.png", "my_crop.png"]
+    listed = json.loads((out / "manifest.json").read_text())["files"]
+    assert "my_notes.txt" not in listed and "frames/my_crop.png" not in listed
+    assert "frames/frame_000118.png" in listed and "scene.toml" in listed
+    report = cli("dataset", "verify", str(out), "--json")
+    assert report.code == 0 and sorted(json.loads(report.out)["unlisted"]) == [
+        "frames/my_crop.png",
+        "my_notes.txt",
+    ]
+    # a manifest emptied by hand is refused, not "ok"
+    (out / "manifest.json").write_text('{"format_version": 1, "files": {}}')
+    emptied = cli("dataset", "verify", str(out))
+    assert emptied.code == 1 and "files: empty" in emptied.err
     r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(out / "my_notes.txt"))
     assert r.code == 2 and "is a file" in r.err

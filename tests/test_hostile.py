@@ -313,7 +313,7 @@ def test_verify_refuses_a_manifest_that_points_outside(cli, tmp_path):
         manifest = {"format_version": 1, "files": {rel: entry}}
         (ds / "manifest.json").write_text(json.dumps(manifest))
         res = cli("dataset", "verify", str(ds))
-        assert res.code == 2 and "points outside the dataset" in res.err
+        assert res.code == 1 and "points outside the dataset" in res.err
     res = cli("dataset", "verify", str(tmp_path / "nothing"))
     assert res.code == 2 and "no such dataset folder" in res.err
 

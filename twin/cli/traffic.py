@@ -17,14 +17,13 @@ app = typer.Typer(
 
 
 def _config(path: Path):
+    from twin.reading import read_json
     from twin.traffic.counting import CountingConfig
 
-    try:
-        return CountingConfig.from_dict(json.loads(path.read_text()), source=str(path))
-    except FileNotFoundError:
-        raise TwinError(f"{path}: no such counting configuration") from None
-    except (ValueError, KeyError, TypeError) as exc:
-        raise TwinError(f"{path}: not a counting configuration ({exc})") from None
+    doc = read_json(path, "counting configuration")
+    if not isinstance(doc, dict):
+        raise TwinError(f"{path}: not a counting configuration (a JSON object)")
+    return CountingConfig.from_dict(doc, source=str(path))
 
 
 @app.command("count")

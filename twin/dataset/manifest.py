@@ -24,6 +24,13 @@ INFO = "dataset.json"
 JOURNAL = ".journal"
 
 
+class ManifestError(TwinError):
+    """A dataset whose manifest is missing, emptied, tampered or of an unknown version: it
+    does not verify (exit 1, as a missing or corrupt file)."""
+
+    exit_code = 1
+
+
 def frame_name(index: int, fmt: str) -> str:
     """Relative path of a frame file.
 
@@ -183,8 +190,8 @@ def read_manifest(folder: Path) -> dict:
 
     Raises
     ------
-    TwinError
-        One line naming the manifest, the entry and the reason: not JSON, an unknown or
+    ManifestError
+        (exit 1) One line naming the manifest, the entry and the reason: not JSON, an unknown or
         newer ``format_version``, ``files`` not a non-empty mapping, an entry that is not
         ``{sha256, bytes}`` or points outside the dataset.
     """
@@ -194,27 +201,30 @@ def read_manifest(folder: Path) -> dict:
         raise TwinError(f"{folder}: no such dataset folder")
     p = folder / MANIFEST
     if not p.exists():
-        raise TwinError(f"{p}: missing — the dataset is incomplete (rerun the generation)")
-    m = read_json(p, "dataset manifest")
+        raise ManifestError(f"{p}: missing — the dataset is incomplete (rerun the generation)")
+    try:
+        m = read_json(p, "dataset manifest")
+    except TwinError as exc:
+        raise ManifestError(str(exc)) from None
     if not isinstance(m, dict) or set(m) != {"format_version", "files"}:
-        raise TwinError(f"{p}: not a twin dataset manifest ({{format_version, files}})")
+        raise ManifestError(f"{p}: not a twin dataset manifest ({{format_version, files}})")
     version = m["format_version"]
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        raise TwinError(f"{p}: format_version: {version!r} is not a layout version")
+        raise ManifestError(f"{p}: format_version: {version!r} is not a layout version")
     if version > FORMAT_VERSION:
-        raise TwinError(
+        raise ManifestError(
             f"{p}: format_version: {version} is newer than this twin reads "
             f"({FORMAT_VERSION}): upgrade twin"
         )
     files = m["files"]
     if not isinstance(files, dict) or not files:
-        raise TwinError(f"{p}: files: {'empty' if files == {} else 'not a mapping'} — "
+        raise ManifestError(f"{p}: files: {'empty' if files == {} else 'not a mapping'} — "
                         "a dataset lists its files (rerun the generation)")  # fmt: skip
     root = folder.resolve()
     for rel, entry in files.items():
         problem = _entry_problem(root, rel, entry)
         if problem:
-            raise TwinError(f"{p}: files: {problem}")
+            raise ManifestError(f"{p}: files: {problem}")
     return m
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -131,11 +130,15 @@ def open_dataset(path: str | os.PathLike[str]) -> Dataset:
     info_path = root / INFO
     if not info_path.is_file():
         raise TwinError(f"{root}: not a twin dataset (no {INFO})")
+    from twin.reading import read_json
+
+    info = read_json(info_path, "dataset description")
     try:
-        info = json.loads(info_path.read_text())
-        version = int(info["format_version"])
+        version = info["format_version"]
         info["config"]["format"]
-    except (ValueError, KeyError, TypeError):
+        if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+            raise TypeError
+    except (KeyError, TypeError):
         raise TwinError(f"{info_path}: not a twin dataset description") from None
     if version > FORMAT_VERSION:
         raise TwinError(

@@ -266,6 +266,30 @@ class Mirror(_Model):
         return self
 
 
+#: The most markers a scene may hold (as many as a tracking run takes ROIs).
+MAX_MARKERS = 10_000
+
+
+def first_repeat(values: list) -> int | None:
+    """Index of the first value seen before in ``values`` (O(n)), or None.
+
+    Parameters
+    ----------
+    values : list
+        Hashable values.
+
+    Returns
+    -------
+    int or None
+    """
+    seen: set = set()
+    for i, v in enumerate(values):
+        if v in seen:
+            return i
+        seen.add(v)
+    return None
+
+
 class Marker(_Model):
     """A marker rigidly attached to the structure through a jig."""
 
@@ -373,7 +397,12 @@ class Scene(_Model):
     sensor: Sensor = Field(description="Sensor geometry and read-out.")
     illumination: Illumination = Field(default=Illumination(), description="Lighting.")
     mirrors: tuple[Mirror, ...] = Field(default=(), description="Plane mirrors and splitters.")
-    markers: tuple[Marker, ...] = Field(min_length=1, description="At least one marker.")
+    markers: tuple[Marker, ...] = Field(
+        min_length=1,
+        max_length=MAX_MARKERS,
+        description=f"At least one marker (at most {MAX_MARKERS:,}: each is tracked in its own "
+        "window of one sensor).",
+    )
     structure: Structure | None = Field(default=None, description="The structure's geometry.")
     load: Load | None = Field(default=None, description="Load case driving the structure.")
     contact_sensors: tuple[ContactSensor, ...] = Field(
@@ -397,25 +426,23 @@ class Scene(_Model):
     @model_validator(mode="after")
     def _consistent(self) -> Scene:
         names = [m.name for m in self.mirrors]
-        for i, name in enumerate(names):
-            if name in names[:i]:
-                raise ValueError(f"mirrors[{i}].name: duplicate mirror name {name!r}")
+        if (i := first_repeat(names)) is not None:
+            raise ValueError(f"mirrors[{i}].name: duplicate mirror name {names[i]!r}")
         if self.illumination.beam_splitter and self.illumination.beam_splitter not in names:
             raise ValueError(
                 f"illumination.beam_splitter: no mirror named {self.illumination.beam_splitter!r}"
             )
         ids = [m.id for m in self.markers]
-        for i, mid in enumerate(ids):
-            if mid in ids[:i]:
-                raise ValueError(f"markers[{i}].id: duplicate marker id {mid}")
+        if (i := first_repeat(ids)) is not None:
+            raise ValueError(f"markers[{i}].id: duplicate marker id {ids[i]}")
+        known = set(names)
         for i, mk in enumerate(self.markers):
             for j, name in enumerate(mk.view):
-                if name not in names:
+                if name not in known:
                     raise ValueError(f"markers[{i}].view[{j}]: no mirror named {name!r}")
         sensors = [c.name for c in self.contact_sensors]
-        for i, name in enumerate(sensors):
-            if name in sensors[:i]:
-                raise ValueError(f"contact_sensors[{i}].name: duplicate sensor name {name!r}")
+        if (i := first_repeat(sensors)) is not None:
+            raise ValueError(f"contact_sensors[{i}].name: duplicate sensor name {sensors[i]!r}")
         for i, c in enumerate(self.contact_sensors):
             problem = sensor_rate_problem(c.rate_hz, self.camera.frame_rate_hz)
             if problem:
