@@ -184,7 +184,10 @@ def test_bad_input_one_line(tmp_path, dataset, cli):
     r = cli("dataset", "generate", str(EXAMPLE_SCENE), "--out", str(bad), "--frames", "0:99999")
     assert r.code == 2 and "--frames: '0:99999' is outside the record's 0:" in r.err
     r = cli("dataset", "verify", str(tmp_path / "busy"))
-    assert r.code == 2 and "manifest.json: missing" in r.err
+    assert r.code == 2 and "busy: not a twin dataset (no manifest.json" in r.err
+    (tmp_path / "busy" / "dataset.json").write_text("{}")  # a dataset, interrupted
+    r = cli("dataset", "verify", str(tmp_path / "busy"))
+    assert r.code == 1 and "manifest.json: missing — the dataset is incomplete" in r.err
     r = cli("dataset", "info", str(tmp_path / "busy"))
     assert r.code == 2 and "not a twin dataset" in r.err
 

@@ -52,7 +52,10 @@ PrefilterOption = Annotated[
 
 def track_command(
     source: Annotated[
-        Path, typer.Argument(help="A rendered run folder, an image folder, a video or a .cih file.")
+        Path,
+        typer.Argument(
+            help="A rendered run folder, an image folder, a video, a .cih or a .cine file."
+        ),
     ],
     rois: Annotated[
         Path | None, typer.Option("--rois", help="ROI file (JSON) for external frames.")
@@ -98,6 +101,16 @@ def track_command(
             "their surround, or auto (read from the first frame).",
         ),
     ] = "auto",
+    bit_depth: Annotated[
+        int | None,
+        typer.Option(
+            "--bit-depth",
+            min=1,
+            max=16,
+            help="External frames: bits of the data in a deeper file (12-bit data in 16-bit "
+            "PNGs): saturation at 2^N − 1 (default: the file's depth).",
+        ),
+    ] = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -119,8 +132,11 @@ def track_command(
     [--subset-px N] [--search-px M] [--reference first|incremental] [--min-zncc Z]
     [--prefilter-px S] [--step P] [--fps F]
 
-    The same on real footage: a folder of PNG/TIFF frames, a video file or a Photron
-    `.cih`/`.mraw` (8, 12 or 16 bits, kept at that depth: saturation at 2^bits − 1)
+    The same on real footage: a folder of image frames (PNG, TIFF, JPEG, BMP, …), a video
+    file, a Photron `.cih`/`.mraw` or a Phantom `.cine` (8, 10, 12 or 16 bits, packed or
+    not, kept at that depth: saturation at 2^bits − 1); `--bit-depth N` for data stored
+    deeper than the sensor (12-bit in 16-bit PNGs: saturation at 4095, a pixel above
+    refused)
 
     ROIs from a JSON list of `{marker_id, x0, y0, width, height}` with optional per-ROI
     `subset_px`, `search_px` and `step_px` (unknown keys refused; overlaps reported)
@@ -169,7 +185,8 @@ def track_command(
             if method == "dic"
             else None
         )
-        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, polarity, fps)
+        reading = (polarity, bit_depth)
+        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, fps)
     console.print(
         f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
         f"({_flag_counts(tracks.flags)}) → {dest}"
@@ -192,7 +209,7 @@ def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_p
     return dic
 
 
-def _external(source: Path, rois, out, method, threshold_dn, dic, polarity, fps):
+def _external(source: Path, rois, out, method, threshold_dn, dic, reading, fps):
     """Track external footage into ``out`` (pixels only); the tracks and where they went."""
     from twin.jobs.track import write_tracks
     from twin.tracking.sources import source_frame_rate
@@ -205,7 +222,7 @@ def _external(source: Path, rois, out, method, threshold_dn, dic, polarity, fps)
         raise TwinError(f"--out: {out} is a folder: name a .csv or .parquet file")
     if not out.parent.is_dir():
         raise TwinError(f"--out: {out.parent} is not a folder")
-    tracks = _track_external(source, rois, method, threshold_dn, dic, polarity)
+    tracks = _track_external(source, rois, method, threshold_dn, dic, reading)
     uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
     d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
     rate = fps or source_frame_rate(source)
@@ -218,8 +235,26 @@ def _external(source: Path, rois, out, method, threshold_dn, dic, polarity, fps)
     return tracks, out
 
 
+def _depth(source: Path, first, bit_depth: int | None) -> int:
+    """The footage's bit depth: ``--bit-depth`` when given (within the file's container,
+    and no pixel of the first frame above it), else the file's own."""
+    from twin.tracking.sources import source_bit_depth
+
+    bits = source_bit_depth(source, first[1])
+    if bit_depth is None:
+        return bits
+    if bit_depth > bits:
+        raise TwinError(f"--bit-depth: {bit_depth} exceeds the {bits}-bit file {source.name}")
+    if int(first[1].max()) > 2**bit_depth - 1:
+        raise TwinError(
+            f"--bit-depth: frame {first[0]} of {source.name} holds {int(first[1].max())} DN, "
+            f"above the {2**bit_depth - 1} of {bit_depth}-bit data"
+        )
+    return bit_depth
+
+
 def _track_external(
-    source: Path, rois: Path, method: str, threshold_dn: float | None, dic, polarity: str
+    source: Path, rois: Path, method: str, threshold_dn: float | None, dic, reading: tuple
 ) -> Tracks:
     """Track real footage (frames, video, .cih) in the ROIs of a JSON file, at the
     footage's own bit depth (a 12-bit recording saturates at 4095 DN); dark targets on the
@@ -228,15 +263,16 @@ def _track_external(
 
     from twin.tracking.polarity import frames_polarity, invert, otsu_threshold, rois_pixels
     from twin.tracking.rois import load_rois, overlapping
-    from twin.tracking.sources import describe_source, iter_frames, source_bit_depth
+    from twin.tracking.sources import describe_source, iter_frames
     from twin.tracking.track import track
 
+    polarity, bit_depth = reading
     frames = iter_frames(source)
     first = next(frames)
     roi_list = load_rois(rois, first[1].shape)
     for a, b in overlapping(roi_list):
         console.print(f"warning: ROIs of markers {a} and {b} overlap")
-    bits = source_bit_depth(source, first[1])
+    bits = _depth(source, first, bit_depth)
     saturation_dn = 2**bits - 1
     console.print(f"read {describe_source(source)}: {bits}-bit (saturation at {saturation_dn} DN)")
     if dic is not None:
@@ -244,7 +280,13 @@ def _track_external(
 
     def chained():
         yield first
-        yield from frames
+        for k, f in frames:
+            if bit_depth is not None and int(f.max()) > saturation_dn:
+                raise TwinError(
+                    f"--bit-depth: frame {k} of {source.name} holds {int(f.max())} DN, "
+                    f"above the {saturation_dn} of {bits}-bit data"
+                )
+            yield k, f
 
     if dic is not None:
         from twin.tracking.dic import track_dic

@@ -200,6 +200,8 @@ def read_manifest(folder: Path) -> dict:
     if not folder.is_dir():
         raise TwinError(f"{folder}: no such dataset folder")
     p = folder / MANIFEST
+    if not p.exists() and not (folder / INFO).exists():
+        raise TwinError(f"{folder}: not a twin dataset (no {MANIFEST}, no {INFO})")
     if not p.exists():
         raise ManifestError(f"{p}: missing — the dataset is incomplete (rerun the generation)")
     try:

@@ -121,6 +121,10 @@ def source_bit_depth(source: str | os.PathLike[str], first: np.ndarray) -> int:
     p = Path(source)
     if p.suffix.lower() == ".cih":
         return _mraw_layout(p)[3]
+    if p.suffix.lower() == ".cine":
+        from twin.tracking.cine import cine_layout
+
+        return cine_layout(p).bits
     return 8 if first.dtype == np.uint8 else 16
 
 
@@ -149,6 +153,11 @@ def iter_frames(source: str | os.PathLike[str]) -> Iterator[tuple[int, np.ndarra
         raise TwinError(f"{p}: no such file or folder")
     if p.suffix.lower() == ".cih":
         yield from _mraw(p)
+        return
+    if p.suffix.lower() == ".cine":  # natively, at its depth (not through a video decoder)
+        from twin.tracking.cine import iter_cine
+
+        yield from iter_cine(p)
         return
     cap = cv2.VideoCapture(str(p))
     if not cap.isOpened():
@@ -185,6 +194,10 @@ def describe_source(source: str | os.PathLike[str]) -> str:
         )
     if p.suffix.lower() == ".cih":
         return "a Photron .cih/.mraw recording"
+    if p.suffix.lower() == ".cine":
+        from twin.tracking.cine import describe_cine
+
+        return describe_cine(p)
     return f"a video ({p.suffix.lower() or 'no extension'})"
 
 
@@ -199,7 +212,8 @@ def _cih_header(cih: Path) -> dict[str, str]:
 
 def source_frame_rate(source: str | os.PathLike[str]) -> float | None:
     """Frames per second of a recording, from its file: a Photron ``.cih`` (record rate over
-    the save step), a video's container; None for image folders (give ``--fps``).
+    the save step), a ``.cine``'s setup, a video's container; None for image folders (give
+    ``--fps``).
 
     Parameters
     ----------
@@ -221,6 +235,10 @@ def source_frame_rate(source: str | os.PathLike[str]) -> float | None:
         except (KeyError, ValueError):
             return None
         return rate / step if rate > 0 and step > 0 else None
+    if p.suffix.lower() == ".cine":
+        from twin.tracking.cine import cine_layout
+
+        return cine_layout(p).frame_rate_hz
     if p.is_file():
         cap = cv2.VideoCapture(str(p))
         try:
