@@ -109,7 +109,10 @@ def test_a_marker_far_from_its_node_is_refused(cli, tmp_path):
     d = _panel_truss(held_ux=True)
     d["markers"][0]["attach_m"] = [0.0, 0.0, 16.0]  # 9 m along the span from node b1
     res = _check(cli, tmp_path, d)
-    assert res.code == 2 and "markers[0].attach_m: 9.00 m from its node 'b1'" in res.err
+    assert res.code == 2 and "markers[0].attach_m: 9.00 m from its node 'b1', 5.00 m" in res.err
+    d["markers"][0].pop("node")  # the nearest node, but 5 m beyond the structure's end
+    res = _check(cli, tmp_path, d)
+    assert res.code == 2 and "beyond the structure's end" in res.err
 
 
 def _pylon() -> tuple[dict, float, float, float, float]:

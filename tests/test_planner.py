@@ -123,8 +123,8 @@ def test_offsets_separate_overlapping_images():
     from twin.plan.search import _overlap_pairs, propose_offsets, search_layout
 
     cc = load_scene("cc_truss")
-    packed = tuple(
-        m.model_copy(update={"attach_m": (m.attach_m[0], m.attach_m[1], 9.0 + 0.12 * i)})
+    packed = tuple(  # on their nodes, jigs carrying them along the span to 12 cm apart
+        m.model_copy(update={"jig_offset_m": (0.0, 0.0, 9.0 + 0.12 * i - m.attach_m[2])})
         for i, m in enumerate(cc.markers)
     )
     sc = cc.model_copy(update={"markers": packed})

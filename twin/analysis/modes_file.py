@@ -94,7 +94,7 @@ def read_modes(path: str | os.PathLike[str]) -> list[MeasuredMode]:
     TwinError
         One line naming the file, the mode and the field.
     """
-    from twin.reading import read_json
+    from twin.fileio import read_json
 
     p = Path(path)
     doc = read_json(p, "modes file")

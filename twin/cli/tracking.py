@@ -41,6 +41,24 @@ StepOption = Annotated[
         help="DIC: a grid of subsets this many px apart in each ROI (ids ROI·1000 + k).",
     ),
 ]
+PolarityOption = Annotated[
+    str,
+    typer.Option(
+        "--polarity",
+        help="External frames: targets bright (cubes, LEDs) or dark (printed dots) on "
+        "their surround, or auto (read from the first frame).",
+    ),
+]
+BitDepthOption = Annotated[
+    int | None,
+    typer.Option(
+        "--bit-depth",
+        min=1,
+        max=16,
+        help="External frames: bits of the data in a deeper file (12-bit data in 16-bit "
+        "PNGs): saturation at 2^N − 1 (default: the file's depth).",
+    ),
+]
 PrefilterOption = Annotated[
     float,
     typer.Option(
@@ -93,24 +111,8 @@ def track_command(
         float | None,
         typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
     ] = None,
-    polarity: Annotated[
-        str,
-        typer.Option(
-            "--polarity",
-            help="External frames: targets bright (cubes, LEDs) or dark (printed dots) on "
-            "their surround, or auto (read from the first frame).",
-        ),
-    ] = "auto",
-    bit_depth: Annotated[
-        int | None,
-        typer.Option(
-            "--bit-depth",
-            min=1,
-            max=16,
-            help="External frames: bits of the data in a deeper file (12-bit data in 16-bit "
-            "PNGs): saturation at 2^N − 1 (default: the file's depth).",
-        ),
-    ] = None,
+    polarity: PolarityOption = "auto",
+    bit_depth: BitDepthOption = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -122,21 +124,15 @@ def track_command(
     Writes `RUN_DIR/tracks.csv` (or `--out X.parquet`; columns time_s, frame, marker, axis,
     position_px, px, mm, flags)
 
-    Printed targets (ch. 4) are tracked by DIC
-
-    Pixels → mm through each marker's projection (signed, slant-compensated scaling factors)
-
-    `--fiducial` subtracts a reference marker's motion (Eq. 4.1)
+    Pixels → mm through each marker's projection (signed, slant-compensated scaling
+    factors); `--fiducial` subtracts a reference marker's motion (Eq. 4.1)
 
     Synopsis: twin track FRAMES --rois FILE --out TRACKS [--method binary|weighted|dic]
     [--subset-px N] [--search-px M] [--reference first|incremental] [--min-zncc Z]
     [--prefilter-px S] [--step P] [--fps F]
 
-    The same on real footage: a folder of image frames (PNG, TIFF, JPEG, BMP, …), a video
-    file, a Photron `.cih`/`.mraw` or a Phantom `.cine` (8, 10, 12 or 16 bits, packed or
-    not, kept at that depth: saturation at 2^bits − 1); `--bit-depth N` for data stored
-    deeper than the sensor (12-bit in 16-bit PNGs: saturation at 4095, a pixel above
-    refused)
+    The same on real footage: image frames, a video, a Photron `.cih`/`.mraw` or a Phantom
+    `.cine` at its depth (saturation at 2^bits − 1; `--bit-depth N` for data stored deeper)
 
     ROIs from a JSON list of `{marker_id, x0, y0, width, height}` with optional per-ROI
     `subset_px`, `search_px` and `step_px` (unknown keys refused; overlaps reported)
@@ -155,9 +151,8 @@ def track_command(
     `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture —,
     `saturated`, `lost`) and the summary line counts each flag
 
-    `time_s` from the `.cih` (record rate / save step) or the video (`--fps` otherwise)
-
-    Pixels only. TRACKS ending in `.parquet` is written as Parquet, else CSV
+    `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
+    ending in `.parquet` written as Parquet, else CSV
     """
     from twin.jobs.track import is_run, track_run, write_tracks
 

@@ -17,7 +17,7 @@ app = typer.Typer(
 
 
 def _config(path: Path):
-    from twin.reading import read_json
+    from twin.fileio import read_json
     from twin.traffic.counting import CountingConfig
 
     doc = read_json(path, "counting configuration")

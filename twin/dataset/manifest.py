@@ -195,7 +195,7 @@ def read_manifest(folder: Path) -> dict:
         newer ``format_version``, ``files`` not a non-empty mapping, an entry that is not
         ``{sha256, bytes}`` or points outside the dataset.
     """
-    from twin.reading import read_json
+    from twin.fileio import read_json
 
     if not folder.is_dir():
         raise TwinError(f"{folder}: no such dataset folder")

@@ -130,7 +130,7 @@ def open_dataset(path: str | os.PathLike[str]) -> Dataset:
     info_path = root / INFO
     if not info_path.is_file():
         raise TwinError(f"{root}: not a twin dataset (no {INFO})")
-    from twin.reading import read_json
+    from twin.fileio import read_json
 
     info = read_json(info_path, "dataset description")
     try:

@@ -143,7 +143,7 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     SceneError
         Naming the file, the field path and the reason.
     """
-    from twin.reading import read_toml
+    from twin.fileio import read_toml
 
     p = resolve_scene_path(path)
     return scene_from_dict(read_toml(p, "scene file"), source=str(p))

@@ -117,13 +117,32 @@ def estimated_dofs(st: Structure) -> int:
     return 6 * nodes
 
 
-#: How far a marker's attachment point may lie from its node (m) along the structure's
-#: long axis, and across it. The jig and the cross-section carry the marker as a rigid
-#: lever (``twin.structure.kinematics``): true across a deck (a spine model's node carries
-#: its edges), not along the span, where the deck between nodes bends — farther along is
-#: a mistyped point or node; farther across than any deck is wide, too.
-MAX_ALONG_NODE_M = 1.0
+#: How far (m) a marker's attachment point may lie beyond the structure's ends, or farther
+#: from the node it names than from the nearest node, and how far across the structure
+#: from its node. The jig and the cross-section carry the marker as a rigid lever
+#: (``twin.structure.kinematics``): true across a deck (a spine model's node carries its
+#: edges), and along it only to the nearest node — a point off the structure or a node
+#: farther than another is a mistyped point or node.
+MAX_NODE_SLACK_M = 1.0
 MAX_ACROSS_NODE_M = 20.0
+
+
+def _node_problem(model: FEModel, attach: np.ndarray, n: int, axis: int) -> str | None:
+    """Why a marker at ``attach`` cannot hang on node ``n``, or None."""
+    xyz = model.coords
+    offset = attach - xyz[n]
+    near = model.nearest_node(attach)
+    d, d_near = float(np.linalg.norm(offset)), float(np.linalg.norm(attach - xyz[near]))
+    lo, hi = xyz[:, axis].min(), xyz[:, axis].max()
+    names = {v: k for k, v in model.node_names.items()}
+    if d > d_near + MAX_NODE_SLACK_M:
+        return f"{d:.2f} m from its node {names[n]!r}, {d_near:.2f} m from node {names[near]!r}"
+    if not lo - MAX_NODE_SLACK_M <= attach[axis] <= hi + MAX_NODE_SLACK_M:
+        return f"{d:.2f} m from its node {names[n]!r}, beyond the structure's end"
+    across = float(np.hypot(*np.delete(offset, axis)))
+    if across > MAX_ACROSS_NODE_M:
+        return f"{across:.2f} m across the structure from its node {names[n]!r}"
+    return None
 
 
 def _far_from_node(scene: Scene, model: FEModel) -> list[str]:
@@ -135,25 +154,20 @@ def _far_from_node(scene: Scene, model: FEModel) -> list[str]:
     for i, m in enumerate(scene.markers):
         if m.fiducial or (m.node is not None and m.node not in model.node_names):
             continue
-        n = attachment_node(model, m)
-        offset = np.asarray(m.attach_m) - model.coords[n]
-        along = abs(float(offset[axis]))
-        across = float(np.hypot(*np.delete(offset, axis)))
-        if along > MAX_ALONG_NODE_M or across > MAX_ACROSS_NODE_M:
-            name = next(k for k, v in model.node_names.items() if v == n)
+        attach = np.asarray(m.attach_m, float)
+        problem = _node_problem(model, attach, attachment_node(model, m), axis)
+        if problem:
             out.append(
-                f"markers[{i}].attach_m: {np.linalg.norm(offset):.2f} m from its node "
-                f"{name!r} ({along:.2f} m along the structure, at most "
-                f"{MAX_ALONG_NODE_M:g}; {across:.2f} m across, at most {MAX_ACROSS_NODE_M:g}: "
-                "the jig is a rigid lever) — check the point or name the node it hangs on"
+                f"markers[{i}].attach_m: {problem} (the jig is a rigid lever) — check the "
+                "point or name the node it hangs on"
             )
     return out
 
 
 def reference_problems(scene: Scene, model: FEModel) -> list[str]:
     """Every node name the scene refers to that the structural model lacks, and every
-    marker farther from its node than :data:`MAX_ALONG_NODE_M` along the structure or
-    :data:`MAX_ACROSS_NODE_M` across it."""
+    marker that cannot hang on its node (:data:`MAX_NODE_SLACK_M`,
+    :data:`MAX_ACROSS_NODE_M`)."""
     names = model.node_names
     out = [
         f"markers[{i}].node: the structure has no node {m.node!r}"

@@ -214,7 +214,7 @@ def load_sweep(path: str | os.PathLike[str]) -> tuple[SweepSpec, Path]:
     SceneError
         One line naming the file, the field and the reason.
     """
-    from twin.reading import read_toml
+    from twin.fileio import read_toml
     from twin.scene.io import format_validation_error, resolve_scene_path
 
     p = Path(path)
