@@ -56,7 +56,13 @@ from twin.tracking.centroid import (
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
-from twin.tracking.zncc_search import pyramid_search, search, search_template, second_peak
+from twin.tracking.zncc_search import (
+    pyramid_search,
+    search,
+    search_template,
+    second_peak,
+    subset_rival_px,
+)
 
 #: A subset with more than this fraction of its pixels at the saturation level is flagged
 #: (a few clipped pixels among hundreds barely move the match; a clipped patch does).
@@ -149,6 +155,12 @@ class _State:
     #: The last frame matched (not the reference) and the tracked point in it: where an
     #: incremental reference that stops matching is renewed from
     good: tuple[np.ndarray, float, float] | None = None
+    #: Distance to the nearest look-alike of the subset in its first reference frame
+    #: (:func:`~twin.tracking.zncc_search.rival_distance`) and the last accepted
+    #: displacement: where a look-alike exists, a jump beyond the search range (or half
+    #: that distance) is ambiguous, never silent
+    rival_px: float = float("inf")
+    valid: tuple[float, float] = (0.0, 0.0)
 
 
 def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
@@ -220,6 +232,7 @@ def _advance(st: _State, out: _Outcome, image: np.ndarray, min_conditioning: flo
         st.gradients = out.gradients
     if out.point is not None:
         st.good = (image, *out.point)
+        st.valid = (out.u, out.v)
     if out.rebase is not None:
         _rebase(st, image, *out.rebase, min_conditioning)
 
@@ -253,6 +266,9 @@ def _measure(st: _State, image: np.ndarray, opt: DicOptions, full_scale: int) ->
     pu, pv = _tracked_point(reg, st.anchor)  # from the point's place in this reference
     u = st.offset[0] + st.anchor[0] + pu
     v = st.offset[1] + st.anchor[1] + pv
+    if np.isfinite(st.rival_px):  # a look-alike could as well have made a large jump
+        reach = min(st.rival_px / 2, st.facet.search_px or opt.search_px)
+        flags |= AMBIGUOUS if np.hypot(u - st.valid[0], v - st.valid[1]) > reach else 0
     if sub.conditioning < opt.min_conditioning:
         return _edge_outcome(sub, u, v, flags | ILL_CONDITIONED, reg.zncc)
     if flags:
@@ -477,6 +493,10 @@ def dic_displacements(
     ref = np.asarray(reference)
     full_scale = 255 if ref.dtype == np.uint8 else 65535
     states = [_State(f, *_reference(ref, f, *f.centre, opt.prefilter_sigma_px)) for f in facets]
+    for st in states:  # how far its nearest look-alike lies (inf: none)
+        if st.subset is not None and st.patch is not None:
+            radius = st.facet.search_px or opt.search_px
+            st.rival_px = subset_rival_px(ref, st.patch, st.subset, radius, opt)
     d_rows, s_rows, f_rows = [], [], []
     for frame in frames:
         img = np.asarray(frame)

@@ -134,3 +134,58 @@ def pyramid_search(
         second = second_peak(corr, (ix, iy), None) / best if best > 0 else 1.0
         return (dx, dy, *fine[2:]), second
     return None
+
+
+def rival_distance(
+    image: np.ndarray, template: np.ndarray, cx: int, cy: int, reach_px: int, min_zncc: float
+) -> float:
+    """How far (px) from its own place (cx, cy) a subset's template finds a look-alike in
+    its own reference frame: the nearest position, outside the region around its own peak
+    where the correlation stays at or above ``min_zncc``, where it again reaches
+    ``min_zncc`` — one target spacing of identical printed dots, a railing's period;
+    ``inf`` when nothing within ±``reach_px`` looks alike (speckle). A measured jump of half
+    this distance or more could as well be the neighbour's (:mod:`twin.tracking.dic`)."""
+    found = search(image, template, cx, cy, reach_px)
+    if found is None:
+        return float("inf")
+    dx, dy, _, _, corr, (ix, iy) = found
+    own = (iy - dy, ix - dx)  # the template's own place in the correlation surface
+    alike = (corr >= min_zncc).astype(np.uint8)
+    if not alike[own]:
+        return float("inf")
+    _, labels = cv2.connectedComponents(alike, connectivity=8)
+    ys, xs = np.nonzero((labels != labels[own]) & (alike > 0))
+    if not len(xs):
+        return float("inf")
+    return float(np.min(np.hypot(xs - own[1], ys - own[0])))
+
+
+#: The farthest a subset's reference frame is searched for a look-alike (px).
+MAX_RIVAL_REACH_PX = 512
+
+
+def subset_rival_px(image: np.ndarray, patch: tuple, subset, radius: int, options) -> float:
+    """:func:`rival_distance` of a DIC subset in its reference frame, searched as far as
+    the tracker can move in one frame (twice its pyramid's reach) and 2.5 subsets.
+
+    Parameters
+    ----------
+    image : ndarray
+        The reference frame.
+    patch : (ndarray, (int, int))
+        The subset's raw patch and its centre in it.
+    subset : ReferenceSubset
+        The subset (its half-size and centre).
+    radius : int
+        Its search range (px).
+    options : DicOptions
+        ``pyramid_levels`` and ``min_zncc``.
+
+    Returns
+    -------
+    float
+    """
+    levels = 2**options.pyramid_levels
+    reach = min(max(4 * radius * levels, 5 * subset.half), MAX_RIVAL_REACH_PX)
+    tpl = search_template(*patch, subset.half, (0.0, 0.0, 0.0, 0.0))
+    return rival_distance(image, tpl, *subset.centre, reach, options.min_zncc)

@@ -1,0 +1,61 @@
+"""DIC that flags instead of guessing: a row of identical printed dots jumping by up to
+100 px per frame (the spacing is 160 px) — no sample that is not flagged lies on a
+neighbouring dot (was: 60 of 240 samples silently one spacing off) — drawn supersampled,
+independent of the tracker's interpolation (issue 29)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twin.tracking.centroid import AMBIGUOUS
+from twin.tracking.dic import DicOptions, track_dic
+from twin.tracking.rois import Roi
+from twin.tracking.zncc_search import rival_distance
+
+SPACING_PX, RADIUS_PX, SS = 160.0, 14.0, 8
+
+
+def _dots(xs: np.ndarray, y: float, w: int = 1100, h: int = 120) -> np.ndarray:
+    """Dark discs on white, each pixel the mean of SS × SS samples (pixel integration)."""
+    yy, xx = (np.mgrid[0 : h * SS, 0 : w * SS] + 0.5) / SS
+    img = np.full((h * SS, w * SS), 220.0)
+    for x in xs:
+        img[(xx - x) ** 2 + (yy - y) ** 2 < RADIUS_PX**2] = 30.0
+    return img.reshape(h, SS, w, SS).mean(axis=(1, 3)).round().astype(np.uint8)
+
+
+@pytest.fixture(scope="module")
+def row():
+    rng = np.random.default_rng(7)
+    base = 150.0 + SPACING_PX * np.arange(6)
+    offsets = rng.uniform(-100.0, 100.0, 40)
+    offsets[0] = 0.0
+    offsets[1:6] = [3.0, -4.0, 2.5, 6.0, 1.0]  # small motion first: tracked, not flagged
+    frames = [(k, _dots(base + d, 60.3)) for k, d in enumerate(offsets)]
+    return base, offsets, frames
+
+
+def test_the_spacing_of_look_alikes_is_measured(row):
+    base, _, frames = row
+    img = frames[0][1].astype(np.float32)
+    c = int(base[2])
+    tpl = img[60 - 40 : 60 + 41, c - 40 : c + 41]
+    # the nearest place where the neighbour's correlation peak rises above 0.8 again
+    assert SPACING_PX - 8 <= rival_distance(img, tpl, c, 60, 200, 0.8) <= SPACING_PX
+    speckle = np.random.default_rng(0).random((200, 200)).astype(np.float32)
+    assert rival_distance(speckle, speckle[80:121, 80:121], 100, 100, 60, 0.8) == np.inf
+
+
+@pytest.mark.parametrize("reference", ["first", "incremental"])
+def test_no_silent_sample_on_a_neighbouring_dot(row, reference):
+    base, offsets, frames = row
+    rois = [Roi(i, int(x) - 40, 20, 80, 80) for i, x in enumerate(base)]
+    tr = track_dic(iter(frames), rois, options=DicOptions(reference=reference))
+    err = (tr.x_px - tr.x_px[0]) - offsets[:, None]  # displacements from the first frame
+    valid = np.isfinite(tr.x_px)
+    assert not (valid & (np.abs(err) > 2.0)).any()  # no unflagged sample off by > 2 px
+    assert valid[:6].all()  # the small motion is measured
+    assert np.abs(err[:6]).max() < 0.05
+    assert (tr.flags & AMBIGUOUS).any()  # the large jumps are flagged ambiguous
+    print(f"{reference}: {valid.mean():.0%} valid, none wrong")
