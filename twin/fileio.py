@@ -293,6 +293,20 @@ def _shallow(p: Path, doc: Any, what: str) -> Any:
     return doc
 
 
+def _parse(path: str | os.PathLike[str], what: str, language: str, parse, errors) -> Any:
+    """Read ``path`` within the bounds of this module and parse it; a parse error (one of
+    ``errors``) or nesting too deep for the parser is one line naming the file."""
+    p = Path(path)
+    text = read_text(p, what)
+    try:
+        doc = parse(text)
+    except RecursionError:
+        raise TwinError(f"{p}: nested deeper than {MAX_DEPTH} levels: not a {what}") from None
+    except errors as exc:
+        raise TwinError(f"{p}: not valid {language} ({exc})") from None
+    return _shallow(p, doc, what)
+
+
 def read_toml(path: str | os.PathLike[str], what: str) -> dict:
     """Parse a TOML file within the bounds of this module.
 
@@ -312,15 +326,7 @@ def read_toml(path: str | os.PathLike[str], what: str) -> dict:
     TwinError
         One line naming the file and the reason.
     """
-    p = Path(path)
-    text = read_text(p, what)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise TwinError(f"{p}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise TwinError(f"{p}: nested deeper than {MAX_DEPTH} levels: not a {what}") from None
-    return _shallow(p, doc, what)
+    return _parse(path, what, "TOML", tomllib.loads, tomllib.TOMLDecodeError)
 
 
 def _no_constant(name: str) -> float:
@@ -332,6 +338,10 @@ def _finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{text} is beyond a float")
     return value
+
+
+def _json(text: str) -> Any:
+    return json.loads(text, parse_constant=_no_constant, parse_float=_finite_float)
 
 
 def read_json(path: str | os.PathLike[str], what: str) -> Any:
@@ -354,12 +364,4 @@ def read_json(path: str | os.PathLike[str], what: str) -> Any:
     TwinError
         One line naming the file and the reason.
     """
-    p = Path(path)
-    text = read_text(p, what)
-    try:
-        doc = json.loads(text, parse_constant=_no_constant, parse_float=_finite_float)
-    except RecursionError:
-        raise TwinError(f"{p}: nested deeper than {MAX_DEPTH} levels: not a {what}") from None
-    except ValueError as exc:  # JSONDecodeError is one
-        raise TwinError(f"{p}: not valid JSON ({exc})") from None
-    return _shallow(p, doc, what)
+    return _parse(path, what, "JSON", _json, ValueError)  # JSONDecodeError is a ValueError
