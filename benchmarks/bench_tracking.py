@@ -95,7 +95,8 @@ def dic_benchmark() -> None:
     """8 facets of 40 px on 1920×1080 frames (ch. 4), against integer ZNCC alone."""
     from twin.render.frames import fourier_shift
     from twin.render.geometry import speckle_pattern
-    from twin.tracking.dic import Facet, dic_displacements
+    from twin.tracking.dic import dic_displacements
+    from twin.tracking.facets import Facet
 
     rng = np.random.default_rng(0)
     frame = np.full((1080, 1920), 40, np.float32)

@@ -167,7 +167,8 @@ def _edge_gains(sigma_px: float, prefilter_px: float) -> tuple[list, list]:
     sharp edge oscillating by ±0.1 px, at ten sub-pixel phases of the edge."""
     from edge_model import edge_image
 
-    from twin.tracking.dic import Facet, dic_displacements
+    from twin.tracking.dic import dic_displacements
+    from twin.tracking.facets import Facet
 
     rng = np.random.default_rng(0)
     truth = 0.1 * np.sin(0.7 * np.arange(80))
@@ -239,7 +240,7 @@ def test_roi_file_sets_subset_and_search_per_roi(tmp_path, speckle):
     import json
 
     from twin.errors import TwinError
-    from twin.tracking.dic import roi_facet
+    from twin.tracking.facets import roi_facet
     from twin.tracking.rois import load_rois
 
     path = tmp_path / "rois.json"
@@ -292,7 +293,7 @@ def test_a_step_fills_the_roi_with_a_grid_of_subsets(speckle, tmp_path):
     """--step: subsets 20 px apart, centred in the ROI and inside it, ids ROI·1000 + k;
     each follows the speckle's shift."""
     from twin.errors import TwinError
-    from twin.tracking.dic import roi_facets
+    from twin.tracking.facets import roi_facets
 
     roi = Roi(3, 10, 20, 100, 50, subset_px=11)
     grid = roi_facets(roi, None, 20)

@@ -257,7 +257,8 @@ def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
     from twin.render.frames import fourier_shift
     from twin.render.sensor_model import SensorResponse
     from twin.scene import load_scene
-    from twin.tracking.dic import Facet, dic_displacements
+    from twin.tracking.dic import dic_displacements
+    from twin.tracking.facets import Facet
 
     mi = load_mitsuba("llvm_ad_mono")
     sc = load_scene("field_girder")

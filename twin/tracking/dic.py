@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -53,6 +54,7 @@ from twin.tracking.centroid import (
     SATURATED,
     SEARCH_EDGE,
 )
+from twin.tracking.facets import Facet, roi_facets
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
@@ -124,21 +126,6 @@ class DicOptions:
             )
 
 
-@dataclass(frozen=True)
-class Facet:
-    """A square subset: its id and the top-left corner and size (px) in the reference."""
-
-    marker_id: int
-    x0: int
-    y0: int
-    size: int
-    search_px: int | None = None  # this subset's own search range (else the options')
-
-    @property
-    def centre(self) -> tuple[int, int]:
-        return self.x0 + self.size // 2, self.y0 + self.size // 2
-
-
 @dataclass
 class _State:
     """One subset's tracking state: reference, accumulated offset, last displacement."""
@@ -155,12 +142,37 @@ class _State:
     #: The last frame matched (not the reference) and the tracked point in it: where an
     #: incremental reference that stops matching is renewed from
     good: tuple[np.ndarray, float, float] | None = None
-    #: Distance to the nearest look-alike of the subset in its first reference frame
-    #: (:func:`~twin.tracking.zncc_search.rival_distance`) and the last accepted
+    #: The subset's look-alikes in its first reference frame, and the last accepted
     #: displacement: where a look-alike exists, a jump beyond the search range (or half
-    #: that distance) is ambiguous, never silent
-    rival_px: float = float("inf")
+    #: its distance) is ambiguous, never silent
+    look_alike: _LookAlike | None = None
     valid: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass
+class _LookAlike:
+    """Where a subset's nearest look-alike lies in its first reference frame, measured
+    the first time it is asked (:func:`~twin.tracking.zncc_search.subset_rival_px`: one
+    wide correlation, so a subset that never jumps costs nothing)."""
+
+    image: np.ndarray
+    patch: tuple[np.ndarray, tuple[int, int]]
+    subset: ReferenceSubset
+    radius: int
+    options: DicOptions
+
+    @cached_property
+    def distance_px(self) -> float:
+        return subset_rival_px(self.image, self.patch, self.subset, self.radius, self.options)
+
+    def makes_ambiguous(self, jump_px: float) -> bool:
+        """Whether a jump of ``jump_px`` from the last accepted sample could as well be the
+        look-alike's: beyond the search range, or half its distance. A look-alike lies at
+        least 2 px away (outside the 8-connected region of its own peak), so a jump of 1 px
+        or less never asks."""
+        if jump_px <= 1.0 or not np.isfinite(self.distance_px):
+            return False
+        return jump_px > min(self.distance_px / 2, self.radius)
 
 
 def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
@@ -266,9 +278,10 @@ def _measure(st: _State, image: np.ndarray, opt: DicOptions, full_scale: int) ->
     pu, pv = _tracked_point(reg, st.anchor)  # from the point's place in this reference
     u = st.offset[0] + st.anchor[0] + pu
     v = st.offset[1] + st.anchor[1] + pv
-    if np.isfinite(st.rival_px):  # a look-alike could as well have made a large jump
-        reach = min(st.rival_px / 2, st.facet.search_px or opt.search_px)
-        flags |= AMBIGUOUS if np.hypot(u - st.valid[0], v - st.valid[1]) > reach else 0
+    if st.look_alike is not None and st.look_alike.makes_ambiguous(
+        float(np.hypot(u - st.valid[0], v - st.valid[1]))
+    ):
+        flags |= AMBIGUOUS  # a look-alike could as well have made this jump
     if sub.conditioning < opt.min_conditioning:
         return _edge_outcome(sub, u, v, flags | ILL_CONDITIONED, reg.zncc)
     if flags:
@@ -493,10 +506,10 @@ def dic_displacements(
     ref = np.asarray(reference)
     full_scale = 255 if ref.dtype == np.uint8 else 65535
     states = [_State(f, *_reference(ref, f, *f.centre, opt.prefilter_sigma_px)) for f in facets]
-    for st in states:  # how far its nearest look-alike lies (inf: none)
+    for st in states:  # its look-alikes in this frame, measured when first needed
         if st.subset is not None and st.patch is not None:
             radius = st.facet.search_px or opt.search_px
-            st.rival_px = subset_rival_px(ref, st.patch, st.subset, radius, opt)
+            st.look_alike = _LookAlike(ref, st.patch, st.subset, radius, opt)
     d_rows, s_rows, f_rows = [], [], []
     for frame in frames:
         img = np.asarray(frame)
@@ -511,49 +524,6 @@ def dic_displacements(
         np.array(s_rows, float).reshape(shape),
         np.array(f_rows, int).reshape(shape),
     )
-
-
-def roi_facet(roi: Roi, subset_px: int | None) -> Facet:
-    """The subset of an ROI: centred on the ROI's centre pixel, the ROI's own
-    ``subset_px``, else ``subset_px``, else the ROI's shorter side made odd, wide; the
-    ROI's own ``search_px`` kept."""
-    short = min(roi.width, roi.height)
-    size = roi.subset_px or subset_px or (short - (1 - short % 2))
-    cx, cy = roi.x0 + (roi.width - 1) // 2, roi.y0 + (roi.height - 1) // 2
-    return Facet(roi.marker_id, cx - size // 2, cy - size // 2, size, roi.search_px)
-
-
-#: Point ids of a grid: ROI marker_id × GRID_ID_BASE + the subset's row-major index.
-GRID_ID_BASE = 1000
-#: Subset side of a grid when neither the ROI nor the options give one (px).
-GRID_SUBSET_PX = 21
-
-
-def roi_facets(roi: Roi, subset_px: int | None, step_px: int | None) -> list[Facet]:
-    """The subsets of an ROI: one at its centre (:func:`roi_facet`), or — with a step
-    (the ROI's own ``step_px``, else ``step_px``) — a grid of subsets ``step`` px apart,
-    centred in the ROI and inside it, with ids ``marker_id · 1000 + k`` (k row-major)."""
-    step = roi.step_px or step_px
-    if step is None:
-        return [roi_facet(roi, subset_px)]
-    short = min(roi.width, roi.height)
-    size = roi.subset_px or subset_px or min(GRID_SUBSET_PX, short - (1 - short % 2))
-    if size > short:
-        raise TwinError(f"ROI {roi.marker_id}: a {size} px subset does not fit its {short} px")
-
-    def centres(origin: int, length: int) -> list[int]:
-        n = (length - size) // step + 1
-        start = origin + size // 2 + ((length - size) - (n - 1) * step) // 2
-        return [start + i * step for i in range(n)]
-
-    grid = [(x, y) for y in centres(roi.y0, roi.height) for x in centres(roi.x0, roi.width)]
-    if len(grid) > GRID_ID_BASE:
-        raise TwinError(f"ROI {roi.marker_id}: {len(grid)} subsets (at most 1000: raise --step)")
-    base = roi.marker_id * GRID_ID_BASE
-    return [
-        Facet(base + k, x - size // 2, y - size // 2, size, roi.search_px)
-        for k, (x, y) in enumerate(grid)
-    ]
 
 
 def track_dic(
