@@ -31,8 +31,8 @@ from twin.jobs.folder import claim_folder, finish_folder
 from twin.jobs.render_track import render_and_track, workers_asked
 from twin.jobs.track import write_tracks
 from twin.optics.layout import SceneLayout, scene_layout
-from twin.plan.checks import measurability_problems, require_measurable
-from twin.plan.windows import record_motion_px, window_findings
+from twin.plan.checks import measurability_findings, refuse_findings
+from twin.plan.windows import record_motion_px
 from twin.render.params import RenderParams
 from twin.report.summary import FEMode, MarkerOptics, OpticsSummary, RunSummary
 from twin.scene.io import save_scene
@@ -145,7 +145,11 @@ def _traffic(scene: Scene, gt: GroundTruth, d_m: np.ndarray, out: Path, step) ->
 
 
 def _optics(
-    scene: Scene, layout: SceneLayout, tracks: Tracks, rois: list[Roi], motion_px: np.ndarray
+    scene: Scene,
+    layout: SceneLayout,
+    tracks: Tracks,
+    rois: list[Roi],
+    findings: list[tuple[str, str]],
 ) -> OpticsSummary:
     from twin.optics.calibration_budget import scene_gain_uncertainty
     from twin.plan.brightness import marker_brightness
@@ -162,7 +166,7 @@ def _optics(
         depth_of_field_m=(layout.near_m, layout.far_m),
         all_in_depth_of_field=all(m.in_depth_of_field for m in layout.markers),
         overlapping_rois=overlapping(rois),
-        window_problems=[text for _, text in window_findings(scene, layout, motion_px)],
+        window_problems=[text for kind, text in findings if kind == "tracking windows"],
         overlapping_images=sorted(
             {tuple(sorted((m.id, o))) for m in layout.markers for o in m.overlaps}
         ),
@@ -190,6 +194,23 @@ def _write_structure(scene: Scene, gt: GroundTruth, out: Path) -> None:
     (out / "frames").mkdir(parents=True, exist_ok=True)
     save_ground_truth(gt, out)
     save_scene(scene, out / "scene.toml")
+
+
+def _checked_start(scene: Scene, params: RenderParams, step, force: bool) -> tuple:
+    """Everything a run settles before it writes: the one optical layout, the simulated
+    record (ground truth, model, modes), each marker's largest image motion and the plan's
+    findings for it — made once, refused on here (unless ``force``) and listed in the
+    summary. A CUDA request without a device and a bad TWIN_FRAME_WORKERS are refused too."""
+    layout = scene_layout(scene)  # the run's one optical layout, passed to every stage
+    choose_variant(params.variant)
+    workers_asked()
+    step("structure", 0, 1)
+    sim = simulate(scene)
+    motion = record_motion_px(scene, layout, sim[0])  # the windows sized for this record
+    findings = measurability_findings(scene, layout=layout, motion_px=motion)
+    if not force:  # before anything is rendered or written
+        refuse_findings(findings)
+    return layout, sim, motion, findings
 
 
 def run_scene(
@@ -227,16 +248,8 @@ def run_scene(
         What ``summary.json`` holds.
     """
     params = params or RenderParams()
-    layout = scene_layout(scene)  # the run's one optical layout, passed to every stage
-    choose_variant(params.variant)  # a CUDA request without a device: refused before writing
-    workers_asked()  # so is a bad TWIN_FRAME_WORKERS
     step = _quiet(progress)
-    step("structure", 0, 1)
-    gt, model, basis = simulate(scene)
-    # the windows are sized for the motion this record has: the plan's windows
-    motion = record_motion_px(scene, layout, gt)
-    if not force:  # before anything is rendered or written
-        require_measurable(scene, layout=layout, motion_px=motion)
+    layout, (gt, model, basis), motion, findings = _checked_start(scene, params, step, force)
     out = claim_folder(out_dir, "run", scene)
     _write_structure(scene, gt, out)
     step("structure", 1, 1)
@@ -253,11 +266,7 @@ def run_scene(
     traffic = _traffic(scene, gt, d_m, out, step)
     if traffic is not None:
         analysis.field_plots += [out / name for name in traffic["plots"]]
-    problems = (
-        measurability_problems(scene, layout=layout, motion_px=motion)
-        + unscored_problems(scores)
-        + analysis.notes
-    )
+    problems = [text for _, text in findings] + unscored_problems(scores) + analysis.notes
     summary = RunSummary(
         scene=scene.name,
         frames=len(gt.times_s),
@@ -266,7 +275,7 @@ def run_scene(
         modes=[m for m in analysis.modes if m.credible],
         other_poles=[m for m in analysis.modes if not m.credible],
         fe_modes=_fe_modes(basis),
-        optics=_optics(scene, layout, tracks, rois, motion),
+        optics=_optics(scene, layout, tracks, rois, findings),
         deflection_events=analysis.events,
         eq_4_1_fiducial=fiducial,
         problems=problems + ([views_note] if views_note else []),

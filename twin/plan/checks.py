@@ -118,7 +118,12 @@ def require_measurable(
     scene: Scene, *, layout: SceneLayout | None = None, motion_px: np.ndarray | None = None
 ) -> None:
     """Raise a one-line TwinError listing what prevents the measurement."""
-    problems = measurability_findings(scene, layout=layout, motion_px=motion_px)
+    refuse_findings(measurability_findings(scene, layout=layout, motion_px=motion_px))
+
+
+def refuse_findings(problems: list[tuple[str, str]]) -> None:
+    """Raise the one-line TwinError of :func:`require_measurable` for findings already made
+    (:func:`measurability_findings`); nothing when there are none."""
     if problems:
         rest = [kind for kind, _ in problems[1:]]
         kinds = ", ".join(
