@@ -70,6 +70,44 @@ def _largest(vertical_mm: np.ndarray, marker_ids: list[int]) -> tuple[float | No
     return float(np.nanmax(np.abs(vertical_mm))), None
 
 
+def _count_side_view(
+    renderer: SideViewRenderer,
+    view,
+    cfg: CountingConfig,
+    n: int,
+    video_dir: Path | None,
+    progress: Callable[[str, int, int], None] | None,
+) -> list:
+    """Render ``n`` side-view frames and count the vehicles in them as they come; with
+    ``video_dir``, the frames also go to ``side_view.avi`` there (MJPG, renamed into place
+    when complete)."""
+    writer = None
+    if video_dir is not None:
+        tmp = video_dir / f".{RUN_VIDEO}.tmp.avi"
+        size = (view.width_px, view.height_px)
+        writer = cv2.VideoWriter(
+            str(tmp), cv2.VideoWriter_fourcc(*"MJPG"), view.frame_rate_hz, size, False
+        )
+
+    def frames():
+        for k in range(n):
+            f = renderer.frame(k, view.roi_rows)
+            if writer is not None:
+                writer.write(f)
+            if progress:
+                progress("side view → counting", k + 1, n)
+            yield k, f
+
+    try:
+        counted = count_vehicles(frames(), cfg)
+    finally:
+        if writer is not None:
+            writer.release()
+    if writer is not None:
+        tmp.replace(video_dir / RUN_VIDEO)
+    return counted
+
+
 def traffic_stage(
     scene: Scene,
     out: Path,
@@ -108,34 +146,11 @@ def traffic_stage(
     """
     view, span = side_view_for(scene)
     vehicles = list(scene.load.vehicles)
-    renderer = SideViewRenderer(view, vehicles, span=span)
     cfg = CountingConfig.from_view(view)
     atomic_text(out / RUN_CONFIG, json.dumps(cfg.to_dict(), indent=2))
     n = int(np.rint(times_s[-1] * view.frame_rate_hz)) + 1
-    writer = None
-    if write_video:
-        tmp = out / f".{RUN_VIDEO}.tmp.avi"
-        size = (view.width_px, view.height_px)
-        writer = cv2.VideoWriter(
-            str(tmp), cv2.VideoWriter_fourcc(*"MJPG"), view.frame_rate_hz, size, False
-        )
-
-    def frames():
-        for k in range(n):
-            f = renderer.frame(k, view.roi_rows)
-            if writer is not None:
-                writer.write(f)
-            if progress:
-                progress("side view → counting", k + 1, n)
-            yield k, f
-
-    try:
-        counted = count_vehicles(frames(), cfg)
-    finally:
-        if writer is not None:
-            writer.release()
-    if writer is not None:
-        tmp.replace(out / RUN_VIDEO)
+    renderer = SideViewRenderer(view, vehicles, span=span)
+    counted = _count_side_view(renderer, view, cfg, n, out if write_video else None, progress)
     write_counts(out / "traffic.csv", counted)
     truth = true_passes(view, vehicles, span, n / view.frame_rate_hz)
     score = score_counts(counted, truth)
