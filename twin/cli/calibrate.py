@@ -106,6 +106,36 @@ def _report(cal) -> dict:
     return {"parameters": params, "modes": modes, "cost": list(cal.cost)}
 
 
+def _print_report(report: dict, title: str) -> None:
+    """The before/after table of the modes and the table of the fitted parameters."""
+    table = Table(title=title)
+    for col in ("measured Hz", "FE before", "Δ %", "FE after", "Δ %", "MAC after"):
+        table.add_column(col, justify="right")
+    for r in report["modes"]:
+        f = r["measured_hz"]
+        if r["after_hz"] is None:
+            table.add_row(f"{f:.3f}", "no FE mode within 25 %", "", "", "", "")
+            continue
+        table.add_row(
+            f"{f:.3f}",
+            f"{r['before_hz']:.3f}",
+            f"{(r['before_hz'] / f - 1) * 100:+.2f}",
+            f"{r['after_hz']:.3f}",
+            f"{(r['after_hz'] / f - 1) * 100:+.2f}",
+            "—" if r["mac_after"] is None else f"{r['mac_after']:.3f}",
+        )
+    console.print(table)
+    ptable = Table(title="parameters")
+    for col in ("parameter", "start", "fitted", "± std", "bounds"):
+        ptable.add_column(col, justify="left" if col == "parameter" else "right")
+    for r in report["parameters"]:
+        fitted = f"{r['value']:.4g}" if r["identifiable"] else "unidentifiable"
+        std = f"{r['std']:.2g}" if r["identifiable"] else r["reason"]
+        start = f"{r['scene']:.4g}" + (f" → {r['start']:.4g}" if r["start"] != r["scene"] else "")
+        ptable.add_row(r["name"], start, fitted, std, f"{r['lower']:g}–{r['upper']:g}")
+    console.print(ptable)
+
+
 def calibrate_command(
     scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
     param: Annotated[
@@ -172,31 +202,6 @@ def calibrate_command(
     if as_json:
         print_json(report)
         return
-    table = Table(title=f"{sc.name}: {len(measured)} modes")
-    for col in ("measured Hz", "FE before", "Δ %", "FE after", "Δ %", "MAC after"):
-        table.add_column(col, justify="right")
-    for r in report["modes"]:
-        f = r["measured_hz"]
-        if r["after_hz"] is None:
-            table.add_row(f"{f:.3f}", "no FE mode within 25 %", "", "", "", "")
-            continue
-        table.add_row(
-            f"{f:.3f}",
-            f"{r['before_hz']:.3f}",
-            f"{(r['before_hz'] / f - 1) * 100:+.2f}",
-            f"{r['after_hz']:.3f}",
-            f"{(r['after_hz'] / f - 1) * 100:+.2f}",
-            "—" if r["mac_after"] is None else f"{r['mac_after']:.3f}",
-        )
-    console.print(table)
-    ptable = Table(title="parameters")
-    for col in ("parameter", "start", "fitted", "± std", "bounds"):
-        ptable.add_column(col, justify="left" if col == "parameter" else "right")
-    for r in report["parameters"]:
-        fitted = f"{r['value']:.4g}" if r["identifiable"] else "unidentifiable"
-        std = f"{r['std']:.2g}" if r["identifiable"] else r["reason"]
-        start = f"{r['scene']:.4g}" + (f" → {r['start']:.4g}" if r["start"] != r["scene"] else "")
-        ptable.add_row(r["name"], start, fitted, std, f"{r['lower']:g}–{r['upper']:g}")
-    console.print(ptable)
+    _print_report(report, f"{sc.name}: {len(measured)} modes")
     if out is not None:
         console.print(f"updated scene → {out} (plot {report['plot']})")

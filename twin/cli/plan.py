@@ -98,7 +98,6 @@ def plan_command(
     Says which constraint fails when nothing works
     """
     import contextlib
-    from dataclasses import asdict
 
     from twin.plan.planner import capacity_note
     from twin.plan.search import search_layout
@@ -123,13 +122,7 @@ def plan_command(
     cap = capacity_note(found.scene, p)
     rows = _candidate_rows(found)
     if as_json:
-        out = {**asdict(p), "marker_capacity": cap, "offsets": found.best.offsets}
-        out["problems"] = found.best.problems
-        out["camera_m"] = list(found.best.camera_m)
-        out["candidates"] = rows
-        if changes is not None:
-            out["damage"] = [c.to_dict() for c in changes]
-        print_json(out)
+        print_json(_plan_json(found, cap, rows, changes))
         _exit_on_problems(found)
         return
     if len(rows) > 1:
@@ -147,6 +140,20 @@ def plan_command(
     if write is not None:
         console.print(f"wrote the chosen set-up to {write}")
     _exit_on_problems(found)
+
+
+def _plan_json(found, capacity: int, rows: list, changes: list | None) -> dict:
+    """What ``twin plan --json`` prints: the chosen plan, its capacity, offsets, problems,
+    camera, every candidate and (with ``--damage``) the mode changes."""
+    from dataclasses import asdict
+
+    out = {**asdict(found.best.plan), "marker_capacity": capacity, "offsets": found.best.offsets}
+    out["problems"] = found.best.problems
+    out["camera_m"] = list(found.best.camera_m)
+    out["candidates"] = rows
+    if changes is not None:
+        out["damage"] = [c.to_dict() for c in changes]
+    return out
 
 
 def _damage(sc, spec: str, scene: Path) -> list:
