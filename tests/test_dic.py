@@ -129,15 +129,16 @@ def test_an_incremental_reference_renewed_every_frame_keeps_the_point(speckle):
 
 
 def test_motion_beyond_the_search_window_is_found_coarse_to_fine(speckle):
-    """Up to 12.6 px between frames with a ±6 px search: without the pyramid the subset is
-    lost in the first fast frame (search_edge, then low_correlation: 3 % valid); with two
-    halvings (±24 px) it is followed."""
+    """Up to 12.6 px between frames with a ±6 px search: without the pyramid (and without
+    the ROI-level start) the subset is lost in the first fast frame (search_edge, then
+    low_correlation: 3 % valid); with two halvings (±24 px) it is followed."""
     k = np.arange(60)
     shifts = [(40 * np.sin(2 * np.pi * i / 20), 15 * np.cos(2 * np.pi * i / 25)) for i in k]
     frames = _frames(speckle, shifts)
-    flat = track_dic(frames, [_roi()], options=DicOptions(search_px=6, pyramid_levels=0))
+    flat_opt = DicOptions(search_px=6, pyramid_levels=0, group_start=False)
+    flat = track_dic(frames, [_roi()], options=flat_opt)
     assert np.isfinite(flat.x_px[:, 0]).mean() <= 0.1
-    tr = track_dic(frames, [_roi()], options=DicOptions(search_px=6))
+    tr = track_dic(frames, [_roi()], options=DicOptions(search_px=6, group_start=False))
     u = tr.x_px[:, 0] - tr.x_px[0, 0]
     v = tr.y_px[:, 0] - tr.y_px[0, 0] + 15.0
     ok = np.isfinite(u) & np.isfinite(v)

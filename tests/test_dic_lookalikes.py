@@ -1,7 +1,9 @@
-"""DIC that flags instead of guessing: a row of identical printed dots jumping by up to
-100 px per frame (the spacing is 160 px) — no sample that is not flagged lies on a
-neighbouring dot (was: 60 of 240 samples silently one spacing off) — drawn supersampled,
-independent of the tracker's interpolation (issue 29)."""
+"""DIC that flags instead of guessing, and finds large motion: a row of identical printed
+dots jumping by up to 100 px per frame (the spacing is 160 px) — no sample that is not
+flagged lies on a neighbouring dot (was: 60 of 240 samples silently one spacing off); a
+speckle grid jumping 25 and 50 px in one frame — found, none wrong (was: 44 % valid); the
+neighbour test against a strain field and a planted false match. Images drawn
+supersampled, independent of the tracker's interpolation (issue 29)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import pytest
 
 from twin.tracking.centroid import AMBIGUOUS
 from twin.tracking.dic import DicOptions, track_dic
+from twin.tracking.facets import Facet, grid_neighbours, median_outliers
 from twin.tracking.rois import Roi
 from twin.tracking.zncc_search import rival_distance
 
@@ -59,3 +62,50 @@ def test_no_silent_sample_on_a_neighbouring_dot(row, reference):
     assert np.abs(err[:6]).max() < 0.05
     assert (tr.flags & AMBIGUOUS).any()  # the large jumps are flagged ambiguous
     print(f"{reference}: {valid.mean():.0%} valid, none wrong")
+
+
+def _speckle_frames(jumps):
+    """Speckle moved by whole pixels on a 2× finer grid, then box-averaged: each frame an
+    exact half-pixel-step shift, not the tracker's interpolation."""
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(3)
+    big = gaussian_filter(rng.random((1000, 1000)), 3)
+    big = (big - big.min()) / np.ptp(big)
+    out = []
+    for k, (dx, dy) in enumerate(jumps):
+        sx, sy = round(dx * 2), round(dy * 2)
+        crop = big[100 - sy : 900 - sy, 100 - sx : 900 - sx]
+        frame = 20 + 200 * crop.reshape(400, 2, 400, 2).mean(axis=(1, 3))
+        out.append((k, frame.astype(np.uint8)))
+    return out
+
+
+@pytest.mark.parametrize("reference", ["first", "incremental"])
+def test_speckle_jumps_of_25_and_50_px_in_one_frame(reference):
+    """A 676-subset grid (21 px subsets, 10 px apart) with jumps far beyond its ±10 px
+    search: the ROI found as one template restarts the subsets that lost it."""
+    jumps = [(0, 0), (0, 0), (25, 0), (25, 0), (25, -50), (25, -50), (0, 0)]
+    opt = DicOptions(reference=reference, step_px=10, subset_px=21)
+    tr = track_dic(iter(_speckle_frames(jumps)), [Roi(1, 60, 60, 280, 280)], options=opt)
+    true = np.array(jumps, float)
+    du = tr.x_px - tr.x_px[0] - true[:, :1]
+    dv = tr.y_px - tr.y_px[0] - true[:, 1:]
+    valid = np.isfinite(du) & np.isfinite(dv)
+    assert tr.x_px.shape[1] == 676 and valid.mean() >= 0.95
+    assert not (valid & (np.hypot(du, dv) > 0.5)).any()  # none wrong
+    print(f"{reference}: {valid.mean():.2%} valid")
+
+
+def test_the_neighbour_test_passes_strain_and_flags_a_false_match():
+    """A 12 × 12 grid under 2 % strain and a 1.5° rotation: no outlier; one subset
+    planted 6 px off (a false match the correlation accepted): flagged, alone."""
+    facets = [Facet(k, 10 * (k % 12), 10 * (k // 12), 11) for k in range(144)]
+    nb = grid_neighbours(facets, [0] * 144)
+    c = np.array([f.centre for f in facets], float)
+    a = np.array([[0.02, -0.026], [0.026, 0.02]])  # strain + rotation
+    d = (c @ a.T)[None]
+    assert not median_outliers(d, nb).any()
+    d = d.copy()
+    d[0, 77] += (6.0, 0.0)
+    assert np.flatnonzero(median_outliers(d, nb)[0]).tolist() == [77]

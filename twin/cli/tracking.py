@@ -148,8 +148,9 @@ def track_command(
     `experiments/dic_bias.py`), against the first frame or an incremental reference
 
     Every sample is flagged when it cannot be believed (`low_correlation`, `search_edge`,
-    `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture —,
-    `saturated`, `lost`) and the summary line counts each flag
+    `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture, a
+    jump a look-alike could have made —, `inconsistent` — a grid subset its neighbours
+    contradict —, `saturated`, `lost`) and the summary line counts each flag
 
     `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
     ending in `.parquet` written as Parquet, else CSV

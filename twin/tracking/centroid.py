@@ -17,6 +17,9 @@ OK, LOST, SATURATED, AT_EDGE, SIZE_JUMP = 0, 1, 2, 4, 8
 #: the search window's edge, a subset with texture in one direction only (an edge), and a
 #: second correlation peak nearly as high as the first (periodic texture).
 LOW_CORRELATION, SEARCH_EDGE, ILL_CONDITIONED, AMBIGUOUS = 16, 32, 64, 128
+#: A grid subset whose displacement its neighbours contradict (the normalised median test,
+#: twin.tracking.facets.median_outliers): a false match its own correlation did not show.
+INCONSISTENT = 256
 FLAG_NAMES = {
     LOST: "lost",
     SATURATED: "saturated",
@@ -26,6 +29,7 @@ FLAG_NAMES = {
     SEARCH_EDGE: "search_edge",
     ILL_CONDITIONED: "ill_conditioned",
     AMBIGUOUS: "ambiguous",
+    INCONSISTENT: "inconsistent",
 }
 
 

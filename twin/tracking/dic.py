@@ -49,16 +49,18 @@ from twin.errors import TwinError
 from twin.tracking.centroid import (
     AMBIGUOUS,
     ILL_CONDITIONED,
+    INCONSISTENT,
     LOST,
     LOW_CORRELATION,
     SATURATED,
     SEARCH_EDGE,
 )
-from twin.tracking.facets import Facet, roi_facets
+from twin.tracking.facets import Facet, grid_neighbours, median_outliers, roi_facets
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
 from twin.tracking.zncc_search import (
+    group_shift,
     pyramid_search,
     search,
     search_template,
@@ -105,6 +107,9 @@ class DicOptions:
     #: where the search's peak hits its window's edge, search images halved this many
     #: times (reaching ±search_px · 2^levels) before flagging search_edge
     pyramid_levels: int = 2
+    #: where a frame's motion outran some subsets' searches, find their ROI as one template
+    #: (FFT correlation up to its own size) and measure them again from there
+    group_start: bool = True
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
@@ -459,6 +464,49 @@ def _rebase_at(
     return True
 
 
+def _group_restart(
+    states: list[_State],
+    row: list[tuple],
+    groups: list[int],
+    ref: np.ndarray,
+    img: np.ndarray,
+    opt: DicOptions,
+    full_scale: int,
+) -> None:
+    """Measure again, from their group's shift, the subsets that did not match in this
+    frame (search edge, low correlation, ambiguous: motion that outran their search, or
+    the false peak a coarse search found), ``row`` updated in place; a sample that is
+    still flagged is left as it was."""
+    lost = {groups[i] for i, r in enumerate(row) if r[2] & _RETRY_FLAGS}
+    for g in lost:
+        members = [i for i, gi in enumerate(groups) if gi == g]
+        box = (
+            min(states[i].facet.x0 for i in members),
+            min(states[i].facet.y0 for i in members),
+            max(states[i].facet.x0 + states[i].facet.size for i in members),
+            max(states[i].facet.y0 + states[i].facet.size for i in members),
+        )
+        valid = np.array([states[i].valid for i in members])
+        guess = tuple(round(float(c)) for c in np.median(valid, axis=0))
+        shift = group_shift(ref, img, box, guess, opt.min_zncc, opt.ambiguity)
+        for i in members if shift is not None else ():
+            st = states[i]
+            if not row[i][2] & _RETRY_FLAGS:
+                continue
+            kept = st.last
+            # the group's shift, from this subset's current reference
+            st.last = (
+                shift[0] - st.offset[0] - st.anchor[0],
+                shift[1] - st.offset[1] - st.anchor[1],
+            )
+            out = _measure(st, img, opt, full_scale)
+            if out.flags & ~ILL_CONDITIONED:
+                st.last = kept
+                continue
+            _advance(st, out, img, opt.min_conditioning)
+            row[i] = out.sample
+
+
 def dic_displacements(
     reference: np.ndarray,
     frames: Iterable[np.ndarray],
@@ -467,6 +515,7 @@ def dic_displacements(
     options: DicOptions | None = None,
     search_px: int | None = None,
     min_correlation: float | None = None,
+    groups: list[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Displacement (dx, dy) in px of every subset in every frame from the reference.
 
@@ -482,6 +531,11 @@ def dic_displacements(
         Search, thresholds and reference strategy.
     search_px, min_correlation : optional
         Shorthands for ``options.search_px`` and ``options.min_zncc``.
+    groups : list of int, optional
+        A group number per facet (the facets of one ROI): where a frame's motion outruns
+        some subsets' searches, their group's region is found as one template
+        (:func:`~twin.tracking.zncc_search.group_shift`) and those subsets measured again
+        from there.
 
     Returns
     -------
@@ -514,16 +568,18 @@ def dic_displacements(
     for frame in frames:
         img = np.asarray(frame)
         row = [_sample(st, img, opt, full_scale) for st in states]
+        if groups is not None and opt.group_start:
+            _group_restart(states, row, groups, ref, img, opt, full_scale)
         d_rows.append([(r[0], r[1]) for r in row])
         f_rows.append([r[2] for r in row])
         s_rows.append([r[3] for r in row])
-    n = len(facets)
-    shape = (len(d_rows), n)
-    return (
-        np.array(d_rows, float).reshape(*shape, 2),
-        np.array(s_rows, float).reshape(shape),
-        np.array(f_rows, int).reshape(shape),
-    )
+    shape = (len(d_rows), len(facets))
+    d, flags = np.array(d_rows, float).reshape(*shape, 2), np.array(f_rows, int).reshape(shape)
+    if groups is not None:  # a grid subset its neighbours contradict: a false match
+        odd = median_outliers(d, grid_neighbours(facets, groups))
+        flags[odd] |= INCONSISTENT
+        d[odd] = np.nan
+    return d, np.array(s_rows, float).reshape(shape), flags
 
 
 def track_dic(
@@ -567,7 +623,8 @@ def track_dic(
             idx.append(k)
             yield f
 
-    d, _, flags = dic_displacements(ref, rest(), facets, options=opt)
+    groups = [g for g, r in enumerate(rois) for _ in roi_facets(r, opt.subset_px, opt.step_px)]
+    d, _, flags = dic_displacements(ref, rest(), facets, options=opt, groups=groups)
     cx = np.array([f.centre[0] for f in facets], float)
     cy = np.array([f.centre[1] for f in facets], float)
     return Tracks(

@@ -2,12 +2,16 @@
 
 A :class:`Facet` is a square subset of the reference frame (its id, corner and side);
 :func:`roi_facet` centres one on an ROI, :func:`roi_facets` lays a grid ``step`` px apart
-(point ids ROI · 1000 + k, row-major) — the layout :mod:`twin.tracking.dic` tracks.
+(point ids ROI · 1000 + k, row-major) — the layout :mod:`twin.tracking.dic` tracks — and
+:func:`median_outliers` tests each grid subset against its neighbours.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
+
+import numpy as np
 
 from twin.errors import TwinError
 from twin.tracking.rois import Roi
@@ -69,3 +73,81 @@ def roi_facets(roi: Roi, subset_px: int | None, step_px: int | None) -> list[Fac
         Facet(base + k, x - size // 2, y - size // 2, size, roi.search_px)
         for k, (x, y) in enumerate(grid)
     ]
+
+
+#: Grids of at least this many subsets get the neighbour test of :func:`median_outliers`.
+MIN_GRID_FOR_MEDIAN_TEST = 9
+
+
+def grid_neighbours(facets: list[Facet], groups: list[int]) -> list[np.ndarray]:
+    """Each subset's neighbours in its grid: the subsets of its group (ROI) within 1.5
+    grid steps (the 8-neighbourhood); none for groups of fewer than
+    :data:`MIN_GRID_FOR_MEDIAN_TEST` subsets.
+
+    Parameters
+    ----------
+    facets : list of Facet
+        The subsets.
+    groups : list of int
+        The group of each.
+
+    Returns
+    -------
+    list of ndarray
+        Indices into ``facets``.
+    """
+    out = [np.zeros(0, int) for _ in facets]
+    centres = np.array([f.centre for f in facets], float).reshape(-1, 2)
+    for g in set(groups):
+        idx = np.flatnonzero(np.asarray(groups) == g)
+        if len(idx) < MIN_GRID_FOR_MEDIAN_TEST:
+            continue
+        dist = np.hypot(*(centres[idx, None, :] - centres[None, idx, :]).transpose(2, 0, 1))
+        step = dist[dist > 0].min()
+        for a, i in enumerate(idx):
+            out[i] = idx[(dist[a] > 0) & (dist[a] <= 1.5 * step)]
+    return out
+
+
+def median_outliers(
+    d_px: np.ndarray, neighbours: list[np.ndarray], *, eps_px: float = 0.1, limit: float = 2.0
+) -> np.ndarray:
+    """The normalised median test of Westerweel & Scarano (2005): a sample whose
+    displacement differs from its neighbours' median by more than ``limit`` times their
+    own median spread (+ ``eps_px``, the noise floor) on either axis is an outlier — a false
+    match that its own correlation did not reveal. Real deformation moves neighbours
+    together and passes. Needs three valid neighbours; NaN samples are never outliers.
+
+    Parameters
+    ----------
+    d_px : (T, F, 2) ndarray
+        Displacements (NaN where flagged).
+    neighbours : list of ndarray
+        :func:`grid_neighbours`.
+    eps_px, limit : float
+        The test's noise floor (px) and threshold (0.1 px and 2, as published).
+
+    Returns
+    -------
+    (T, F) ndarray of bool
+
+    References
+    ----------
+    .. [1] J. Westerweel and F. Scarano, Universal outlier detection for PIV data, Exp.
+       Fluids 39, 1096–1100, 2005.
+    """
+    out = np.zeros(d_px.shape[:2], bool)
+    for i, nb in enumerate(neighbours):
+        if len(nb) < 3:
+            continue
+        around = d_px[:, nb]  # (T, k, 2)
+        enough = np.isfinite(around[..., 0]).sum(axis=1) >= 3
+        if not enough.any():
+            continue
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN frames: not tested
+            med = np.nanmedian(around, axis=1)
+            spread = np.nanmedian(np.abs(around - med[:, None]), axis=1)
+            r = np.abs(d_px[:, i] - med) / (spread + eps_px)
+        out[:, i] = enough & np.isfinite(d_px[:, i, 0]) & (np.nan_to_num(r).max(axis=1) > limit)
+    return out

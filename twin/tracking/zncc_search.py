@@ -189,3 +189,38 @@ def subset_rival_px(image: np.ndarray, patch: tuple, subset, radius: int, option
     reach = min(max(4 * radius * levels, 5 * subset.half), MAX_RIVAL_REACH_PX)
     tpl = search_template(*patch, subset.half, (0.0, 0.0, 0.0, 0.0))
     return rival_distance(image, tpl, *subset.centre, reach, options.min_zncc)
+
+
+#: The farthest a group of subsets is searched for, as one template, once its subsets'
+#: own searches ran off their windows (px).
+MAX_GROUP_REACH_PX = 256
+
+
+def group_shift(
+    reference: np.ndarray,
+    image: np.ndarray,
+    box: tuple[int, int, int, int],
+    guess: tuple[int, int],
+    min_zncc: float,
+    ambiguity: float,
+) -> tuple[int, int] | None:
+    """Where a whole region of the reference frame went: the integer ZNCC peak of the
+    region ``box`` = (x0, y0, x1, y1) as one template, searched (by FFT correlation) up to
+    its own size, at most :data:`MAX_GROUP_REACH_PX`, around ``guess`` — the start for its
+    subsets when the motion outran their own search. None where the peak is on the
+    window's edge, below ``min_zncc``, or has a rival at least ``ambiguity`` of it."""
+    x0, y0, x1, y1 = box
+    reach = min(max(x1 - x0, y1 - y0), MAX_GROUP_REACH_PX)
+    h, w = image.shape
+    xa, ya = max(x0 + guess[0] - reach, 0), max(y0 + guess[1] - reach, 0)
+    xb, yb = min(x1 + guess[0] + reach, w), min(y1 + guess[1] + reach, h)
+    tpl = np.asarray(reference[y0:y1, x0:x1], np.float32)
+    if xb - xa <= tpl.shape[1] or yb - ya <= tpl.shape[0]:
+        return None
+    win = np.asarray(image[ya:yb, xa:xb], np.float32)
+    corr = np.nan_to_num(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED), nan=-1.0)
+    _, best, _, (ix, iy) = cv2.minMaxLoc(corr)
+    edge = ix in (0, corr.shape[1] - 1) or iy in (0, corr.shape[0] - 1)
+    if edge or best < min_zncc or second_peak(corr, (ix, iy), None) >= ambiguity * best:
+        return None
+    return xa + ix - x0, ya + iy - y0
