@@ -41,7 +41,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
-from functools import cached_property
 
 import numpy as np
 
@@ -55,17 +54,18 @@ from twin.tracking.centroid import (
     SATURATED,
     SEARCH_EDGE,
 )
+from twin.tracking.dic_options import DicOptions
 from twin.tracking.facets import Facet, grid_neighbours, median_outliers, roi_facets
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
 from twin.tracking.zncc_search import (
+    LookAlike,
     group_shift,
     pyramid_search,
     search,
     search_template,
     second_peak,
-    subset_rival_px,
 )
 
 #: A subset with more than this fraction of its pixels at the saturation level is flagged
@@ -87,50 +87,6 @@ REBASE_GRADIENT = 0.1
 _AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
 
 
-@dataclass(frozen=True)
-class DicOptions:
-    """Settings of :func:`track_dic` (the ``twin track --method dic`` options)."""
-
-    subset_px: int | None = None  # odd; default the ROI's shorter side (made odd)
-    search_px: int = 10
-    reference: str = "first"  # or "incremental"
-    min_zncc: float = 0.8
-    ambiguity: float = 0.95
-    min_conditioning: float = 0.05
-    update_below: float = 0.95
-    saturation_dn: int | None = None  # default the full scale of the frames
-    #: σ of the Gaussian both images are smoothed by before IC-GN (Pan 2013; 0: none):
-    #: removes the interpolation bias of sharp, under-sampled edges (see icgn)
-    prefilter_sigma_px: float = 1.0
-    #: a grid of subsets this far apart (px) in every ROI instead of one at its centre
-    step_px: int | None = None
-    #: where the search's peak hits its window's edge, search images halved this many
-    #: times (reaching ±search_px · 2^levels) before flagging search_edge
-    pyramid_levels: int = 2
-    #: where a frame's motion outran some subsets' searches, find their ROI as one template
-    #: (FFT correlation up to its own size) and measure them again from there
-    group_start: bool = True
-
-    def check(self) -> None:
-        """Raise a one-line TwinError naming the bad option."""
-        if self.subset_px is not None and (self.subset_px < 5 or self.subset_px % 2 == 0):
-            raise TwinError(f"--subset-px: must be odd and >= 5 (got {self.subset_px})")
-        if self.search_px < 1:
-            raise TwinError(f"--search-px: must be >= 1 (got {self.search_px})")
-        if self.reference not in ("first", "incremental"):
-            raise TwinError(f"--reference: {self.reference!r} is not 'first' or 'incremental'")
-        if not 0 < self.min_zncc < 1:
-            raise TwinError(f"--min-zncc: must be in (0, 1) (got {self.min_zncc:g})")
-        if not 0 <= self.pyramid_levels <= 4:
-            raise TwinError(f"pyramid_levels: must be 0 … 4 (got {self.pyramid_levels})")
-        if self.step_px is not None and self.step_px < 1:
-            raise TwinError(f"--step: must be >= 1 px (got {self.step_px})")
-        if not 0 <= self.prefilter_sigma_px <= 5:
-            raise TwinError(
-                f"--prefilter-px: must be in [0, 5] px (got {self.prefilter_sigma_px:g})"
-            )
-
-
 @dataclass
 class _State:
     """One subset's tracking state: reference, accumulated offset, last displacement."""
@@ -150,34 +106,8 @@ class _State:
     #: The subset's look-alikes in its first reference frame, and the last accepted
     #: displacement: where a look-alike exists, a jump beyond the search range (or half
     #: its distance) is ambiguous, never silent
-    look_alike: _LookAlike | None = None
+    look_alike: LookAlike | None = None
     valid: tuple[float, float] = (0.0, 0.0)
-
-
-@dataclass
-class _LookAlike:
-    """Where a subset's nearest look-alike lies in its first reference frame, measured
-    the first time it is asked (:func:`~twin.tracking.zncc_search.subset_rival_px`: one
-    wide correlation, so a subset that never jumps costs nothing)."""
-
-    image: np.ndarray
-    patch: tuple[np.ndarray, tuple[int, int]]
-    subset: ReferenceSubset
-    radius: int
-    options: DicOptions
-
-    @cached_property
-    def distance_px(self) -> float:
-        return subset_rival_px(self.image, self.patch, self.subset, self.radius, self.options)
-
-    def makes_ambiguous(self, jump_px: float) -> bool:
-        """Whether a jump of ``jump_px`` from the last accepted sample could as well be the
-        look-alike's: beyond the search range, or half its distance. A look-alike lies at
-        least 2 px away (outside the 8-connected region of its own peak), so a jump of 1 px
-        or less never asks."""
-        if jump_px <= 1.0 or not np.isfinite(self.distance_px):
-            return False
-        return jump_px > min(self.distance_px / 2, self.radius)
 
 
 def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
@@ -563,7 +493,7 @@ def dic_displacements(
     for st in states:  # its look-alikes in this frame, measured when first needed
         if st.subset is not None and st.patch is not None:
             radius = st.facet.search_px or opt.search_px
-            st.look_alike = _LookAlike(ref, st.patch, st.subset, radius, opt)
+            st.look_alike = LookAlike(ref, st.patch, st.subset, radius, opt)
     d_rows, s_rows, f_rows = [], [], []
     for frame in frames:
         img = np.asarray(frame)

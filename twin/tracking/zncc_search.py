@@ -1,11 +1,21 @@
 """The integer stage of subset DIC (:mod:`twin.tracking.dic`): a ZNCC search of a template
-around a guess, the width of the correlation peak, the best peak outside it (ambiguity)
-and the template deformed by the last affine warp."""
+around a guess, the width of the correlation peak, the best peak outside it (ambiguity),
+the template deformed by the last affine warp, a subset's nearest look-alike in its own
+reference frame (:class:`LookAlike`) and a whole ROI found as one template
+(:func:`group_shift`)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
+
 import cv2
 import numpy as np
+
+if TYPE_CHECKING:
+    from twin.tracking.dic_options import DicOptions
+    from twin.tracking.icgn import ReferenceSubset
 
 #: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) below which the search uses the
 #: undeformed template.
@@ -224,3 +234,29 @@ def group_shift(
     if edge or best < min_zncc or second_peak(corr, (ix, iy), None) >= ambiguity * best:
         return None
     return xa + ix - x0, ya + iy - y0
+
+
+@dataclass
+class LookAlike:
+    """Where a subset's nearest look-alike lies in its first reference frame, measured
+    the first time it is asked (:func:`~twin.tracking.zncc_search.subset_rival_px`: one
+    wide correlation, so a subset that never jumps costs nothing)."""
+
+    image: np.ndarray
+    patch: tuple[np.ndarray, tuple[int, int]]
+    subset: ReferenceSubset
+    radius: int
+    options: DicOptions
+
+    @cached_property
+    def distance_px(self) -> float:
+        return subset_rival_px(self.image, self.patch, self.subset, self.radius, self.options)
+
+    def makes_ambiguous(self, jump_px: float) -> bool:
+        """Whether a jump of ``jump_px`` from the last accepted sample could as well be the
+        look-alike's: beyond the search range, or half its distance. A look-alike lies at
+        least 2 px away (outside the 8-connected region of its own peak), so a jump of 1 px
+        or less never asks."""
+        if jump_px <= 1.0 or not np.isfinite(self.distance_px):
+            return False
+        return jump_px > min(self.distance_px / 2, self.radius)
