@@ -101,6 +101,20 @@ class MarkerBrightness:
     binarised_diameter_px: float | None
 
 
+def image_terms(scene: Scene, layout: SceneLayout) -> list[tuple[float, float, float]]:
+    """Per marker: the radiance of its in-focus image (the source's, through the splitters
+    and mirrors, times a corner cube's plateau at its tilt), and the radii (px) of its
+    in-focus disk and of its blur circle — a tilted cube retroreflects on part of its
+    aperture only: a disk of that area."""
+    out = []
+    for m, mk in zip(layout.markers, scene.markers, strict=True):
+        plateau, area = _cube_terms(mk)
+        radiance = scene.illumination.radiance * photometric_factor(scene, mk) * plateau
+        disk_r = max(m.apparent_diameter_px - m.blur_px, 1e-9) / 2 * float(np.sqrt(area))
+        out.append((float(radiance), float(disk_r), m.blur_px / 2))
+    return out
+
+
 def marker_brightness(
     scene: Scene,
     *,
@@ -129,12 +143,7 @@ def marker_brightness(
     exposure = scene.camera.exposure_s
     dark = sensor.dark_level_dn
     out = []
-    for m, mk in zip(lay.markers, scene.markers, strict=True):
-        plateau, area = _cube_terms(mk)
-        radiance = scene.illumination.radiance * photometric_factor(scene, mk) * plateau
-        # a tilted cube retroreflects on part of its aperture only: a disk of that area
-        disk_r = max(m.apparent_diameter_px - m.blur_px, 1e-9) / 2 * float(np.sqrt(area))
-        blur_r = m.blur_px / 2
+    for m, (radiance, disk_r, blur_r) in zip(lay.markers, image_terms(scene, lay), strict=True):
         fraction = float(defocused_disk_profile(np.zeros(1), disk_r, blur_r)[0])
         electrons = radiance * fraction * sensor.electrons_per_radiance_s * exposure
         plateau = radiance * sensor.electrons_per_radiance_s * exposure * sensor.gain_dn_per_e

@@ -4,12 +4,12 @@ field at the permissible blur, with the predictions a field engineer needs per m
 Focus: the distance D that makes the blur equal at the nearest and furthest marker —
 from Eq. (3.4), D = 2·d_min·d_max/(d_min + d_max) (for D ≫ f). F-number: the smallest of
 the available ones whose blur at both ends stays within the permissible blur (the
-brightest image that is sharp enough). Displacement resolution: the scaling factor times
-the centroid scatter (:func:`centroid_scatter_px`): 0.03 px for a blurred binarised marker
-(≈ √2 × the 0.022 px frame-to-frame flicker of its edge pixels at the threshold, the rest
-frame's own error included), up to 0.075 px for a sharp (in-focus) image that moves, whose
-edge locks to the pixel grid — fitted to the main job's markers at 64 spp (cc and dual-side
-trusses, tests/test_planner.py); 0.003 px for DIC of printed targets.
+brightest image that is sharp enough). Displacement resolution, per marker axis: the
+tracking's error from first principles (:mod:`twin.plan.noise` through
+:mod:`twin.plan.accuracy`: the sensor's shot and read noise through the marker's blurred
+image into the binarised centroid or DIC, plus the pixel locking over the record's own
+motion) times the axis's scaling factor, and the heat haze in quadrature. Nothing in it is
+fitted to a run: ``experiments/noise_holdout.py`` checks it on scenes drawn at random.
 """
 
 from __future__ import annotations
@@ -22,23 +22,10 @@ from twin.optics.calibration_budget import scene_gain_uncertainty
 from twin.optics.dof import blur_diameter, depth_of_field
 from twin.optics.layout import scene_layout
 from twin.optics.turbulence_field import haze_simulated, scene_haze_error_rad
+from twin.plan.accuracy import tracking_noise
 from twin.plan.brightness import F_NUMBERS, desaturating_f_number, marker_brightness
 from twin.plan.checks import measurability_problems
 from twin.scene.models import Scene
-
-CENTROID_SCATTER_PX = 0.03
-#: Extra pixel-locking of a sharp edge, decaying with the blur over ``LOCKING_BLUR_PX``.
-SHARP_LOCKING_PX = 0.045
-LOCKING_BLUR_PX = 1.0
-#: DIC of a printed speckle target tracks ~10× finer (0.001–0.004 px measured on the field
-#: run, docs/tracking.md).
-DIC_SCATTER_PX = 0.003
-
-
-def centroid_scatter_px(blur_px: float) -> float:
-    """Expected RMSE (px) of a binarised centroid's displacement along its motion:
-    0.03 + 0.045·exp(−ε/1 px) px for a blur circle of ε px."""
-    return CENTROID_SCATTER_PX + SHARP_LOCKING_PX * float(np.exp(-blur_px / LOCKING_BLUR_PX))
 
 
 def balanced_focus_m(d_min_m: float, d_max_m: float) -> float:
@@ -95,7 +82,9 @@ def marker_capacity(
 class MarkerPrediction:
     """What the planner predicts for one marker of a set-up.
 
-    ``resolution_mm`` is the tracking's scatter (``noise_resolution_mm``) and, where the
+    ``noise_lateral_mm`` and ``noise_vertical_mm`` are the tracking's expected RMSE along
+    each axis (:func:`twin.plan.accuracy.tracking_noise` times the axis's scaling factor),
+    ``noise_resolution_mm`` the larger. ``resolution_mm`` is that and, where the
     scene has an ``[atmosphere]``, the heat haze's image motion (``haze_mm``) in
     quadrature; without one ``haze_mm`` and ``haze_without_fiducial_mm`` are None and
     ``haze_note`` says why. ``gain_uncertainty_percent`` is the calibrated gain's 1σ from
@@ -113,6 +102,8 @@ class MarkerPrediction:
     peak_dn: float
     saturated: bool
     noise_resolution_mm: float
+    noise_lateral_mm: float
+    noise_vertical_mm: float
     haze_mm: float | None
     haze_without_fiducial_mm: float | None
     haze_note: str | None
@@ -217,12 +208,11 @@ def predictions(scene: Scene) -> list[MarkerPrediction]:
     # without an [atmosphere] no haze is simulated: no number (the air is not known to be
     # still), and the resolution is the tracking's scatter alone
     simulated = haze_simulated(scene)
-    for m, mk, b, g, h, a in zip(
-        lay.markers, scene.markers, bright, gain, haze, alone, strict=True
-    ):
-        sf = max(m.sf_lateral_mm_per_px, m.sf_vertical_mm_per_px)
-        scatter = DIC_SCATTER_PX if mk.kind == "printed" else centroid_scatter_px(m.blur_px)
-        noise = sf * scatter
+    errors = tracking_noise(scene, lay)
+    for m, b, g, h, a, err in zip(lay.markers, bright, gain, haze, alone, errors, strict=True):
+        lateral = m.sf_lateral_mm_per_px * err.total_px[0]
+        vertical = m.sf_vertical_mm_per_px * err.total_px[1]
+        noise = max(lateral, vertical)
         rows.append(
             MarkerPrediction(
                 id=m.id,
@@ -237,6 +227,8 @@ def predictions(scene: Scene) -> list[MarkerPrediction]:
                 # the tracking's scatter and, where the scene has an atmosphere, the heat
                 # haze's image motion (independent: added in quadrature)
                 noise_resolution_mm=noise,
+                noise_lateral_mm=lateral,
+                noise_vertical_mm=vertical,
                 haze_mm=float(h) if simulated else None,
                 haze_without_fiducial_mm=float(a) if simulated else None,
                 haze_note=None if simulated else NO_ATMOSPHERE,
@@ -270,7 +262,6 @@ __all__ = [
     "Plan",
     "balanced_focus_m",
     "capacity_note",
-    "centroid_scatter_px",
     "marker_capacity",
     "plan",
     "predictions",

@@ -47,30 +47,60 @@ def _peak(gt: GroundTruth) -> np.ndarray:
     return np.abs(d).max(axis=0) if len(d) else np.zeros(d.shape[1:])
 
 
-#: Peak displacements already simulated, by the scene parts that decide them.
-_PEAKS: dict[str, np.ndarray] = {}
+#: Frames of the record's motion kept per marker, evenly spaced in time (what the pixel
+#: locking samples).
+MOTION_SAMPLES = 24
+#: Peaks and quantiles of the displacements already simulated, by the scene parts that
+#: decide them.
+_MOTIONS: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def peak_displacement_m(scene: Scene) -> np.ndarray:
-    """(markers, 2) largest |lateral| and |vertical| displacement of every marker over the
-    scene's record, from its FE response (zeros for a scene without a structure). Computed
-    once per structure, load, camera and markers (their jig offsets aside): the planner's
-    candidates (lenses, stops, offsets) share it."""
+def _record_motion(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """(peak (markers, 2), samples (S, markers, 2)) of every marker's lateral and
+    vertical displacement over the scene's record, from its FE response (zeros for a
+    scene without a structure). Computed once per structure, load, camera and markers
+    (their jig offsets aside): the planner's candidates (lenses, stops, offsets) share it."""
+    m = len(scene.markers)
     if scene.structure is None:
-        return np.zeros((len(scene.markers), 2))
+        return np.zeros((m, 2)), np.zeros((1, m, 2))
     from twin.structure.simulate import simulate
 
     # a jig offset moves a marker rigidly with its node: its motion does not change
     parts = (scene.structure, scene.load, scene.camera)
     key = "|".join("-" if p is None else p.model_dump_json() for p in parts) + "|".join(
-        m.model_copy(update={"jig_offset_m": (0.0, 0.0, 0.0)}).model_dump_json()
-        for m in scene.markers
+        mk.model_copy(update={"jig_offset_m": (0.0, 0.0, 0.0)}).model_dump_json()
+        for mk in scene.markers
     )
-    if key not in _PEAKS:
-        if len(_PEAKS) >= 32:
-            _PEAKS.clear()
-        _PEAKS[key] = _peak(simulate(scene)[0])
-    return _PEAKS[key].copy()
+    if key not in _MOTIONS:
+        if len(_MOTIONS) >= 32:
+            _MOTIONS.clear()
+        gt = simulate(scene)[0]
+        d = gt.marker_displacement_m[..., :2]
+        pick = np.linspace(0, len(d) - 1, MOTION_SAMPLES).round().astype(int)
+        q = d[pick] if len(d) else np.zeros((1, m, 2))
+        _MOTIONS[key] = (_peak(gt), q)
+    peak, q = _MOTIONS[key]
+    return peak.copy(), q.copy()
+
+
+def peak_displacement_m(scene: Scene) -> np.ndarray:
+    """(markers, 2) largest |lateral| and |vertical| displacement of every marker over the
+    scene's record (:func:`_record_motion`)."""
+    return _record_motion(scene)[0]
+
+
+def motion_samples_px(scene: Scene, layout: SceneLayout) -> np.ndarray:
+    """(S, markers, 2) every marker's image motion along (u, v) at :data:`MOTION_SAMPLES`
+    instants evenly spread over the record: its lateral and vertical displacement over the exact
+    projection's scaling factors (up in the world is up the image: −v)."""
+    q = _record_motion(scene)[1]
+    sf = np.array(
+        [
+            [m.sf_lateral_projection_mm_per_px, -m.sf_vertical_projection_mm_per_px]
+            for m in layout.markers
+        ]
+    )
+    return q / (sf[None] * 1e-3)
 
 
 def tracking_windows(scene: Scene, layout: SceneLayout, motion_px: np.ndarray | None) -> list[Roi]:
