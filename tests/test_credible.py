@@ -121,3 +121,10 @@ def test_a_record_without_modes_says_why_nothing_was_found(low_snr_runs):
     assert Identification([], none).none_reason() == (
         "SSI-cov found no mode: no stable pole at any of the 30 orders"
     )
+    # stable poles each alone at its own frequency (a random scene's 1 s record): a
+    # reason, not a crash (was `max() arg is an empty sequence` inside twin run)
+    lone = [[Pole(o, 2.0 * o, 0.02, shape, stable=o < 4)] for o in range(1, 31)]
+    assert Identification([], lone).none_reason() == (
+        "SSI-cov found no mode: its 3 stable poles agree at no frequency over the 30 model "
+        "orders — too short or too noisy a record for this analysis"
+    )

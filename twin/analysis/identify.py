@@ -161,7 +161,14 @@ class Identification:
         stable = sum(p.stable for ps in self.poles for p in ps)
         if not stable:
             return f"SSI-cov found no mode: no stable pole at any of the {len(self.poles)} orders"
-        best = max(cluster_modes(self.poles, min_poles=1), key=lambda m: m.poles)
+        clusters = cluster_modes(self.poles, min_poles=1)
+        if not clusters:  # every stable pole alone at its frequency
+            return (
+                f"SSI-cov found no mode: its {stable} stable poles agree at no frequency "
+                f"over the {len(self.poles)} model orders — too short or too noisy a record "
+                "for this analysis"
+            )
+        best = max(clusters, key=lambda m: m.poles)
         return (
             f"SSI-cov found no mode: no frequency holds a stable pole at {MIN_CLUSTER_POLES} "
             f"or more of the {len(self.poles)} model orders (the most: {best.poles} at "

@@ -230,7 +230,7 @@ def _print_candidates(rows: list[dict]) -> None:
             ", ".join(f"{v:.3g}" for v in r["look_at_m"] or ()),
             f"{r['f_number']:g}",
             f"{r['focus_distance_m']:.2f}",
-            f"{r['mean_resolution_mm']:.5f}",
+            "-" if r["mean_resolution_mm"] is None else f"{r['mean_resolution_mm']:.5f}",
             escape("; ".join(r["problems"])) or "-",  # each named, not counted
         )
     console.print(cand)

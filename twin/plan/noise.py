@@ -113,7 +113,7 @@ def _moments(weight: np.ndarray, var: np.ndarray) -> CentroidStats:
     ``var``, linearised: Var = Σ(x − x̄)² var / (Σw)²."""
     h, w = weight.shape
     total = weight.sum()
-    if total <= 0:
+    if total < 0.5:  # not one pixel's worth: the marker is lost
         return CentroidStats(np.nan, np.nan, np.inf, np.inf)
     xs, ys = np.arange(w), np.arange(h)
     x = float(weight.sum(axis=0) @ xs / total)

@@ -111,8 +111,12 @@ class MarkerPrediction:
     gain_uncertainty_percent: float
 
     def as_dict(self) -> dict:
-        """Plain mapping for JSON."""
-        return asdict(self)
+        """Plain mapping for JSON (a figure that cannot be had — a marker whose image
+        leaves its window — is None)."""
+        return {
+            k: None if isinstance(v, float) and not np.isfinite(v) else v
+            for k, v in asdict(self).items()
+        }
 
 
 @dataclass(frozen=True)

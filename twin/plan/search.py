@@ -147,7 +147,7 @@ class Candidate:
     plan: Plan
     offsets: list[dict]
     problems: list[str]
-    mean_resolution_mm: float
+    mean_resolution_mm: float | None
     look_at_m: tuple[float, float, float] | None = None  # where it aims (re-aimed or kept)
 
 
@@ -221,12 +221,14 @@ def search_layout(
                     f"markers {dark} would read below {MIN_PEAK_DN:g} DN at F/{p.f_number:g}: "
                     "more light (illumination), a longer exposure or a shorter lens"
                 )
+            # no mean where a marker has no figure (its image leaves its window: lost)
             res = float(np.mean([m.resolution_mm for m in p.markers]))
+            res = res if np.isfinite(res) else None
             aim = tuple(float(v) for v in planned.camera.look_at_m)
             tried.append((Candidate(f, tuple(cam), p, rows, problems, res, aim), planned))
             if progress:
                 progress(len(tried), len(cams) * len(fls))
     ok = [t for t in tried if not t[0].problems]
     pool = ok or sorted(tried, key=lambda t: len(t[0].problems))[:1]
-    best, best_scene = min(pool, key=lambda t: t[0].mean_resolution_mm)
+    best, best_scene = min(pool, key=lambda t: t[0].mean_resolution_mm or np.inf)
     return Search(best, best_scene, [t[0] for t in tried])

@@ -30,6 +30,28 @@ class MarkerAppearance:
     crop: CropSpec
     rest_uv_px: tuple[float, float]  # projected centre (full-sensor pixels)
     margin_px: int = CROP_MARGIN_PX  # how far the image may move inside the crop
+    #: The same crop rendered ``oversample`` × finer (a sharp image, :func:`oversampling`):
+    #: the fast path moves it on that grid and integrates each sensor pixel over it.
+    fine: np.ndarray | None = None
+    oversample: int = 1
+
+
+def oversampling(blur_px: float, prescription: str = "ideal") -> int:
+    """Film pixels across each sensor pixel for a marker's appearance: an image with a sharp
+    edge moved by linear interpolation between whole pixels is smoothed by up to a pixel
+    (its binarised centroid then reads 2–4× the pixel locking a camera has, measured in
+    docs/tracking.md), so images blurred less than 1 px are rendered 8× finer and those
+    under 3 px 4× finer, moved on that grid and integrated over each pixel; a real lens's
+    traced PSF (applied at the sensor's pitch) keeps 1."""
+    if prescription != "ideal":
+        return 1
+    return 8 if blur_px < 1.0 else 4 if blur_px < 3.0 else 1
+
+
+def bin_pixels(fine: np.ndarray, n: int) -> np.ndarray:
+    """Each sensor pixel's mean over the n × n film pixels it holds."""
+    h, w = fine.shape[0] // n, fine.shape[1] // n
+    return fine[: h * n, : w * n].reshape(h, n, w, n).mean(axis=(1, 3), dtype=np.float32)
 
 
 def photometric_factor(scene: Scene, marker: Marker) -> float:
@@ -87,6 +109,7 @@ def render_crop(
     spp: int,
     seed: int,
     camera: CameraModel | None = None,
+    oversample: int = 1,
 ) -> np.ndarray:
     """Radiance image of one marker in one crop of the sensor (Mitsuba, thin lens).
 
@@ -106,11 +129,14 @@ def render_crop(
         Samples per pixel and sampler seed.
     camera : CameraModel, optional
         A displaced camera (sway); default the scene's.
+    oversample : int
+        Film pixels across each sensor pixel (``spp`` is then shared among them: the same
+        samples per sensor pixel).
 
     Returns
     -------
-    (height, width) ndarray of float32
-        Radiance per pixel (relative units; the sensor model turns it into DN).
+    (height · oversample, width · oversample) ndarray of float32
+        Radiance per (film) pixel (relative units; the sensor model turns it into DN).
     """
     d = marker_scene_dict(
         mi,
@@ -118,8 +144,9 @@ def render_crop(
         marker,
         np.asarray(virtual_m, float),
         crop,
-        spp=spp,
+        spp=max(1, spp // oversample**2),
         seed=seed,
+        oversample=oversample,
         camera_position_m=None if camera is None else np.asarray(camera.position_m),
         camera_rotation=None if camera is None else camera.rotation,
         radiance=scene.illumination.radiance,
@@ -184,11 +211,18 @@ def render_appearances(
     crops = marker_crops(scene, margin_px=margin_px, layout=lay)
     for i, (mk, crop) in enumerate(zip(scene.markers, crops, strict=True)):
         virt = unfold_points(mk.position_m, lay.chains[i])
-        img = render_crop(
-            mi, scene, mk, virt, crop, spp=spp, seed=derived_seed(seed, APPEARANCE, i)
+        n = (
+            1
+            if mk.kind == "printed"
+            else oversampling(lay.markers[i].blur_px, scene.lens.prescription)
         )
-        uv = cam.project(virt)
-        out.append(MarkerAppearance(mk.id, img, crop, (float(uv[0]), float(uv[1])), margin_px))
+        img = render_crop(
+            mi, scene, mk, virt, crop, spp=spp, seed=derived_seed(seed, APPEARANCE, i), oversample=n
+        )
+        uv = (float(v) for v in cam.project(virt))
+        fine = img if n > 1 else None
+        native = bin_pixels(img, n) if n > 1 else img
+        out.append(MarkerAppearance(mk.id, native, crop, tuple(uv), margin_px, fine, n))
         if progress:
             progress(i + 1, len(scene.markers))
     return out

@@ -2,8 +2,10 @@
 
 Fast path: each marker's appearance is rendered once at rest (Mitsuba, physically); a
 frame then places it at the sub-pixel image position of the marker's true 3-D position,
-by linear interpolation — which moves an image's intensity centroid by exactly the shift
-— or, for printed textures (tracked by DIC), by an exact Fourier shift that no tracker's
+by linear interpolation — which moves an image's intensity centroid by exactly the shift;
+an image sharper than 3 px is rendered 4–8× finer, moved on that grid and integrated over
+each pixel (:func:`twin.render.appearance.oversampling`: linear interpolation between whole
+pixels would smooth its edge) — or, for printed textures (tracked by DIC), by an exact Fourier shift that no tracker's
 interpolation shares, averaged over sub-samples of the exposure (motion blur). Full path:
 every frame is rendered by Mitsuba at the sub-exposure positions (spp shared between
 them). Both then go through the same sensor model with a seeded generator per frame, so
@@ -25,7 +27,7 @@ from twin.optics.layout import SceneLayout, scene_layout
 from twin.optics.mirrors import unfold_points
 from twin.optics.turbulence_field import scene_field
 from twin.optics.view import camera_model
-from twin.render.appearance import MarkerAppearance, render_crop
+from twin.render.appearance import MarkerAppearance, bin_pixels, render_crop
 from twin.render.seeds import FULL_FRAME, HAZE, derived_seed, sensor_rng
 from twin.render.sensor_model import SensorResponse, compiled
 from twin.scene.models import Scene
@@ -244,6 +246,12 @@ class FrameRenderer:
             if self.scene.markers[j].kind == "printed":
                 acc = sum(fourier_shift(app.image, dx, dy) for dx, dy in d) / len(d)
                 r0, c0, r1, c1 = 0, 0, app.image.shape[0], app.image.shape[1]
+                self._add(frame, acc, app.crop.u0, app.crop.v0)
+            elif app.fine is not None:
+                # a sharp image: moved on its finer film and integrated over each pixel
+                n = app.oversample
+                acc = bin_pixels(_shifted_mean(app.fine, d * n), n)
+                r0, c0, r1, c1 = 0, 0, acc.shape[0], acc.shape[1]
                 self._add(frame, acc, app.crop.u0, app.crop.v0)
             else:
                 # only the window the moved content can reach: its box widened by the motion

@@ -124,9 +124,12 @@ def _sensor(
     crop: CropSpec,
     spp: int,
     seed: int,
+    oversample: int = 1,
 ) -> dict:
-    """The ``thinlens`` sensor at ``rel_cam`` (scaled local coordinates) over ``crop``."""
+    """The ``thinlens`` sensor at ``rel_cam`` (scaled local coordinates) over ``crop``
+    (``oversample``: that many film pixels across each sensor pixel)."""
     k = SCENE_SCALE
+    n = int(oversample)
     f_img, ap_r = camera_lens(scene)
     w_px, h_px = scene.sensor.resolution_px
     fov = float(np.degrees(2 * np.arctan(w_px * scene.sensor.pixel_pitch_m / (2 * f_img))))
@@ -147,12 +150,12 @@ def _sensor(
         "far_clip": float(max(1e4, 4 * np.linalg.norm(rel_cam))),
         "film": {
             "type": "hdrfilm",
-            "width": w_px,
-            "height": h_px,
-            "crop_offset_x": crop.u0,
-            "crop_offset_y": crop.v0,
-            "crop_width": crop.width,
-            "crop_height": crop.height,
+            "width": w_px * n,
+            "height": h_px * n,
+            "crop_offset_x": crop.u0 * n,
+            "crop_offset_y": crop.v0 * n,
+            "crop_width": crop.width * n,
+            "crop_height": crop.height * n,
             "rfilter": {"type": "box"},
             "pixel_format": "luminance",
         },
@@ -280,6 +283,7 @@ def marker_scene_dict(
     camera_position_m: np.ndarray | None = None,
     camera_rotation: np.ndarray | None = None,
     radiance: float = 1.0,
+    oversample: int = 1,
 ) -> dict:
     """A Mitsuba scene dict: ``marker`` at the origin, the camera at its relative position.
 
@@ -304,6 +308,8 @@ def marker_scene_dict(
         pose here.
     radiance : float
         Radiance of the coaxial source or of an LED's face (relative units).
+    oversample : int
+        Film pixels across each sensor pixel (the crop rendered that much finer).
 
     Returns
     -------
@@ -324,7 +330,7 @@ def marker_scene_dict(
     d: dict = {
         "type": "scene",
         "integrator": {"type": "path", "max_depth": MAX_DEPTH, "rr_depth": RR_DEPTH},
-        "sensor": _sensor(scene, rel_cam, look, up, crop, spp, seed),
+        "sensor": _sensor(scene, rel_cam, look, up, crop, spp, seed, oversample),
     }
     if marker.kind in ("corner_cube", "hollow_corner_cube"):
         d |= _retroreflector(marker, pose, rel_cam, look, camera_lens(scene)[1] * k, radiance)
