@@ -4,8 +4,6 @@ the model against `twin run` on random scenes it was never fitted to."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 

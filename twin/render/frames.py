@@ -5,11 +5,11 @@ frame then places it at the sub-pixel image position of the marker's true 3-D po
 by linear interpolation — which moves an image's intensity centroid by exactly the shift;
 an image sharper than 3 px is rendered 4–8× finer, moved on that grid and integrated over
 each pixel (:func:`twin.render.appearance.oversampling`: linear interpolation between whole
-pixels would smooth its edge) — or, for printed textures (tracked by DIC), by an exact Fourier shift that no tracker's
-interpolation shares, averaged over sub-samples of the exposure (motion blur). Full path:
-every frame is rendered by Mitsuba at the sub-exposure positions (spp shared between
-them). Both then go through the same sensor model with a seeded generator per frame, so
-the same scene and seed give the same frames bit for bit.
+pixels would smooth its edge) — or, for printed textures (tracked by DIC), by an exact
+Fourier shift that no tracker's interpolation shares, averaged over sub-samples of the
+exposure (motion blur). Full path: every frame is rendered by Mitsuba at the sub-exposure
+positions (spp shared between them). Both then go through the same sensor model with a
+seeded generator per frame, so the same scene and seed give the same frames bit for bit.
 """
 
 from __future__ import annotations
