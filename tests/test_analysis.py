@@ -149,6 +149,18 @@ def test_field_analysis_tools():
     events = deflection_events(d, fs, 25.0, threshold_m=1e-3)
     assert len(events) == 1 and events[0].time_s == pytest.approx(20, abs=0.5)
     assert events[0].limit_m == pytest.approx(25 / 800) and events[0].passes
+    # the mid-span marker lost over the peak: no peak from the samples that were left (it
+    # was the largest of them, read with the lost ones as 0), the event still listed
+    lost = d.copy()
+    lost[(t > 19.0) & (t < 21.5)] = np.nan
+    (gone,) = deflection_events(lost, fs, 25.0, threshold_m=1e-3)
+    assert gone.peak_m is None and gone.passes is None
+    assert gone.time_s == pytest.approx(20, abs=1.0)
+    assert gone.reason.startswith("the deflection is lost in 149 of ")
+    few = d.copy()
+    few[(t > 20.5) & (t < 20.6)] = np.nan  # 6 samples off the peak: the peak stands
+    (kept,) = deflection_events(few, fs, 25.0, threshold_m=1e-3)
+    assert kept.peak_m == pytest.approx(events[0].peak_m)
     with pytest.raises(ValueError, match="inside"):
         bandpass(mid, fs, 1.0, 40.0)
 

@@ -421,6 +421,8 @@ def test_a_marker_lost_in_the_first_frame_keeps_its_record():
     assert quiet_frames(sc) == slice(0, 119)
     ambient = sc.model_copy(update={"load": sc.load.model_copy(update={"kind": "ambient"})})
     assert quiet_frames(ambient) == slice(0, 1)
+    # the field girder: the truck sets off at 1.0 s (60 fps, 1 ms): frames 0–58 are quiet
+    assert quiet_frames(load_scene("field_girder")) == slice(0, 59)
 
 
 def test_jpeg_and_colour_frames_are_read_as_luminance(cli, tmp_path):

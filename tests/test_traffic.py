@@ -251,3 +251,9 @@ def test_a_lost_marker_gives_no_peak_rather_than_a_smaller_one():
     assert row["peak_reason"] == f"marker 3 lost in 149 of {window} frames of the passage"
     assert row["differential_reason"].startswith("differential lost in 149 of")
     assert row["coverage"] == pytest.approx(1 - 149 / window, abs=1e-4)
+    # one moving marker: no Eq. (4.2) pair — the differential is None with why (was 0.0)
+    (one,) = vehicle_effects([truck], t, d[:, :1], [3], None)
+    assert one["peak_mm"] == pytest.approx(-15.04, abs=1e-3)
+    assert one["differential_mm"] is None and one["differential_reason"].startswith(
+        "no differential [Eq. (4.2)]: it needs two moving markers"
+    )

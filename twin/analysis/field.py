@@ -65,17 +65,25 @@ def span_markers(scene, ids) -> tuple[int, int] | None:
     return mid.id, sup.id
 
 
+#: Fewest valid samples, as a fraction of an event's window, for its peak to be a number.
+EVENT_COVERAGE = 0.95
+
+
 @dataclass(frozen=True)
 class Event:
-    """A deflection event against the limit of Table 4.1."""
+    """A deflection event against the limit of Table 4.1; ``peak_m`` None (with the
+    ``reason``) where the record is lost in more than 5 % of the event's window — the peak
+    may lie in the lost samples, so the largest of the rest is not one."""
 
     time_s: float
-    peak_m: float
+    peak_m: float | None
     limit_m: float
+    reason: str | None = None
 
     @property
-    def passes(self) -> bool:
-        return abs(self.peak_m) <= self.limit_m
+    def passes(self) -> bool | None:
+        """Within the limit; None without a peak."""
+        return None if self.peak_m is None else abs(self.peak_m) <= self.limit_m
 
 
 def deflection_events(
@@ -89,15 +97,46 @@ def deflection_events(
     min_gap_s: float = 2.0,
 ) -> list[Event]:
     """Events where |deflection| exceeds ``threshold_m`` (merged when closer than
-    ``min_gap_s``), each with its peak and the Table 4.1 limit, pass or fail."""
+    ``min_gap_s``), each with its peak and the Table 4.1 limit, pass or fail.
+
+    A lost sample (NaN) is never read as zero deflection: a stretch of lost samples next to
+    samples over the threshold joins their event, and an event whose window (its samples
+    over the threshold, widened by ``min_gap_s`` on each side) has fewer than
+    :data:`EVENT_COVERAGE` valid samples has no peak (None, with how many were lost)."""
     d = np.asarray(deflection_m, float)
-    over = np.flatnonzero(np.abs(np.nan_to_num(d)) > threshold_m)
+    lost = ~np.isfinite(d)
+    with np.errstate(invalid="ignore"):
+        high = np.abs(d) > threshold_m
+    over = np.flatnonzero(high | _lost_beside(lost, high))
     limit = deflection_limit_m(span_m, construction, load_type)
     events: list[Event] = []
     if over.size == 0:
         return events
-    groups = np.split(over, np.flatnonzero(np.diff(over) > min_gap_s * fs_hz) + 1)
+    gap = int(round(min_gap_s * fs_hz))
+    groups = np.split(over, np.flatnonzero(np.diff(over) > gap) + 1)
     for g in groups:
-        k = g[np.argmax(np.abs(d[g]))]
-        events.append(Event(k / fs_hz, float(d[k]), limit))
+        a, b = max(g[0] - gap, 0), min(g[-1] + gap + 1, len(d))
+        missing = int(lost[a:b].sum())
+        seen = g[~lost[g]]
+        if missing > (1 - EVENT_COVERAGE) * (b - a) or not seen.size:
+            k = int(g[len(g) // 2])
+            why = f"the deflection is lost in {missing:,} of {b - a:,} frames around the event"
+            events.append(Event(float(k / fs_hz), None, limit, why))
+            continue
+        k = seen[np.argmax(np.abs(d[seen]))]
+        events.append(Event(float(k / fs_hz), float(d[k]), limit))
     return events
+
+
+def _lost_beside(lost: np.ndarray, over: np.ndarray) -> np.ndarray:
+    """The lost samples in runs whose valid neighbour on either side is over the threshold
+    (a marker lost while the deflection peaks)."""
+    from scipy.ndimage import find_objects, label
+
+    runs, _ = label(lost)
+    out = np.zeros(len(lost), bool)
+    for sl in find_objects(runs):
+        a, b = sl[0].start, sl[0].stop
+        if (a > 0 and over[a - 1]) or (b < len(lost) and over[b]):
+            out[a:b] = True
+    return out

@@ -188,9 +188,10 @@ def save_field_plots(
         events.append(
             {
                 "time_s": e.time_s,
-                "peak_mm": e.peak_m * 1e3,
+                "peak_mm": None if e.peak_m is None else e.peak_m * 1e3,
                 "limit_mm": e.limit_m * 1e3,
                 "passes": e.passes,
+                "reason": e.reason,
             }
         )
     fig = Figure(figsize=(9, 3.5))

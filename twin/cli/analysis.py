@@ -116,6 +116,9 @@ def _write_plots(
         return
     console.print("wrote " + ", ".join(str(f) for f in [*written, *more]))
     for e in events:
+        if e["peak_mm"] is None:  # no number from the part of the event that survived
+            console.print(f"event at {e['time_s']:.1f} s: no peak — {e['reason']}")
+            continue
         verdict = "pass" if e["passes"] else "FAIL"
         console.print(
             f"event at {e['time_s']:.1f} s: {e['peak_mm']:.3f} mm against "

@@ -97,9 +97,10 @@ def note_low_spp(spp: int) -> None:
 
     if spp < ACCURATE_SPP:
         err_console.print(
-            f"[yellow]note:[/] --spp {spp} < {ACCURATE_SPP}: the rendered edges are quantised in "
-            f"steps of 1/{spp} of the plateau, so centroid noise comes out up to 10x too low; "
-            f"use --spp {ACCURATE_SPP} or more for accuracy figures",
+            f"[yellow]note:[/] --spp {spp} < {ACCURATE_SPP}: the rendered edges keep Monte Carlo "
+            "noise above the sensor's, so binarised-centroid errors come out wrong (too low "
+            f"below ~32 spp, up to 2x too high at 64); use --spp {ACCURATE_SPP} or more for "
+            "accuracy figures",
             highlight=False,
             soft_wrap=True,
         )

@@ -58,7 +58,7 @@ def run_command(
         Path | None,
         typer.Option("--out", help="Run the whole twin and write everything here."),
     ] = None,
-    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of the renders.")] = 64,
+    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of the renders.")] = 256,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
     sample_every: Annotated[
         int, typer.Option("--sample-every", help="Keep every N-th frame as PNG.")

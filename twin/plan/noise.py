@@ -55,10 +55,11 @@ def disk_image(
     Returns
     -------
     (rows, columns) ndarray
-        Each pixel's mean of the profile over its area (8 × 8 sub-samples where the edge
-        is sharper than 2 px, else 4 × 4).
+        Each pixel's mean of the profile over its area: 8 × 8 sub-samples where the blur
+        circle is under 2 px across, 4 × 4 under 6 px, else 2 × 2 (the profile is then
+        smooth over a pixel).
     """
-    n = 8 if blur_radius_px < 1.0 else 4
+    n = 8 if blur_radius_px < 1.0 else 4 if blur_radius_px < 3.0 else 2
     o = (np.arange(n) + 0.5) / n - 0.5
     h, w = shape
     cx, cy = centre_px
@@ -252,17 +253,22 @@ def centroid_noise(
             return binary_centroid_stats(e, sensor, threshold_dn)
         return weighted_centroid_stats(e, sensor, threshold_dn)
 
-    motion = np.asarray(motion_px, float).reshape(-1, 2)
+    # instants at the same place (to 0.005 px: the quiet part of a record) counted once
+    motion, count = np.unique(
+        np.round(np.asarray(motion_px, float).reshape(-1, 2) / 0.005) * 0.005,
+        axis=0,
+        return_counts=True,
+    )
     var, lock = np.zeros(2), np.zeros(2)
     for ox in placements:
         for oy in placements:
             rest = stats(ox, oy)
             own = np.array([rest.sigma_x_px, rest.sigma_y_px]) ** 2 / max(rest_frames, 1)
-            for du, dv in motion:
-                st = stats(ox + du, oy + dv)
-                var += np.array([st.sigma_x_px, st.sigma_y_px]) ** 2 + own
+            for (du, dv), c in zip(motion, count, strict=True):
+                st = rest if du == dv == 0 else stats(ox + du, oy + dv)
+                var += c * (np.array([st.sigma_x_px, st.sigma_y_px]) ** 2 + own)
                 err = np.array([st.x_px - rest.x_px - du, st.y_px - rest.y_px - dv])
-                lock += err**2
-    n = len(placements) ** 2 * len(motion)
+                lock += c * err**2
+    n = len(placements) ** 2 * count.sum()
     r, k = np.sqrt(var / n), np.sqrt(lock / n)
     return TrackingNoise((float(r[0]), float(r[1])), (float(k[0]), float(k[1])))

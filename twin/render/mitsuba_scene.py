@@ -159,7 +159,7 @@ def _sensor(
             "rfilter": {"type": "box"},
             "pixel_format": "luminance",
         },
-        "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
+        "sampler": {"type": "multijitter", "sample_count": int(spp), "seed": int(seed)},
     }
 
 

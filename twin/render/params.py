@@ -12,9 +12,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from twin.errors import TwinError
 
-#: Below this many samples per pixel a blurred edge is quantised in steps of ~1/spp of
-#: the plateau, which hides the sensor-noise flicker at the threshold (docs/rendering.md).
-ACCURATE_SPP = 64
+#: Below this many samples per pixel the Monte Carlo noise that a marker's edge pixels keep
+#: (static in the fast path's appearance) outweighs the sensor's noise at the threshold and
+#: decides the binarised centroid's scatter and locking: quantised (too low) below ~32 spp,
+#: up to 2x too high at 64 (multi-jittered sampling, docs/rendering.md).
+ACCURATE_SPP = 256
 #: More samples than this buy nothing measurable (the 256-spp scatter equals the 128-spp
 #: one, docs/rendering.md) and would run for hours.
 MAX_SPP = 4096
@@ -26,7 +28,7 @@ class RenderParams(BaseModel):
     Parameters
     ----------
     spp : int
-        Samples per pixel of each Mitsuba render (1 … 4096; ≥ 64 for accuracy figures).
+        Samples per pixel of each Mitsuba render (1 … 4096; ≥ 256 for accuracy figures).
     seed : int
         Seed of the Monte Carlo sampler and the sensor noise (0 … 2³² − 1).
     mode : {"fast", "full"}

@@ -51,13 +51,18 @@ def rest_position(values: np.ndarray, frames: slice = slice(0, 1)) -> np.ndarray
 
 def quiet_frames(scene: Scene) -> slice:
     """The frames before the load acts, whose mean is the rest position: those whose
-    exposure ends before a tap; frame 0 alone for ambient or traffic loads (which act from
-    the start)."""
+    exposure ends before a tap, or before the first vehicle sets off (a rest position from
+    one frame would carry that frame's noise into every sample); frame 0 alone for ambient
+    loads (which act from the start) or traffic from the first instant."""
     load = scene.load
-    if load is None or load.kind != "tap":
+    if load is None or load.kind not in ("tap", "traffic"):
         return slice(0, 1)
     fps, exposure = scene.camera.frame_rate_hz, scene.camera.exposure_s
-    return slice(0, max(1, int(np.floor((load.tap_time_s - exposure) * fps))))
+    if load.kind == "tap":
+        start = load.tap_time_s
+    else:
+        start = min((v.entry_time_s for v in load.vehicles), default=0.0)
+    return slice(0, max(1, int(np.floor((start - exposure) * fps))))
 
 
 def lookup_conversion(scene: Scene, *, layout: SceneLayout | None = None) -> np.ndarray:

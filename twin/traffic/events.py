@@ -20,6 +20,11 @@ LARGE_VEHICLE_M = 7.9
 #: Fewest valid samples, as a fraction of a vehicle's window, that a marker needs for the
 #: window's peak to be a number: a marker lost for longer may have peaked unseen.
 MIN_COVERAGE = 0.95
+#: Why a layout has no differential displacement [Eq. (4.2)].
+NO_PAIR = (
+    "no differential [Eq. (4.2)]: it needs two moving markers, one near mid-span and one "
+    "near a support"
+)
 
 
 def vehicle_effects(
@@ -27,7 +32,7 @@ def vehicle_effects(
     times_s: np.ndarray,
     displacement_mm: np.ndarray,
     marker_ids: list[int],
-    differential_mm: np.ndarray,
+    differential_mm: np.ndarray | None,
     *,
     before_s: float = 2.0,
     after_s: float = 3.0,
@@ -47,18 +52,26 @@ def vehicle_effects(
     displacement_mm : (T, M) ndarray
         Vertical displacement of each (non-fiducial) marker, downward negative (NaN where
         the tracker flagged the sample).
-    differential_mm : (T,) ndarray
-        Eq. (4.2) differential displacement.
+    differential_mm : (T,) ndarray or None
+        Eq. (4.2) differential displacement; None where the layout has no mid-span and
+        support marker pair (every ``differential_mm`` is then None, with the reason).
     """
     rows = []
     for v in sorted(vehicles, key=lambda v: v.time_s):
         sel = (times_s >= v.time_s - before_s) & (times_s <= v.time_s + after_s)
         if not sel.any():
             continue
-        d, dd = displacement_mm[sel], differential_mm[sel]
+        d = displacement_mm[sel]
+        dd = np.full(len(d), np.nan) if differential_mm is None else differential_mm[sel]
         valid = np.isfinite(d).sum(axis=0)
         peak, marker, why = _peak(d, valid, marker_ids)
         diff_ok = np.isfinite(dd).mean() >= MIN_COVERAGE
+        diff_why = (
+            NO_PAIR
+            if differential_mm is None
+            else f"differential lost in {int((~np.isfinite(dd)).sum())} of {len(dd)} "
+            "frames of the passage"
+        )
         rows.append(
             {
                 "time_s": round(v.time_s, 3),
@@ -72,14 +85,9 @@ def vehicle_effects(
                 "differential_mm": round(float(dd[np.nanargmax(np.abs(dd))]), 4)
                 if diff_ok
                 else None,
-                "coverage": round(float(valid.min() / len(d)), 4) if d.size else 0.0,
+                "coverage": round(float(valid.min() / len(d)), 4) if d.size else None,
                 "peak_reason": why,
-                "differential_reason": None
-                if diff_ok
-                else (
-                    f"differential lost in {int((~np.isfinite(dd)).sum())} of {len(dd)} "
-                    "frames of the passage"
-                ),
+                "differential_reason": None if diff_ok else diff_why,
             }
         )
     return rows

@@ -41,8 +41,8 @@ def _vehicle_effects(
     """Each counted vehicle's displacement effect [Eq. (4.2) between mid-span and a
     support]: vehicle_effects.csv, large_vehicles.csv and the Fig. 4.12/4.13 plots."""
     pair = span_markers(scene, marker_ids)
-    if pair is None:
-        diff = np.zeros(len(times_s))
+    if pair is None:  # no number without the data: None with the reason, never 0.0
+        diff = None
     else:
         col = {m: j for j, m in enumerate(marker_ids)}
         diff = differential_displacement(vertical_mm[:, col[pair[0]]], vertical_mm[:, col[pair[1]]])
