@@ -112,8 +112,8 @@ def deflection_events(
     events: list[Event] = []
     if over.size == 0:
         return events
-    gap = int(round(min_gap_s * fs_hz))
-    groups = np.split(over, np.flatnonzero(np.diff(over) > gap) + 1)
+    gap = round(min_gap_s * fs_hz)
+    groups = np.split(over, np.flatnonzero(np.diff(over) > min_gap_s * fs_hz) + 1)
     for g in groups:
         a, b = max(g[0] - gap, 0), min(g[-1] + gap + 1, len(d))
         missing = int(lost[a:b].sum())
