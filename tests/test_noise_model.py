@@ -4,6 +4,8 @@ the model against `twin run` on random scenes it was never fitted to."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -50,3 +52,37 @@ def test_a_blurred_image_averages_over_edge_pixels():
         MarkerImage(20, 5.0, peak, 0, (40.2, 40.4), (81, 81)).at(), sensor, 10
     )
     assert sharp.sigma_x_px < soft.sigma_x_px < 0.1
+
+
+#: Held-out scenes (twin.validate.random_scenes seeds) the test measures: printed targets on
+#: a truss (DIC), LEDs on a truss, corner cubes on a hazy girder, a 35 px-blurred LED truss.
+HELD_OUT = (1005, 1003, 1013, 1010)
+
+
+def test_planned_resolution_against_twin_run_on_random_scenes(cli, tmp_path):
+    """Four random scenes the model was never fitted to, each run by `twin run` (256 spp):
+    every moving marker axis's measured RMSE within 0.5–2× the planned per-axis resolution
+    and ≥ 80 % of them within 0.67–1.5× (experiments/noise_holdout.py runs 30 such scenes:
+    83 % within 0.67–1.5×, docs/planning.md)."""
+    from twin.plan.planner import plan, predictions
+    from twin.scene import save_scene
+    from twin.validate.random_scenes import random_scene
+
+    ratios = []
+    for seed in HELD_OUT:
+        sc = random_scene(seed)
+        assert plan(sc).problems == []
+        path = save_scene(sc, tmp_path / f"s{seed}.toml")
+        out = tmp_path / f"run{seed}"
+        assert cli("run", str(path), "--out", str(out)).code == 0
+        pred = {p.id: p for p in predictions(sc)}
+        for m in json.loads((out / "summary.json").read_text())["markers"]:
+            if m["role"] == "reference":
+                continue
+            p = pred[m["marker"]]
+            noise = p.noise_lateral_mm if m["axis"] == "lateral" else p.noise_vertical_mm
+            ratios.append(m["rmse_mm"] / np.hypot(noise, p.haze_mm or 0.0))
+    ratios = np.array(ratios)
+    assert len(ratios) == 44
+    assert ((ratios >= 0.5) & (ratios <= 2.0)).all(), ratios.round(2)
+    assert np.mean((ratios >= 1 / 1.5) & (ratios <= 1.5)) >= 0.8, ratios.round(2)
