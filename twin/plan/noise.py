@@ -40,6 +40,8 @@ def disk_image(
     blur_radius_px: float,
     centre_px: tuple[float, float],
     shape: tuple[int, int],
+    *,
+    subsamples: int | None = None,
 ) -> np.ndarray:
     """Pixel-integrated image (disk radiance 1) of a disk blurred by a pillbox.
 
@@ -51,6 +53,8 @@ def disk_image(
         (x, y) of the image's centre, pixel centres at integers.
     shape : (int, int)
         (rows, columns) of the window.
+    subsamples : int, optional
+        Sub-samples across each pixel (default: by the blur, below).
 
     Returns
     -------
@@ -59,7 +63,7 @@ def disk_image(
         circle is under 2 px across, 4 × 4 under 6 px, else 2 × 2 (the profile is then
         smooth over a pixel).
     """
-    n = 8 if blur_radius_px < 1.0 else 4 if blur_radius_px < 3.0 else 2
+    n = subsamples or (8 if blur_radius_px < 1.0 else 4 if blur_radius_px < 3.0 else 2)
     o = (np.arange(n) + 0.5) / n - 0.5
     h, w = shape
     cx, cy = centre_px
@@ -209,6 +213,8 @@ class MarkerImage:
 #: Sub-pixel placements averaged over (a 3 × 3 grid of the pixel): where an image sits
 #: on the grid is not known before the field, and it decides which edge pixels lie near θ.
 PLACEMENTS = np.linspace(-1 / 3, 1 / 3, 3)
+#: Instants of the record whose image motion agrees to this (px) are evaluated once.
+SAME_PLACE_PX = 0.005
 
 
 def centroid_noise(
@@ -253,12 +259,11 @@ def centroid_noise(
             return binary_centroid_stats(e, sensor, threshold_dn)
         return weighted_centroid_stats(e, sensor, threshold_dn)
 
-    # instants at the same place (to 0.005 px: the quiet part of a record) counted once
-    motion, count = np.unique(
-        np.round(np.asarray(motion_px, float).reshape(-1, 2) / 0.005) * 0.005,
-        axis=0,
-        return_counts=True,
-    )
+    # instants at the same place (the quiet part of a record) counted once
+    motion = np.asarray(motion_px, float).reshape(-1, 2)
+    if SAME_PLACE_PX > 0:
+        motion = np.round(motion / SAME_PLACE_PX) * SAME_PLACE_PX
+    motion, count = np.unique(motion, axis=0, return_counts=True)
     var, lock = np.zeros(2), np.zeros(2)
     for ox in placements:
         for oy in placements:
