@@ -23,9 +23,9 @@ import time
 import numpy as np
 
 import twin.optics.atmosphere_path as atmosphere_path
-import twin.plan.noise as noise
 import twin.optics.turbulence as turbulence
 import twin.optics.turbulence_field as turbulence_field
+import twin.plan.noise as noise
 from twin.plan.planner import plan
 from twin.plan.windows import peak_displacement_m
 from twin.scene import load_scene
