@@ -9,7 +9,8 @@ random lenses, stops, light, sensor noise, haze on or off, taps and trucks. A dr
 planner refuses is drawn again (counted). Every moving marker axis with a figure is a
 point (an axis without one is listed with its reason).
 
-Usage: ``python experiments/noise_holdout.py [--out DIR] [--scenes N] [--first SEED]``
+Usage: ``python experiments/noise_holdout.py [--out DIR] [--scenes N] [--first SEED] [--spp N]``
+(~10 min for 30 scenes at the default 1,024 spp)
 → ``noise_holdout.csv`` (scene, marker, axis, kind, distance, blur, predicted and measured
 RMSE, ratio) and ``noise_holdout.png`` (log-log, the 0.67–1.5× band).
 """
@@ -87,22 +88,8 @@ def measure(seed: int, scene, work: Path, spp: int) -> list[dict]:
     return rows
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out") / "noise_holdout")
-    parser.add_argument("--scenes", type=int, default=30, help="scenes to measure")
-    parser.add_argument("--first", type=int, default=1000, help="first seed drawn")
-    parser.add_argument("--spp", type=int, default=64, help="samples per pixel of the renders")
-    args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    scenes, refused = accepted_scenes(args.scenes, args.first)
-    rows: list[dict] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i, (seed, sc) in enumerate(scenes, 1):
-            rows += measure(seed, sc, Path(tmp), args.spp)
-            console.print(f"[{i}/{len(scenes)}] scene {seed}: {len(rows)} axes so far")
-    write_csv(args.out / "noise_holdout.csv", rows)
-    scored = [r for r in rows if r["ratio"] is not None]
+def plot(scored: list[dict], scenes: int, path: Path) -> None:
+    """Log-log predicted against measured RMSE per marker axis, the 0.67–1.5× band."""
     ratios = np.array([r["ratio"] for r in scored])
     inside = float(np.mean((ratios >= BAND[0]) & (ratios <= BAND[1])))
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -116,16 +103,36 @@ def main() -> None:
             alpha=0.7,
             label=f"{kind} ({len(sub)} axes)",
         )
-    lo = min(ratios.size and min(r["predicted_mm"] for r in scored), 1e-4)
-    hi = max(max(r["predicted_mm"] for r in scored), max(r["measured_mm"] for r in scored))
-    xs = np.array([lo / 2, hi * 2])
+    values = [r[k] for r in scored for k in ("predicted_mm", "measured_mm")]
+    xs = np.array([min(values) / 1.5, max(values) * 1.5])
     ax.plot(xs, xs, "k-", lw=0.8, label="measured = predicted")
     ax.fill_between(xs, xs * BAND[0], xs * BAND[1], color="0.85", label="0.67–1.5×")
     ax.set_xlabel("predicted RMSE (mm)")
     ax.set_ylabel("measured RMSE, twin run (mm)")
-    ax.set_title(f"{len(scenes)} random scenes: {100 * inside:.0f} % of {ratios.size} axes in band")
+    ax.set_title(f"{scenes} random scenes: {100 * inside:.0f} % of {ratios.size} axes in band")
     ax.legend(fontsize=8)
-    save_figure(fig, args.out / "noise_holdout.png")
+    save_figure(fig, path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out") / "noise_holdout")
+    parser.add_argument("--scenes", type=int, default=30, help="scenes to measure")
+    parser.add_argument("--first", type=int, default=1000, help="first seed drawn")
+    parser.add_argument("--spp", type=int, default=1024, help="samples per pixel of the renders")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    scenes, refused = accepted_scenes(args.scenes, args.first)
+    rows: list[dict] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (seed, sc) in enumerate(scenes, 1):
+            rows += measure(seed, sc, Path(tmp), args.spp)
+            console.print(f"[{i}/{len(scenes)}] scene {seed}: {len(rows)} axes so far")
+    write_csv(args.out / "noise_holdout.csv", rows)
+    scored = [r for r in rows if r["ratio"] is not None]
+    ratios = np.array([r["ratio"] for r in scored])
+    inside = float(np.mean((ratios >= BAND[0]) & (ratios <= BAND[1])))
+    plot(scored, len(scenes), args.out / "noise_holdout.png")
     q = np.percentile(ratios, [0, 5, 25, 50, 75, 95, 100])
     console.print(
         f"{len(scenes)} scenes ({refused} draws refused by the planner), {ratios.size} marker "

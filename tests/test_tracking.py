@@ -24,7 +24,8 @@ from twin.tracking.rois import Roi, load_rois, overlapping, save_rois
 from twin.tracking.sources import iter_frames
 from twin.tracking.track import track
 
-REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
+#: The real recordings, vendored with their MIT licence (tests/data/realdata/README.md).
+REALDATA = Path(__file__).resolve().parent / "data" / "realdata"
 
 
 def blurred_disk(cx: float, cy: float, radius: float, size: int = 120, peak: float = 120.0):
@@ -95,7 +96,6 @@ def test_image_folder_with_a_wrong_frame_is_one_clear_error(tmp_path):
         list(iter_frames(tmp_path))
 
 
-@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
 def test_real_recordings_are_read():
     frames = list(iter_frames(REALDATA / "data_showcase.cih"))
     assert len(frames) == 75 and frames[0][1].shape == (40, 640)
@@ -283,7 +283,6 @@ def test_dic_recovers_subpixel_shifts_of_a_rendered_target():
     assert np.isnan(d2).all()
 
 
-@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
 def test_dic_on_the_real_beam_recording(cli, tmp_path):
     """The Photron recording of a vibrating beam: DIC follows it without losing it, and the
     motion is an oscillation of a few tenths of a pixel, as the footage shows."""
@@ -322,7 +321,6 @@ def test_lookup_table_scaling_is_close_to_the_projection(rendered_run, cli):
     assert bad.code == 2 and "--scaling" in bad.err
 
 
-@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
 def test_dic_on_the_beam_edges_against_an_edge_fit_and_lucas_kanade(cli, tmp_path):
     """Five points on the Photron beam's edge, 11 px subsets: the edge leaves the motion
     along it unobservable (flagged, NaN); the vertical motion follows an independent
@@ -380,7 +378,6 @@ def test_dic_on_the_beam_edges_against_an_edge_fit_and_lucas_kanade(cli, tmp_pat
         assert np.corrcoef(lk[:, j], v[:, j])[0, 1] >= 0.99, j
 
 
-@pytest.mark.skipif(not REALDATA.is_dir(), reason="shared/realdata is not beside the checkout")
 def test_dic_follows_the_tacoma_deck():
     """The 1940 film: camera moving, deck rolling, 16–28 px of motion. Three textured
     points on the deck with 21 px subsets and an incremental reference stay valid in ≥ 90 %
