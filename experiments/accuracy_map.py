@@ -20,6 +20,7 @@ from twin.optics.dof import apparent_diameter, blur_diameter, depth_of_field
 from twin.optics.psf import binarised_diameter
 from twin.optics.view import camera_model
 from twin.scene import load_scene
+from twin.validate.score import MIN_SCORED_FRACTION
 from twin.validate.virtual import measure_positions, single_marker_scene
 
 DISTANCES = (5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0)
@@ -49,6 +50,9 @@ def main() -> None:
                 tracked = -(vt.tracked_px[:, 1] - vt.tracked_px[0, 1]) * sf  # image v is down
                 true = motion[:, 1] - motion[0, 1]
                 err = tracked - true
+                valid = int(np.isfinite(err).sum())
+                # no figure from the part of a record that survived (twin.validate.score)
+                scored = err if valid >= MIN_SCORED_FRACTION * len(err) else np.full(1, np.nan)
                 blur = float(blur_diameter(d, 0.41, fnum, focus)) / pitch
                 geo = 0.41 * 0.008 / d / pitch
                 try:  # θ relative to a ~120 DN plateau; NaN when the blurred peak falls below
@@ -69,8 +73,9 @@ def main() -> None:
                             float(apparent_diameter(d, 0.008, 0.41, fnum, focus)) / pitch, 2
                         ),
                         "peak_dn": int(vt.peak_dn.max()),
-                        "rmse_mm": round(float(np.sqrt(np.nanmean(err**2)) * 1e3), 5),
-                        "rmse_px": round(float(np.sqrt(np.nanmean(err**2)) / sf), 4),
+                        "valid_frames": valid,
+                        "rmse_mm": round(float(np.sqrt(np.nanmean(scored**2)) * 1e3), 5),
+                        "rmse_px": round(float(np.sqrt(np.nanmean(scored**2)) / sf), 4),
                     }
                 )
     write_csv(out / "accuracy_map.csv", rows)

@@ -86,9 +86,13 @@ def test_experiment_against_the_thesis(name, tmp_path):
                 if r["focus"] == "9.3 m" and r["f_number"] == "11.0" and r["distance_m"] == d
             )
 
-        # far outside the depth of field: at 20 m the blurred cube barely clears θ and the
-        # error is large; at 60 m its peak (8 DN) stays below θ = 10 and it is lost (NaN)
-        assert float(case("20.0")["rmse_mm"]) > 0.3 and case("20.0")["in_dof_40px"] == "False"
+        # far outside the depth of field: at 15 m the blurred cube (peak ~22 DN) still
+        # measures; at 20 m its peak (~11 DN) barely clears θ = 10 and it is valid in under
+        # half the frames — no figure (NaN), never the error of the frames that survived; at
+        # 60 m its peak (7 DN) stays below θ
+        assert float(case("15.0")["rmse_mm"]) < 0.05 and case("15.0")["in_dof_40px"] == "False"
+        barely = case("20.0")
+        assert barely["rmse_mm"] == "nan" and int(barely["valid_frames"]) < 20
         lost = case("60.0")
         assert lost["rmse_mm"] == "nan" and int(lost["peak_dn"]) <= 10
     if name == "threshold_bias":

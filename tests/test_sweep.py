@@ -219,7 +219,8 @@ def test_scheduler_address_and_unreachable(tmp_path, base, cli):
 def test_heat_haze_sweep_has_a_cn2_column_and_the_haze_in_its_error(tmp_path, base):
     """sweeps/heat_haze.toml: Cn² 0 and 1e-14 at 30 and 100 m, 200 frames. At 100 m the
     haze (0.21 mm per axis, Kolmogorov) is far above the 0.1 mm without it; the planner's
-    predicted resolution carries it too."""
+    predicted resolution carries it too, and without haze it is the RMSE measured (0.87×:
+    the binarised centroid's noise and locking over the case's 0.5 mm sinusoid)."""
     spec, _ = load_sweep(SWEEPS / "heat_haze.toml")
     res = run_sweep(spec, base, tmp_path / "out", workers=0)
     assert res["failed"] == 0 and res["cases"] == 4
@@ -227,7 +228,12 @@ def test_heat_haze_sweep_has_a_cn2_column_and_the_haze_in_its_error(tmp_path, ba
     assert {"cn2_m23", "distance_m", "rmse_mm"} <= set(df.columns)
     at = {(r.cn2_m23, r.distance_m): r for r in df.itertuples()}
     assert at[(1e-14, 100.0)].rmse_mm > 1.5 * at[(0.0, 100.0)].rmse_mm
-    assert at[(1e-14, 100.0)].predicted_resolution_mm > 4 * at[(0.0, 100.0)].predicted_resolution_mm
+    assert (
+        at[(1e-14, 100.0)].predicted_resolution_mm > 2.5 * at[(0.0, 100.0)].predicted_resolution_mm
+    )
+    # still air: the first-principles noise of the case's own motion against its RMSE
+    still = at[(0.0, 100.0)]
+    assert 1 / 1.5 <= still.rmse_mm / still.predicted_resolution_mm <= 1.5
 
 
 def test_saturated_cases_are_not_scored(tmp_path, base, cli):

@@ -38,7 +38,7 @@ def generate_command(
     mode: Annotated[
         str, typer.Option("--mode", help="fast (render once, move exactly) or full.")
     ] = "fast",
-    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 64,
+    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 256,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
     chunk: Annotated[int, typer.Option("--chunk", help="Frames per batch and Zarr chunk.")] = 16,
     overwrite: Annotated[

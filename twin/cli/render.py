@@ -21,7 +21,7 @@ def render_command(
     mode: Annotated[
         str, typer.Option("--mode", help="fast (render once, move exactly) or full (render all).")
     ] = "fast",
-    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 64,
+    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of each render.")] = 256,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes for the fast path.")] = min(
         2, os.cpu_count() or 1

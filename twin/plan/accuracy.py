@@ -68,17 +68,23 @@ def printed_image(
     return img
 
 
-def tracking_noise(scene: Scene, layout: SceneLayout) -> list[TrackingNoise]:
+def tracking_noise(
+    scene: Scene, layout: SceneLayout, *, displacement_m: np.ndarray | None = None
+) -> list[TrackingNoise]:
     """Every marker's expected displacement error (px, lateral and vertical) in the run
     that ``twin run`` makes of ``scene``: the binarised centroid's (or DIC's) random scatter
-    and pixel locking over the record's motion."""
+    and pixel locking over the record's motion — its FE response, or ``displacement_m``
+    ((S, markers, 2) lateral and vertical samples, m) where the motion is prescribed."""
     sensor = SensorResponse.from_scene(scene)
     per_e = sensor.electrons_per_radiance_s * scene.camera.exposure_s
     terms = image_terms(scene, layout)
     if tracked_by_dic(scene):
         return _dic_noise(scene, layout, sensor, per_e, terms)
-    motion = motion_samples_px(scene, layout)
-    windows = tracking_windows(scene, layout, record_motion_px(scene, layout))
+    motion = motion_samples_px(scene, layout, displacement_m)
+    peak = None if displacement_m is None else np.abs(motion).max(axis=(0, 2))
+    windows = tracking_windows(
+        scene, layout, record_motion_px(scene, layout) if peak is None else peak
+    )
     u0, v0 = scene.sensor.roi_box[:2]
     rest = quiet_frames(scene)
     n_rest = rest.stop - rest.start

@@ -196,12 +196,16 @@ NO_ATMOSPHERE = (
 )
 
 
-def predictions(scene: Scene) -> list[MarkerPrediction]:
+def predictions(
+    scene: Scene, *, displacement_m: np.ndarray | None = None
+) -> list[MarkerPrediction]:
     """Per marker for the scene as it is: blur, apparent diameter [Eq. (3.5)] and the
     binarised diameter at θ = 10 DN, scaling factors, peak brightness (DN) and whether it
     saturates, the displacement resolution the twin expects (mm), the heat haze's share of it
     (``haze_mm``: None with ``haze_note`` where the scene has no ``[atmosphere]``) and the
-    calibrated gain's 1σ uncertainty from the scene's ``[calibration]`` budget (%)."""
+    calibrated gain's 1σ uncertainty from the scene's ``[calibration]`` budget (%).
+    ``displacement_m`` ((S, markers, 2) lateral and vertical samples, m) replaces the
+    scene's FE response where the motion is prescribed (a sweep's case)."""
     lay = scene_layout(scene)
     rows = []
     bright = marker_brightness(scene, layout=lay)
@@ -212,7 +216,7 @@ def predictions(scene: Scene) -> list[MarkerPrediction]:
     # without an [atmosphere] no haze is simulated: no number (the air is not known to be
     # still), and the resolution is the tracking's scatter alone
     simulated = haze_simulated(scene)
-    errors = tracking_noise(scene, lay)
+    errors = tracking_noise(scene, lay, displacement_m=displacement_m)
     for m, b, g, h, a, err in zip(lay.markers, bright, gain, haze, alone, errors, strict=True):
         lateral = m.sf_lateral_mm_per_px * err.total_px[0]
         vertical = m.sf_vertical_mm_per_px * err.total_px[1]

@@ -89,11 +89,14 @@ def peak_displacement_m(scene: Scene) -> np.ndarray:
     return _record_motion(scene)[0]
 
 
-def motion_samples_px(scene: Scene, layout: SceneLayout) -> np.ndarray:
+def motion_samples_px(
+    scene: Scene, layout: SceneLayout, displacement_m: np.ndarray | None = None
+) -> np.ndarray:
     """(S, markers, 2) every marker's image motion along (u, v) at :data:`MOTION_SAMPLES`
-    instants evenly spread over the record: its lateral and vertical displacement over the exact
+    instants evenly spread over the record (or at the given ``displacement_m`` samples,
+    (S, markers, 2) lateral and vertical metres): the displacement over the exact
     projection's scaling factors (up in the world is up the image: −v)."""
-    q = _record_motion(scene)[1]
+    q = _record_motion(scene)[1] if displacement_m is None else np.asarray(displacement_m)
     sf = np.array(
         [
             [m.sf_lateral_projection_mm_per_px, -m.sf_vertical_projection_mm_per_px]

@@ -87,11 +87,25 @@ def case_scene(base: Scene, spec: SweepSpec, params: dict[str, float]) -> Scene:
         raise format_validation_error("case scene", exc) from None
 
 
-def optics_scores(scene: Scene) -> dict:
-    """Predictions for the (single) marker of ``scene``."""
+#: A case's marker moves vertically as amplitude · sin(2π k / CASE_PERIOD_FRAMES).
+CASE_PERIOD_FRAMES = 20
+
+
+def case_motion_m(amplitude_m: float, frames: int) -> np.ndarray:
+    """(frames, 3) the prescribed motion of a case's marker (vertical sinusoid)."""
+    t = np.arange(frames)
+    motion = np.zeros((frames, 3))
+    motion[:, 1] = amplitude_m * np.sin(2 * np.pi * t / CASE_PERIOD_FRAMES)
+    return motion
+
+
+def optics_scores(scene: Scene, motion_m: np.ndarray | None = None) -> dict:
+    """Predictions for the (single) marker of ``scene`` moving by ``motion_m``
+    ((frames, 3), m; still without)."""
     from twin.plan.planner import predictions
 
-    p = predictions(scene)[0]
+    moves = None if motion_m is None else np.asarray(motion_m)[:, None, :2]
+    p = predictions(scene, displacement_m=moves)[0]
     lens = scene.lens
     near, far, _ = depth_of_field(
         lens.focal_length_m,
@@ -128,13 +142,11 @@ def run_case(base: Scene, spec: SweepSpec, params: dict[str, float], seed: int) 
     from twin.validate.virtual import measure_positions
 
     scene = case_scene(base, spec, params)
-    out = optics_scores(scene)
+    amp = params.get("amplitude_m", spec.amplitude_m)
+    motion = case_motion_m(amp, spec.frames)
+    out = optics_scores(scene, motion)
     if spec.kind == "optics":
         return out
-    amp = params.get("amplitude_m", spec.amplitude_m)
-    t = np.arange(spec.frames)
-    motion = np.zeros((spec.frames, 3))
-    motion[:, 1] = amp * np.sin(2 * np.pi * t / 20)
     mk = scene.markers[0]
     vt = measure_positions(
         _mitsuba(), scene, mk, motion, spp=spec.spp, threshold_dn=spec.threshold, seed=seed

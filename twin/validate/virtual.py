@@ -146,12 +146,14 @@ def _haze_px(scene: Scene, marker: Marker, frames: int, seed: int, focal_px: flo
 def single_marker_scene(base: Scene, marker: Marker, distance_m: float, **lens_update) -> Scene:
     """``base``'s camera (and its coaxial splitter) with ``marker`` moved onto the optical
     axis at ``distance_m``, seen directly, and the lens changed by ``lens_update`` (e.g.
-    ``f_number``, ``focus_distance_m``)."""
+    ``f_number``, ``focus_distance_m``); without the structure and its load (the marker's
+    motion is the caller's)."""
     cam = np.asarray(base.camera.position_m, float)
     axis = np.asarray(base.camera.look_at_m, float) - cam
     pos = cam + axis / np.linalg.norm(axis) * distance_m
     mk = marker.model_copy(
-        update={"attach_m": tuple(pos), "jig_offset_m": (0.0, 0.0, 0.0), "view": ()}
+        update={"attach_m": tuple(pos), "jig_offset_m": (0.0, 0.0, 0.0), "view": (), "node": None}
     )
     lens = base.lens.model_copy(update=lens_update)
-    return base.model_copy(update={"markers": (mk,), "lens": lens})
+    # the marker's motion is prescribed (not the structure's): no structure and no load
+    return base.model_copy(update={"markers": (mk,), "lens": lens, "structure": None, "load": None})
