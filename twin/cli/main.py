@@ -12,6 +12,7 @@ import typer
 from twin import __version__
 from twin.cli import analysis as analysis_cli
 from twin.cli import calibrate as calibrate_cli
+from twin.cli import camera as camera_cli
 from twin.cli import dataset as dataset_cli
 from twin.cli import optics as optics_cli
 from twin.cli import plan as plan_cli
@@ -38,6 +39,7 @@ app.add_typer(scene_cli.app, name="scene")
 app.add_typer(dataset_cli.app, name="dataset")
 app.add_typer(traffic_cli.app, name="traffic")
 app.add_typer(structure_cli.structure_app, name="structure")
+app.add_typer(camera_cli.app, name="camera")
 app.command("modes")(structure_cli.modes_command)
 app.command("simulate")(structure_cli.simulate_command)
 app.command("render")(render_cli.render_command)

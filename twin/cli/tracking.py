@@ -59,6 +59,13 @@ BitDepthOption = Annotated[
         "PNGs): saturation at 2^N − 1 (default: the file's depth).",
     ),
 ]
+CameraOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--camera",
+        help="Camera file (twin camera calibrate): positions undistorted before px → mm.",
+    ),
+]
 PrefilterOption = Annotated[
     float,
     typer.Option(
@@ -113,6 +120,7 @@ def track_command(
     ] = None,
     polarity: PolarityOption = "auto",
     bit_depth: BitDepthOption = None,
+    camera: CameraOption = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -154,8 +162,12 @@ def track_command(
 
     `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
     ending in `.parquet` written as Parquet, else CSV
+
+    `--camera FILE` (a camera file of `twin camera calibrate`, made at the frames' full
+    resolution): every position undistorted (Brown–Conrady) before its displacement and,
+    for a rendered run, before pixels → mm through the scene's camera without distortion
     """
-    from twin.jobs.track import is_run, track_run, write_tracks
+    from twin.jobs.track import is_run
 
     require(
         threshold_dn is None or threshold_dn >= 0,
@@ -169,24 +181,35 @@ def track_command(
     require(fps is None or fps > 0, "--fps", f"must be > 0 (got {fps})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     if is_run(source):
-        theta = 10.0 if threshold_dn is None else threshold_dn
-        tracks, d_px, d_m, scene = track_run(
-            source, threshold_dn=theta, method=method, fiducial=fiducial, scaling=scaling
-        )
-        dest = out or source / "tracks.csv"
-        write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
+        settings = (threshold_dn, method, fiducial, scaling, camera)
+        tracks, dest = _run_folder(source, out, settings)
     else:
         dic = (
             _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
             if method == "dic"
             else None
         )
-        reading = (polarity, bit_depth)
+        reading = (polarity, bit_depth, camera)
         tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, fps)
     console.print(
         f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
         f"({_flag_counts(tracks.flags)}) → {dest}"
     )
+
+
+def _run_folder(source: Path, out: Path | None, settings: tuple):
+    """Track a rendered run (θ = 10 DN unless given) into ``out`` (default RUN/tracks.csv)
+    with pixels and millimetres; the tracks and where they went."""
+    from twin.jobs.track import track_run, write_tracks
+
+    threshold_dn, method, fiducial, scaling, camera = settings
+    theta = 10.0 if threshold_dn is None else threshold_dn
+    tracks, d_px, d_m, scene = track_run(
+        source, threshold_dn=theta, method=method, fiducial=fiducial, scaling=scaling, camera=camera
+    )
+    dest = out or source / "tracks.csv"
+    write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
+    return tracks, dest
 
 
 def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px):
@@ -219,6 +242,12 @@ def _external(source: Path, rois, out, method, threshold_dn, dic, reading, fps):
     if not out.parent.is_dir():
         raise TwinError(f"--out: {out.parent} is not a folder")
     tracks = _track_external(source, rois, method, threshold_dn, dic, reading)
+    if reading[2] is not None:  # positions as an ideal pinhole would see them
+        from twin.tracking.camera_calibration import load_camera, undistort_tracks
+        from twin.tracking.sources import iter_frames
+
+        shape = next(iter_frames(source))[1].shape[:2]
+        tracks = undistort_tracks(tracks, load_camera(reading[2]), shape)
     uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
     d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
     rate = fps or source_frame_rate(source)
@@ -262,7 +291,7 @@ def _track_external(
     from twin.tracking.sources import describe_source, iter_frames
     from twin.tracking.track import track
 
-    polarity, bit_depth = reading
+    polarity, bit_depth, _camera = reading
     frames = iter_frames(source)
     first = next(frames)
     roi_list = load_rois(rois, first[1].shape)

@@ -133,6 +133,7 @@ def track_run(
     fiducial: int | None = None,
     scaling: str = "projection",
     progress: Callable[[int], None] | None = None,
+    camera: str | os.PathLike[str] | None = None,
 ) -> tuple[Tracks, np.ndarray, np.ndarray, Scene]:
     """Track a rendered run folder.
 
@@ -150,6 +151,9 @@ def track_run(
         Pixels → metres by the exact projection or the look-up table s(D) [Eq. (3.12)].
     progress : callable, optional
         Called with the frames done per chunk.
+    camera : path-like, optional
+        A camera file (``twin camera calibrate``): positions undistorted by it, then
+        converted through the scene's camera without its distortion.
 
     Returns
     -------
@@ -167,7 +171,17 @@ def track_run(
         method=method,
         progress=progress,
     )
-    d_px, d_m = displacements_m(tracks, scene, fiducial=fiducial, scaling=scaling)
+    convert = scene
+    if camera is not None:
+        from twin.tracking.camera_calibration import load_camera, undistort_tracks
+
+        u0, v0 = scene.sensor.roi_box[:2]
+        shape = scene.sensor.resolution_px[::-1]
+        tracks = undistort_tracks(tracks, load_camera(camera), shape, (u0, v0))
+        convert = scene.model_copy(
+            update={"lens": scene.lens.model_copy(update={"distortion": None})}
+        )
+    d_px, d_m = displacements_m(tracks, convert, fiducial=fiducial, scaling=scaling)
     return tracks, d_px, d_m, scene
 
 

@@ -14,7 +14,9 @@ is the upright (virtual) image, as camera software shows it. Coordinates in a re
 interest are (u − u₀, v − v₀) with (u₀, v₀) the ROI's top-left pixel.
 
 The projection is a pinhole with image distance ``image_distance_m``: the lens focal
-length f for the thesis's model, or v = fD/(D − f) for a Gaussian thin lens focused at D.
+length f for the thesis's model, or v = fD/(D − f) for a Gaussian thin lens focused at D —
+followed, where the lens has one, by its Brown–Conrady distortion
+(:mod:`twin.optics.distortion`) about the principal point.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from twin.optics.distortion import BrownConrady, distort_normalised, distortion_jacobian
 
 
 def look_at_rotation(position_m: ArrayLike, look_at_m: ArrayLike, up: ArrayLike) -> np.ndarray:
@@ -59,6 +63,8 @@ class CameraModel:
         Pixel size (square pixels).
     resolution_px : (2,) tuple
         Full sensor width W and height H in pixels.
+    distortion : BrownConrady, optional
+        The lens's distortion of the pinhole image (None: none).
     """
 
     position_m: tuple[float, float, float]
@@ -66,6 +72,22 @@ class CameraModel:
     image_distance_m: float
     pixel_pitch_m: float
     resolution_px: tuple[int, int]
+    distortion: BrownConrady | None = None
+
+    @property
+    def distorted(self) -> bool:
+        """Whether the lens distorts the pinhole image."""
+        return self.distortion is not None and not self.distortion.is_identity
+
+    def pinhole(self) -> CameraModel:
+        """The same camera without its distortion (what undistorted positions are in)."""
+        return CameraModel(
+            self.position_m,
+            self.rotation,
+            self.image_distance_m,
+            self.pixel_pitch_m,
+            self.resolution_px,
+        )
 
     @property
     def principal_point_px(self) -> tuple[float, float]:
@@ -89,10 +111,24 @@ class CameraModel:
         with np.errstate(divide="ignore", invalid="ignore"):
             k = np.where(z > 0, self.focal_px / z, np.nan)
         cx, cy = self.principal_point_px
-        return np.stack([cx + k * pc[..., 0], cy + k * pc[..., 1]], axis=-1)
+        if not self.distorted:
+            return np.stack([cx + k * pc[..., 0], cy + k * pc[..., 1]], axis=-1)
+        xy = distort_normalised(
+            np.stack([k * pc[..., 0], k * pc[..., 1]], -1) / self.focal_px, self.distortion
+        )
+        return np.stack([cx + self.focal_px * xy[..., 0], cy + self.focal_px * xy[..., 1]], -1)
 
     def jacobian(self, points_m: ArrayLike) -> np.ndarray:
-        """∂(u, v)/∂(x, y, z) in pixels per metre, shape (..., 2, 3)."""
+        """∂(u, v)/∂(x, y, z) in pixels per metre, shape (..., 2, 3) (the distortion's own
+        Jacobian at the point included)."""
+        j = self._pinhole_jacobian(points_m)
+        if not self.distorted:
+            return j
+        pc = self.to_camera(points_m)
+        xy = pc[..., :2] / pc[..., 2:3]
+        return distortion_jacobian(xy, self.distortion) @ j
+
+    def _pinhole_jacobian(self, points_m: ArrayLike) -> np.ndarray:
         pc = self.to_camera(points_m)
         x, y, z = pc[..., 0], pc[..., 1], pc[..., 2]
         fp = self.focal_px

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from twin.optics.camera import CameraModel, look_at_rotation
+from twin.optics.distortion import BrownConrady
 from twin.optics.dof import image_distance
 from twin.optics.mirrors import PlaneMirror
 
@@ -52,10 +53,12 @@ def camera_model(
     else:
         raise ValueError(f"unknown scale model {model!r}")
     cam = scene.camera
+    d = lens.distortion
     return CameraModel(
         position_m=cam.position_m,
         rotation=look_at_rotation(cam.position_m, cam.look_at_m, cam.up),
         image_distance_m=dist,
         pixel_pitch_m=scene.sensor.pixel_pitch_m,
         resolution_px=scene.sensor.resolution_px,
+        distortion=None if d is None else BrownConrady(d.k1, d.k2, d.p1, d.p2, d.k3),
     )

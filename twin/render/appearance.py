@@ -216,16 +216,42 @@ def render_appearances(
             if mk.kind == "printed"
             else oversampling(lay.markers[i].blur_px, scene.lens.prescription)
         )
+        crop, rest, drawn = _distorted_placement(scene, cam, virt, crop)
         img = render_crop(
-            mi, scene, mk, virt, crop, spp=spp, seed=derived_seed(seed, APPEARANCE, i), oversample=n
+            mi,
+            scene,
+            mk,
+            virt,
+            drawn,
+            spp=spp,
+            seed=derived_seed(seed, APPEARANCE, i),
+            oversample=n,
         )
-        uv = (float(v) for v in cam.project(virt))
         fine = img if n > 1 else None
         native = bin_pixels(img, n) if n > 1 else img
-        out.append(MarkerAppearance(mk.id, native, crop, tuple(uv), margin_px, fine, n))
+        out.append(MarkerAppearance(mk.id, native, crop, rest, margin_px, fine, n))
         if progress:
             progress(i + 1, len(scene.markers))
     return out
+
+
+def _distorted_placement(
+    scene: Scene, cam: CameraModel, virt: np.ndarray, crop: CropSpec
+) -> tuple[CropSpec, tuple[float, float], CropSpec]:
+    """Where an appearance goes: (its crop in the frame, its image centre there, the crop
+    Mitsuba renders). Mitsuba's thin lens images as a pinhole; a distorting lens
+    (``lens.distortion``) moves the image by the distortion at its centre (over a marker's
+    few dozen pixels its change is far below a pixel): the pinhole crop is rendered and
+    placed the whole pixels nearer the distorted centre, the fast path moving it the rest
+    of the way as it moves the motion."""
+    uv = cam.project(virt)
+    if not cam.distorted:
+        return crop, (float(uv[0]), float(uv[1])), crop
+    ideal = cam.pinhole().project(virt)
+    drawn = centered_crop(scene, ideal, crop.width)
+    du, dv = (round(float(x)) for x in uv - ideal)
+    placed = CropSpec(drawn.u0 + du, drawn.v0 + dv, drawn.width, drawn.height)
+    return placed, (float(ideal[0]) + du, float(ideal[1]) + dv), drawn
 
 
 def motion_margin_px(

@@ -83,6 +83,7 @@ def camera_at(scene: Scene, t_s: float, base: CameraModel | None = None) -> Came
         cam.image_distance_m,
         cam.pixel_pitch_m,
         cam.resolution_px,
+        cam.distortion,
     )
 
 
@@ -274,7 +275,14 @@ class FrameRenderer:
         return frame, boxes
 
     def radiance_full(self, mi: ModuleType, gt: GroundTruth, k: int, *, spp: int) -> np.ndarray:
-        """Noise-free radiance of frame k rendered by Mitsuba at every sub-exposure time."""
+        """Noise-free radiance of frame k rendered by Mitsuba at every sub-exposure time
+        (a pinhole image: a scene with ``lens.distortion`` is refused — the fast path
+        places its images)."""
+        if self.camera.distorted:
+            raise TwinError(
+                "lens.distortion: the full path renders through Mitsuba's pinhole thin lens "
+                "only; the fast path (the default) places distorted images"
+            )
         times = sub_exposure_times(self.scene, gt.times_s[k], self.exposure_samples)
         pos = marker_positions_at(gt, times)
         frame = self._blank()

@@ -73,6 +73,22 @@ class Camera(_Model):
         return self
 
 
+Coefficient = Annotated[float, Field(ge=-10.0, le=10.0)]
+Tangential = Annotated[float, Field(ge=-0.5, le=0.5)]
+
+
+class Distortion(_Model):
+    """Brown–Conrady lens distortion (OpenCV's coefficients, normalised image coordinates;
+    twin.optics.distortion): where the lens images a point that an ideal pinhole puts at
+    (x, y). ``twin camera calibrate`` measures these."""
+
+    k1: Coefficient = Field(default=0.0, description="Radial, r² term (barrel < 0 < pincushion).")
+    k2: Coefficient = Field(default=0.0, description="Radial, r⁴ term.")
+    k3: Coefficient = Field(default=0.0, description="Radial, r⁶ term.")
+    p1: Tangential = Field(default=0.0, description="Tangential (decentring), first.")
+    p2: Tangential = Field(default=0.0, description="Tangential (decentring), second.")
+
+
 class Lens(_Model):
     """Lens settings and the permissible blur used for the depth of field."""
 
@@ -92,6 +108,11 @@ class Lens(_Model):
         "pillbox blur) or Laikin's telephoto traced by optiland, focused at D (its own "
         "image scale and PSFs; docs/calibration.md). Scaling factors are still calculated "
         "with scale_model, as a user would.",
+    )
+    distortion: Distortion | None = Field(
+        default=None,
+        description="Brown–Conrady distortion of the images (k1, k2, k3, p1, p2); none: an "
+        "ideal pinhole.",
     )
 
     @model_validator(mode="after")
