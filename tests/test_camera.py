@@ -83,26 +83,20 @@ def boards(tmp_path_factory):
     return folder
 
 
+def _calibrate(cli, boards, out, board: str = "9x6", square: str = "0.02", *extra: str):
+    """``twin camera calibrate BOARDS --board B --square-m S [extra] --out OUT``."""
+    args = ("--board", board, "--square-m", square, *extra, "--out", str(out))
+    return cli("camera", "calibrate", str(boards), *args)
+
+
 def test_calibrate_recovers_the_lens(cli, boards, tmp_path):
+    """16 drawn views (k3 held at 0, as it is): k1 and k2 within 2 %, the focal length
+    within 0.2 %, and planar grids undistorted by the result straight (a homography) to
+    0.05 px wherever the boards reached."""
     import cv2
 
-    """16 drawn views (k3 held at 0, as it is): k1 and k2 within 2 %, the focal length
-    within 0.2 %, and every pixel of the frame undistorted to within 0.05 px of where the
-    true lens's ray meets an ideal pinhole sensor."""
     out = tmp_path / "camera.json"
-    res = cli(
-        "camera",
-        "calibrate",
-        str(boards),
-        "--board",
-        "9x6",
-        "--square-m",
-        str(SQUARE_M),
-        "--radial-terms",
-        "2",
-        "--out",
-        str(out),
-    )
+    res = _calibrate(cli, boards, out, "9x6", str(SQUARE_M), "--radial-terms", "2")
     assert res.code == 0, res.err
     cal = json.loads(out.read_text())
     d = cal["distortion"]
@@ -146,44 +140,17 @@ def test_calibrate_recovers_the_lens(cli, boards, tmp_path):
 
 
 def test_calibrate_refuses_what_it_cannot_use(cli, boards, tmp_path):
-    bad = cli(
-        "camera",
-        "calibrate",
-        str(boards),
-        "--board",
-        "7x7",
-        "--square-m",
-        "0.02",
-        "--out",
-        str(tmp_path / "c.json"),
-    )
+    out = tmp_path / "c.json"
+    bad = _calibrate(cli, boards, out, "7x7")
     assert bad.code == 2 and bad.err.startswith("error: ") and "found in 0 of 16 frames" in bad.err
-    assert not (tmp_path / "c.json").exists()
+    assert not out.exists()
     for board in ("9", "9x0", "axb"):
-        r = cli(
-            "camera",
-            "calibrate",
-            str(boards),
-            "--board",
-            board,
-            "--square-m",
-            "0.02",
-            "--out",
-            str(tmp_path / "c.json"),
-        )
+        r = _calibrate(cli, boards, out, board)
         assert r.code == 2 and "--board" in r.err
-    r = cli(
-        "camera",
-        "calibrate",
-        str(boards),
-        "--board",
-        "9x6",
-        "--square-m",
-        "-1",
-        "--out",
-        str(tmp_path / "c.json"),
-    )
+    r = _calibrate(cli, boards, out, "9x6", "-1")
     assert r.code == 2 and "--square-m" in r.err
+    r = _calibrate(cli, boards, out, "9x6", "0.02", "--radial-terms", "4")
+    assert r.code == 2 and "--radial-terms" in r.err
 
 
 def test_track_undistorts_with_a_camera_file(cli, tmp_path):
