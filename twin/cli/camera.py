@@ -61,7 +61,10 @@ def calibrate_command(
     from twin.tracking.camera_calibration import calibrate, save_camera
     from twin.tracking.sources import iter_frames
 
-    cal, missed = calibrate(list(iter_frames(frames)), pattern, square_m, radial_terms=radial_terms)
+    try:
+        cal, missed = calibrate(iter_frames(frames), pattern, square_m, radial_terms=radial_terms)
+    except TwinError as exc:  # name the footage
+        raise TwinError(f"{frames}: {exc}") from None
     save_camera(cal, out)
     d = cal.distortion
     console.print(

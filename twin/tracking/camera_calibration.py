@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -143,7 +144,7 @@ def board_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | N
 
 
 def calibrate(
-    frames: list[tuple[int, np.ndarray]],
+    frames: Iterable[tuple[int, np.ndarray]],
     pattern: tuple[int, int],
     square_m: float,
     *,
@@ -153,8 +154,8 @@ def calibrate(
 
     Parameters
     ----------
-    frames : list of (index, image)
-        Grey frames, all the same size.
+    frames : iterable of (index, image)
+        Grey frames, all the same size (read one at a time: only their corners are kept).
     pattern : (int, int)
         Inner corners per row and per column of the board.
     square_m : float
@@ -174,8 +175,9 @@ def calibrate(
     grid = np.zeros((cols * rows, 3), np.float32)
     grid[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square_m
     objects, images, missed = [], [], []
-    shape = frames[0][1].shape[:2]
+    shape = None
     for k, img in frames:
+        shape = img.shape[:2] if shape is None else shape
         if img.shape[:2] != shape:
             raise TwinError(
                 f"frame {k}: {img.shape[1]}x{img.shape[0]} px, not {shape[1]}x{shape[0]} "
@@ -189,7 +191,8 @@ def calibrate(
         images.append(corners.astype(np.float32).reshape(-1, 1, 2))
     if len(images) < 3:
         raise TwinError(
-            f"the {cols}x{rows} board was found in {len(images)} of {len(frames)} frames: "
+            f"the {cols}x{rows} board was found in {len(images)} of "
+            f"{len(images) + len(missed)} frames: "
             "calibration needs at least 3 views (check --board: inner corners per row x column)"
         )
     if radial_terms not in (2, 3):
