@@ -129,15 +129,13 @@ def random_scene(seed: int) -> Scene:
     cam_y = edge["y"] + float(rng.uniform(0.2, 1.5))
     cam_x = edge["x"] + float(rng.uniform(-0.4, 0.4)) if not edge["field"] else edge["x"] + 1.5
     cam = [cam_x, cam_y, 0.0]
-    for m in markers:
-        m["attach_m"][2] = float(m["attach_m"][2])
     zs = [m["attach_m"][2] for m in markers]
     d_min, d_max = min(zs), max(zs)
     mid = [float(np.mean([m["attach_m"][i] for m in markers])) for i in range(3)]
     pitch = float(rng.choice([3.45e-6, 5.5e-6, 6.5e-6]))
     px = float(rng.uniform(12.0, 70.0))
     focal = px * pitch * float(np.mean(zs)) / markers[-1]["diameter_m"]
-    # no longer than keeps every marker inside 40 % of the sensor's half-height of the axis
+    # no longer than keeps every marker within 80 % of the sensor's half-height of the axis
     rays = np.array([m["attach_m"] for m in markers]) - np.array(cam)
     rays /= np.linalg.norm(rays, axis=1)[:, None]
     axis = np.array(mid) - np.array(cam)
