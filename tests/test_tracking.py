@@ -469,7 +469,8 @@ def test_dark_printed_dots_in_jpeg_frames_by_default(cli, tmp_path):
     tracking (polarity read from the first frame, θ by Otsu) is valid in every frame and
     follows the truth within 0.08 px RMS (measured 0.056 / 0.069 px: the binarised edge's
     pixel locking, 0.065 px for 20 px dots), the intensity-weighted centroid on the same
-    inverted frames within 0.02 px (measured 0.014 / 0.009 px)."""
+    inverted frames within 0.02 px (measured 0.014 / 0.009 px), the ellipse fitted to the
+    iso-contour at θ within 0.015 px (measured 0.0074 / 0.0080 px: no pixel locking)."""
     import json
 
     import cv2
@@ -495,7 +496,7 @@ def test_dark_printed_dots_in_jpeg_frames_by_default(cli, tmp_path):
         for i, (cx, _) in enumerate(centres)
     ]
     (tmp_path / "rois.json").write_text(json.dumps(rois))
-    for method, bound in (("binary", 0.08), ("weighted", 0.02)):
+    for method, bound in (("binary", 0.08), ("weighted", 0.02), ("ellipse", 0.015)):
         out = tmp_path / f"{method}.csv"
         args = ["--rois", str(tmp_path / "rois.json"), "--out", str(out)]
         res = cli(
@@ -510,7 +511,23 @@ def test_dark_printed_dots_in_jpeg_frames_by_default(cli, tmp_path):
             got = np.array([[float(r[4]) for r in rows if r[3] == axis and int(r[2]) == i]
                             for i in range(3)]).T  # fmt: skip
             err = (got - got[0]) - (truth[:, :, col] - truth[0, :, col])
-            assert np.sqrt(np.mean(err**2)) < bound, (method, axis)
+            assert np.sqrt(np.mean(err**2)) < bound, (method, axis, np.sqrt(np.mean(err**2)))
     bright = cli("track", str(folder), "--rois", str(tmp_path / "rois.json"), "--out",
                  str(tmp_path / "b.csv"), "--polarity", "bright")  # fmt: skip
     assert bright.code == 0 and "at_roi_edge" in bright.out  # the white surround, as before
+
+
+def test_ellipse_fit_finds_the_centre_of_a_tilted_ellipse():
+    """Points on an ellipse (10 × 6 px, turned 17°, centre (30.3, 20.7)): the direct fit's
+    centre to 1e-9 px; too few points, or points on a line, give NaN rather than a guess."""
+    from twin.tracking.ellipse import fit_ellipse_centre
+
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    a, b, r = 10.0, 6.0, np.radians(17.0)
+    x = 30.3 + a * np.cos(t) * np.cos(r) - b * np.sin(t) * np.sin(r)
+    y = 20.7 + a * np.cos(t) * np.sin(r) + b * np.sin(t) * np.cos(r)
+    cx, cy = fit_ellipse_centre(np.stack([x, y], axis=1))
+    assert abs(cx - 30.3) < 1e-9 and abs(cy - 20.7) < 1e-9
+    assert np.isnan(fit_ellipse_centre(np.stack([x, y], axis=1)[:5])[0])
+    line = np.stack([np.arange(20.0), 2 * np.arange(20.0)], axis=1)
+    assert np.isnan(fit_ellipse_centre(line)[0])

@@ -100,7 +100,9 @@ def track_command(
     method: Annotated[
         str,
         typer.Option(
-            "--method", help="binary [Eqs. (3.7)–(3.11)], weighted, or dic (ZNCC facets)."
+            "--method",
+            help="binary [Eqs. (3.7)–(3.11)], weighted, ellipse (a conic fitted to the "
+            "iso-contour at θ), or dic (ZNCC facets).",
         ),
     ] = "binary",
     scaling: ScalingOption = "projection",
@@ -176,7 +178,9 @@ def track_command(
     )
     method = method.lower()
     require(
-        method in ("binary", "weighted", "dic"), "--method", f"{method!r}: not binary|weighted|dic"
+        method in ("binary", "weighted", "ellipse", "dic"),
+        "--method",
+        f"{method!r}: not binary|weighted|ellipse|dic",
     )
     require(fps is None or fps > 0, "--fps", f"must be > 0 (got {fps})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")

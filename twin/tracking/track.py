@@ -18,6 +18,7 @@ from twin.tracking.centroid import (
     quality_flags,
     weighted_centroid,
 )
+from twin.tracking.ellipse import ellipse_centres
 from twin.tracking.kernels import batch_moments
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
@@ -116,7 +117,12 @@ def _numpy_moments(
     for grp in groups:
         st = np.stack([_stack(f, [rois[i] for i in grp]) for f in frames])  # (n, m, H, W)
         mom = binary_moments(st, threshold_dn)
-        x, y = mom.centroid if method == "binary" else weighted_centroid(st, threshold_dn)
+        if method == "binary":
+            x, y = mom.centroid
+        elif method == "ellipse":
+            x, y = ellipse_centres(st, threshold_dn)
+        else:
+            x, y = weighted_centroid(st, threshold_dn)
         parts.append((x, y, mom.m00, quality_flags(st, threshold_dn, mom, saturation=saturation)))
     order = np.argsort(np.concatenate(groups))  # back to the ROI order
     return tuple(np.concatenate([p[i] for p in parts], axis=1)[:, order] for i in range(4))
@@ -204,8 +210,10 @@ def track(
         One region of interest per marker.
     threshold_dn : float
         Binarisation level θ in DN [Eq. (3.7)].
-    method : {"binary", "weighted"}
-        Binarised moments [Eqs. (3.8)–(3.11)] or grey-value-weighted centroid above θ.
+    method : {"binary", "weighted", "ellipse"}
+        Binarised moments [Eqs. (3.8)–(3.11)], grey-value-weighted centroid above θ, or
+        the centre of the ellipse fitted to the iso-contour at θ (:mod:`twin.tracking.
+        ellipse`; flags and diameters from the binarised moments).
     chunk : int
         Frames processed together.
     saturation_dn : int, optional
@@ -220,8 +228,8 @@ def track(
         Flagged samples (lost, saturated, touching the ROI border, or with an area more
         than 30 % off the first good frame's) are NaN in x/y; the flag says why.
     """
-    if method not in ("binary", "weighted"):
-        raise TwinError(f"--method: {method!r} is not 'binary' or 'weighted'")
+    if method not in ("binary", "weighted", "ellipse"):
+        raise TwinError(f"--method: {method!r} is not 'binary', 'weighted' or 'ellipse'")
     by_size: dict[tuple[int, int], list[int]] = {}
     for i, r in enumerate(rois):
         by_size.setdefault((r.height, r.width), []).append(i)
