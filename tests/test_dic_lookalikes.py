@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twin.tracking.centroid import AMBIGUOUS
+from twin.tracking.centroid import AMBIGUOUS, INCONSISTENT
 from twin.tracking.dic import DicOptions, track_dic
 from twin.tracking.facets import Facet, grid_neighbours, median_outliers
 from twin.tracking.rois import Roi
@@ -109,3 +109,27 @@ def test_the_neighbour_test_passes_strain_and_flags_a_false_match():
     d = d.copy()
     d[0, 77] += (6.0, 0.0)
     assert np.flatnonzero(median_outliers(d, nb)[0]).tolist() == [77]
+
+
+def test_the_round_trip_flags_false_matches_and_spares_true_ones():
+    """484 single-subset ROIs (no grid, so no neighbour test; no ROI restart) through the
+    25 / 50 px jumps with the threshold loosened to ZNCC 0.6: silent wrong samples (off by
+    > 0.5 px, up to 78 px) 147 without the round trip, 78 with it (measured); on the same
+    speckle's sub-pixel steps the round trip flags nothing."""
+    jumps = [(0, 0), (0, 0), (25, 0), (25, 0), (25, -50), (25, -50), (0, 0)]
+    rois = [Roi(k, 60 + 12 * (k % 22), 60 + 12 * (k // 22), 21, 21) for k in range(484)]
+    wrong = {}
+    for fb in (False, True):
+        opt = DicOptions(group_start=False, forward_backward=fb, min_zncc=0.6)
+        tr = track_dic(iter(_speckle_frames(jumps)), rois, options=opt)
+        true = np.array(jumps, float)
+        err = np.hypot(tr.x_px - tr.x_px[0] - true[:, :1], tr.y_px - tr.y_px[0] - true[:, 1:])
+        wrong[fb] = int((np.isfinite(err) & (err > 0.5)).sum())
+    assert wrong[False] > 100 and wrong[True] < 0.6 * wrong[False], wrong
+    steps = [(0.5 * k, -0.5 * k) for k in range(6)]
+    opt = DicOptions(forward_backward=True)
+    tr = track_dic(iter(_speckle_frames(steps)), rois[:60], options=opt)
+    assert not (tr.flags & INCONSISTENT).any()
+    true = np.array(steps, float)
+    err = np.hypot(tr.x_px - tr.x_px[0] - true[:, :1], tr.y_px - tr.y_px[0] - true[:, 1:])
+    assert np.nanmax(err) < 0.05

@@ -66,6 +66,14 @@ CameraOption = Annotated[
         help="Camera file (twin camera calibrate): positions undistorted before px → mm.",
     ),
 ]
+RoundTripOption = Annotated[
+    bool,
+    typer.Option(
+        "--forward-backward",
+        help="DIC: register every accepted match back into its reference and flag the "
+        "sample inconsistent where the round trip misses its start by more than 1 px.",
+    ),
+]
 PrefilterOption = Annotated[
     float,
     typer.Option(
@@ -123,6 +131,7 @@ def track_command(
     polarity: PolarityOption = "auto",
     bit_depth: BitDepthOption = None,
     camera: CameraOption = None,
+    forward_backward: RoundTripOption = False,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -160,7 +169,8 @@ def track_command(
     Every sample is flagged when it cannot be believed (`low_correlation`, `search_edge`,
     `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture, a
     jump a look-alike could have made —, `inconsistent` — a grid subset its neighbours
-    contradict —, `saturated`, `lost`) and the summary line counts each flag
+    contradict, or with `--forward-backward` a match that does not survive the round trip
+    back into its reference —, `saturated`, `lost`) and the summary line counts each flag
 
     `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
     ending in `.parquet` written as Parquet, else CSV
@@ -171,28 +181,19 @@ def track_command(
     """
     from twin.jobs.track import is_run
 
-    require(
-        threshold_dn is None or threshold_dn >= 0,
-        "--threshold",
-        f"must be >= 0 (got {threshold_dn})",
-    )
+    positive = threshold_dn is None or threshold_dn >= 0
+    require(positive, "--threshold", f"must be >= 0 (got {threshold_dn})")
     method = method.lower()
-    require(
-        method in ("binary", "weighted", "ellipse", "dic"),
-        "--method",
-        f"{method!r}: not binary|weighted|ellipse|dic",
-    )
+    known = method in ("binary", "weighted", "ellipse", "dic")
+    require(known, "--method", f"{method!r}: not binary|weighted|ellipse|dic")
     require(fps is None or fps > 0, "--fps", f"must be > 0 (got {fps})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
     if is_run(source):
         settings = (threshold_dn, method, fiducial, scaling, camera)
         tracks, dest = _run_folder(source, out, settings)
     else:
-        dic = (
-            _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
-            if method == "dic"
-            else None
-        )
+        settings = (subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
+        dic = _dic_options(*settings, forward_backward) if method == "dic" else None
         reading = (polarity, bit_depth, camera)
         tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, fps)
     console.print(
@@ -216,7 +217,7 @@ def _run_folder(source: Path, out: Path | None, settings: tuple):
     return tracks, dest
 
 
-def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px):
+def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px, round_trip):
     """The DIC options of ``twin track --method dic``, checked."""
     from twin.tracking.dic import DicOptions
 
@@ -227,6 +228,7 @@ def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_p
         min_zncc=min_zncc,
         prefilter_sigma_px=prefilter_px,
         step_px=step_px,
+        forward_backward=round_trip,
     )
     dic.check()
     return dic

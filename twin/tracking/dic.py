@@ -58,6 +58,7 @@ from twin.tracking.dic_options import DicOptions
 from twin.tracking.facets import Facet, grid_neighbours, median_outliers, roi_facets
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
+from twin.tracking.round_trip import returns_to_start
 from twin.tracking.tracks import Tracks
 from twin.tracking.zncc_search import (
     LookAlike,
@@ -108,6 +109,8 @@ class _State:
     #: its distance) is ambiguous, never silent
     look_alike: LookAlike | None = None
     valid: tuple[float, float] = (0.0, 0.0)
+    #: The current reference frame (for the round trip, :mod:`twin.tracking.round_trip`)
+    image: np.ndarray | None = None
 
 
 def _reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
@@ -223,6 +226,8 @@ def _measure(st: _State, image: np.ndarray, opt: DicOptions, full_scale: int) ->
         follow = flags == LOW_CORRELATION and reg.converged and reg.zncc >= FOLLOW_ZNCC
         # not believed, but the best guess of where to look next
         return _Outcome(np.nan, np.nan, flags, reg.zncc, follow=(reg.u, reg.v) if follow else None)
+    if opt.forward_backward and not returns_to_start(st.image, image, sub, reg, observable):
+        return _Outcome(np.nan, np.nan, INCONSISTENT, reg.zncc, follow=(reg.u, reg.v))
     strained = max(abs(g) for g in reg.gradients) > REBASE_GRADIENT
     renew = opt.reference == "incremental" and (reg.zncc < opt.update_below or strained)
     return _Outcome(
@@ -389,7 +394,7 @@ def _rebase_at(
     st.anchor = (px - x, py - y)
     st.last = (0.0, 0.0)  # the new reference's centre, in the frame it was taken from
     st.gradients = (0.0, 0.0, 0.0, 0.0)
-    st.subset, st.patch = sub, patch
+    st.subset, st.patch, st.image = sub, patch, image
     st.good = None  # the frame just taken is the reference: nothing newer to fall back on
     return True
 
@@ -489,7 +494,9 @@ def dic_displacements(
     opt.check()
     ref = np.asarray(reference)
     full_scale = 255 if ref.dtype == np.uint8 else 65535
-    states = [_State(f, *_reference(ref, f, *f.centre, opt.prefilter_sigma_px)) for f in facets]
+    states = [
+        _State(f, *_reference(ref, f, *f.centre, opt.prefilter_sigma_px), image=ref) for f in facets
+    ]
     for st in states:  # its look-alikes in this frame, measured when first needed
         if st.subset is not None and st.patch is not None:
             radius = st.facet.search_px or opt.search_px

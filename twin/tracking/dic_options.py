@@ -32,6 +32,12 @@ class DicOptions:
     #: where a frame's motion outran some subsets' searches, find their ROI as one template
     #: (FFT correlation up to its own size) and measure them again from there
     group_start: bool = True
+    #: register every accepted match back into its reference: a round trip that misses
+    #: its start (twin.tracking.round_trip) flags the sample inconsistent (off by default:
+    #: on the Tacoma film it flags up to 79 % of a deck point's samples, whose round trips
+    #: miss by 1–3.5 px at ZNCC 0.88–0.96 — matches no better than that along their weak
+    #: direction; and it costs a second registration per sample)
+    forward_backward: bool = False
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
