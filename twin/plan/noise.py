@@ -179,10 +179,13 @@ def dic_sigma_px(mean_e: np.ndarray, sensor: SensorResponse) -> tuple[float, flo
 class TrackingNoise:
     """A marker's expected displacement error along (lateral, vertical), px: the random
     scatter (this frame's and the rest position's) and the pixel locking over the
-    record's motion; ``total_px`` adds them in quadrature."""
+    record's motion; ``total_px`` adds them in quadrature. ``range_px`` is the smallest and
+    largest total over the image's sub-pixel placements (None where not evaluated): what
+    one marker may read, as where its image falls on the grid is not known."""
 
     random_px: tuple[float, float]
     locking_px: tuple[float, float]
+    range_px: tuple[tuple[float, float], tuple[float, float]] | None = None
 
     @property
     def total_px(self) -> tuple[float, float]:
@@ -264,16 +267,19 @@ def centroid_noise(
     if SAME_PLACE_PX > 0:
         motion = np.round(motion / SAME_PLACE_PX) * SAME_PLACE_PX
     motion, count = np.unique(motion, axis=0, return_counts=True)
-    var, lock = np.zeros(2), np.zeros(2)
+    var, lock, each = np.zeros(2), np.zeros(2), []
     for ox in placements:
         for oy in placements:
             rest = stats(ox, oy)
             own = np.array([rest.sigma_x_px, rest.sigma_y_px]) ** 2 / max(rest_frames, 1)
+            here = np.zeros(2)
             for (du, dv), c in zip(motion, count, strict=True):
                 st = rest if du == dv == 0 else stats(ox + du, oy + dv)
-                var += c * (np.array([st.sigma_x_px, st.sigma_y_px]) ** 2 + own)
+                v = np.array([st.sigma_x_px, st.sigma_y_px]) ** 2 + own
                 err = np.array([st.x_px - rest.x_px - du, st.y_px - rest.y_px - dv])
-                lock += c * err**2
+                var, lock, here = var + c * v, lock + c * err**2, here + c * (v + err**2)
+            each.append(np.sqrt(here / count.sum()))
     n = len(placements) ** 2 * count.sum()
-    r, k = np.sqrt(var / n), np.sqrt(lock / n)
-    return TrackingNoise((float(r[0]), float(r[1])), (float(k[0]), float(k[1])))
+    r, k, e = np.sqrt(var / n), np.sqrt(lock / n), np.array(each)
+    spread = tuple((float(e[:, a].min()), float(e[:, a].max())) for a in (0, 1))
+    return TrackingNoise((float(r[0]), float(r[1])), (float(k[0]), float(k[1])), spread)

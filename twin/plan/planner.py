@@ -84,7 +84,9 @@ class MarkerPrediction:
 
     ``noise_lateral_mm`` and ``noise_vertical_mm`` are the tracking's expected RMSE along
     each axis (:func:`twin.plan.accuracy.tracking_noise` times the axis's scaling factor),
-    ``noise_resolution_mm`` the larger. ``resolution_mm`` is that and, where the
+    ``noise_resolution_mm`` the larger; ``noise_*_range_mm`` the least and most a centroid
+    marker may read over its image's sub-pixel placements (None for DIC: not placement-
+    bound). ``resolution_mm`` is that and, where the
     scene has an ``[atmosphere]``, the heat haze's image motion (``haze_mm``) in
     quadrature; without one ``haze_mm`` and ``haze_without_fiducial_mm`` are None and
     ``haze_note`` says why. ``gain_uncertainty_percent`` is the calibrated gain's 1σ from
@@ -104,6 +106,8 @@ class MarkerPrediction:
     noise_resolution_mm: float
     noise_lateral_mm: float
     noise_vertical_mm: float
+    noise_lateral_range_mm: tuple[float, float] | None
+    noise_vertical_range_mm: tuple[float, float] | None
     haze_mm: float | None
     haze_without_fiducial_mm: float | None
     haze_note: str | None
@@ -221,6 +225,10 @@ def predictions(
         lateral = m.sf_lateral_mm_per_px * err.total_px[0]
         vertical = m.sf_vertical_mm_per_px * err.total_px[1]
         noise = max(lateral, vertical)
+        spread = [None, None]
+        for a, sf in ((0, m.sf_lateral_mm_per_px), (1, m.sf_vertical_mm_per_px)):
+            if err.range_px is not None:
+                spread[a] = (sf * err.range_px[a][0], sf * err.range_px[a][1])
         rows.append(
             MarkerPrediction(
                 id=m.id,
@@ -237,6 +245,8 @@ def predictions(
                 noise_resolution_mm=noise,
                 noise_lateral_mm=lateral,
                 noise_vertical_mm=vertical,
+                noise_lateral_range_mm=spread[0],
+                noise_vertical_range_mm=spread[1],
                 haze_mm=float(h) if simulated else None,
                 haze_without_fiducial_mm=float(a) if simulated else None,
                 haze_note=None if simulated else NO_ATMOSPHERE,
