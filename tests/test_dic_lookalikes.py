@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from twin.errors import TwinError
 from twin.tracking.centroid import AMBIGUOUS, INCONSISTENT
 from twin.tracking.dic import DicOptions, track_dic
 from twin.tracking.facets import Facet, grid_neighbours, median_outliers
@@ -133,3 +134,49 @@ def test_the_round_trip_flags_false_matches_and_spares_true_ones():
     true = np.array(steps, float)
     err = np.hypot(tr.x_px - tr.x_px[0] - true[:, :1], tr.y_px - tr.y_px[0] - true[:, 1:])
     assert np.nanmax(err) < 0.05
+
+
+def test_a_member_that_leaves_its_declared_rigid_group_is_flagged(tmp_path):
+    """Five speckle patches in a row declared one rigid group ("deck", read from the ROI
+    file) move together by 0.5 px a frame; in frames 3 and 4 patch 2 moves 6 px more: those
+    two samples are flagged ambiguous and the rest stay valid and within 0.05 px of the
+    truth. Undeclared, the same samples are measured (the patch did move)."""
+    import json
+
+    from scipy.ndimage import gaussian_filter, shift
+
+    from twin.tracking.rois import load_rois
+
+    rng = np.random.default_rng(5)
+    texture = gaussian_filter(rng.random((120, 400)), 2.0)
+    texture = 20 + 200 * (texture - texture.min()) / np.ptp(texture)
+    frames, truth = [], []
+    for k in range(7):
+        extra = 6.0 if k in (3, 4) else 0.0
+        img = shift(texture, (0, 0.5 * k), order=3, mode="nearest")
+        moved = shift(texture, (0, 0.5 * k + extra), order=3, mode="nearest")
+        img[30:90, 150:210] = moved[30:90, 150:210]  # patch 2's part of the deck
+        frames.append((k, img.astype(np.uint8)))
+        truth.append([0.5 * k + (extra if j == 2 else 0.0) for j in range(5)])
+    rows = [
+        {"marker_id": j, "x0": 20 + 65 * j, "y0": 40, "width": 41, "height": 41, "group": "deck"}
+        for j in range(5)
+    ]
+    path = tmp_path / "rois.json"
+    path.write_text(json.dumps(rows))
+    rois = load_rois(path)
+    assert {r.group for r in rois} == {"deck"}
+    opt = DicOptions(search_px=10, pyramid_levels=0)
+    for declared in (True, False):
+        use = rois if declared else [Roi(r.marker_id, r.x0, r.y0, r.width, r.height) for r in rois]
+        tr = track_dic(iter(frames), use, options=opt)
+        err = tr.x_px - tr.x_px[0] - np.array(truth)
+        bad = (tr.flags & AMBIGUOUS) > 0
+        if declared:
+            assert np.argwhere(bad).tolist() == [[3, 2], [4, 2]]
+            assert np.nanmax(np.abs(err)) < 0.05 and np.isfinite(err).sum() == 35 - 2
+        else:
+            assert not bad.any() and np.nanmax(np.abs(err)) < 0.05
+    path.write_text(json.dumps([{**rows[0], "group": 7}]))
+    with pytest.raises(TwinError, match=r"\[0\]\.group: 7 is not a name"):
+        load_rois(path)

@@ -154,7 +154,9 @@ def track_command(
     `.cine` at its depth (saturation at 2^bits − 1; `--bit-depth N` for data stored deeper)
 
     ROIs from a JSON list of `{marker_id, x0, y0, width, height}` with optional per-ROI
-    `subset_px`, `search_px` and `step_px` (unknown keys refused; overlaps reported)
+    `subset_px`, `search_px` and `step_px`, and `group` (a name: ROIs declared to move
+    together, as targets on one girder or floor — DIC flags a member more than 2 px from
+    its group's median displacement `ambiguous`) (unknown keys refused; overlaps reported)
 
     `--step P` puts a grid of subsets P px apart in every ROI (point ids ROI·1000 + k, row-
     major)

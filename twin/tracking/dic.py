@@ -55,7 +55,13 @@ from twin.tracking.centroid import (
     SEARCH_EDGE,
 )
 from twin.tracking.dic_options import DicOptions
-from twin.tracking.facets import Facet, grid_neighbours, median_outliers, roi_facets
+from twin.tracking.facets import (
+    Facet,
+    grid_neighbours,
+    median_outliers,
+    rigid_outliers,
+    roi_facets,
+)
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
 from twin.tracking.rois import Roi
 from twin.tracking.round_trip import returns_to_start
@@ -562,6 +568,11 @@ def track_dic(
 
     groups = [g for g, r in enumerate(rois) for _ in roi_facets(r, opt.subset_px, opt.step_px)]
     d, _, flags = dic_displacements(ref, rest(), facets, options=opt, groups=groups)
+    rigid = [r.group for r in rois for _ in roi_facets(r, opt.subset_px, opt.step_px)]
+    if any(g is not None for g in rigid):  # a member that left its declared rigid group
+        odd = rigid_outliers(d, rigid, opt.rigid_tolerance_px)
+        flags[odd] |= AMBIGUOUS
+        d[odd] = np.nan
     cx = np.array([f.centre[0] for f in facets], float)
     cy = np.array([f.centre[1] for f in facets], float)
     return Tracks(

@@ -38,6 +38,9 @@ class DicOptions:
     #: miss by 1–3.5 px at ZNCC 0.88–0.96 — matches no better than that along their weak
     #: direction; and it costs a second registration per sample)
     forward_backward: bool = False
+    #: a member of a declared rigid group (the ROIs' ``group``) more than this (px) from
+    #: its group's median displacement in a frame is flagged ambiguous
+    rigid_tolerance_px: float = 2.0
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
@@ -57,3 +60,5 @@ class DicOptions:
             raise TwinError(
                 f"--prefilter-px: must be in [0, 5] px (got {self.prefilter_sigma_px:g})"
             )
+        if not self.rigid_tolerance_px > 0:
+            raise TwinError(f"rigid_tolerance_px: must be > 0 (got {self.rigid_tolerance_px:g})")

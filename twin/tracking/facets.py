@@ -151,3 +151,37 @@ def median_outliers(
             r = np.abs(d_px[:, i] - med) / (spread + eps_px)
         out[:, i] = enough & np.isfinite(d_px[:, i, 0]) & (np.nan_to_num(r).max(axis=1) > limit)
     return out
+
+
+def rigid_outliers(
+    displacement_px: np.ndarray, members: list[str | None], tolerance_px: float
+) -> np.ndarray:
+    """(T, N) True where a subset of a declared rigid group moves more than
+    ``tolerance_px`` from its group's median displacement in that frame — a member that a
+    false match (a look-alike one spacing away) took apart from the targets it moves with.
+    A group of two flags both when they disagree by more than twice the tolerance (which
+    of them is wrong cannot be told); subsets of no group (None) are never flagged.
+
+    Parameters
+    ----------
+    displacement_px : (T, N, 2) ndarray
+        Every subset's displacement per frame (NaN where not measured).
+    members : list of str or None
+        Each subset's group.
+    tolerance_px : float
+        How far a member may move from its group's median.
+    """
+    d = np.asarray(displacement_px, float)
+    out = np.zeros(d.shape[:2], bool)
+    for name in sorted({m for m in members if m is not None}):
+        idx = [i for i, m in enumerate(members) if m == name]
+        if len(idx) < 2:
+            continue
+        g = d[:, idx]
+        seen = np.isfinite(g).all(axis=2)
+        with warnings.catch_warnings():  # a frame with no valid member: no median
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med = np.nanmedian(np.where(seen[..., None], g, np.nan), axis=1, keepdims=True)
+        dev = np.hypot(*np.moveaxis(g - med, 2, 0))
+        out[:, idx] |= seen & (dev > tolerance_px) & (seen.sum(axis=1, keepdims=True) >= 2)
+    return out

@@ -19,7 +19,8 @@ class Roi:
     """A marker's region of interest in *frame* pixels (the ROI crop of the sensor).
 
     ``subset_px``, ``search_px`` and ``step_px`` override the DIC options for this ROI
-    alone (``step_px``: a grid of subsets that far apart instead of one at the centre).
+    alone (``step_px``: a grid of subsets that far apart instead of one at the centre);
+    ``group`` names the rigid group it belongs to.
     """
 
     marker_id: int
@@ -30,6 +31,9 @@ class Roi:
     subset_px: int | None = None
     search_px: int | None = None
     step_px: int | None = None
+    #: ROIs declared to move together (a row of targets on one girder, a floor): DIC flags
+    #: a member that moves apart from its group's median (twin.tracking.facets.rigid_outliers)
+    group: str | None = None
 
     def overlaps(self, other: Roi) -> bool:
         return not (
@@ -117,8 +121,8 @@ def load_rois(
     path: str | os.PathLike[str], frame_shape: tuple[int, int] | None = None
 ) -> list[Roi]:
     """Read ROIs from JSON: a list of {marker_id, x0, y0, width, height} with, optionally,
-    ``subset_px`` (odd), ``search_px`` and ``step_px`` for DIC; unknown keys are
-    refused."""
+    ``subset_px`` (odd), ``search_px`` and ``step_px`` for DIC and ``group`` (a name:
+    ROIs declared to move together); unknown keys are refused."""
     p = Path(path)
     try:
         rows = json.loads(p.read_text())
@@ -130,11 +134,14 @@ def load_rois(
         raise TwinError(f"{p}: {len(rows):,} ROIs (at most {MAX_ROIS:,})")
     out, ids = [], set()
     for i, r in enumerate(rows):
-        unknown = sorted(set(r) - set(ROI_KEYS)) if isinstance(r, dict) else []
+        unknown = sorted(set(r) - {*ROI_KEYS, "group"}) if isinstance(r, dict) else []
         if unknown:
             raise TwinError(
-                f"{p}: [{i}].{unknown[0]}: unknown key (an ROI has {', '.join(ROI_KEYS)})"
+                f"{p}: [{i}].{unknown[0]}: unknown key (an ROI has {', '.join(ROI_KEYS)}, group)"
             )
+        group = r.get("group") if isinstance(r, dict) else None
+        if group is not None and not (isinstance(group, str) and 0 < len(group) <= 100):
+            raise TwinError(f"{p}: [{i}].group: {group!r} is not a name (1–100 characters)")
         if not isinstance(r, dict):
             raise TwinError(f"{p}: [{i}]: an ROI is an object {{marker_id, x0, y0, width, height}}")
         missing = [k for k in ROI_KEYS[:5] if k not in r]
@@ -159,6 +166,7 @@ def load_rois(
             _optional_int(r, "subset_px"),
             _optional_int(r, "search_px"),
             _optional_int(r, "step_px"),
+            group,
         )
         if roi.subset_px is not None and (roi.subset_px < 5 or roi.subset_px % 2 == 0):
             raise TwinError(f"{p}: [{i}].subset_px: must be odd and >= 5 (got {roi.subset_px})")
