@@ -51,28 +51,34 @@ app.command("calibrate")(calibrate_cli.calibrate_command)
 app.command("sweep")(sweep_cli.sweep_command)
 
 
+SceneArgument = Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")]
+RunOutOption = Annotated[
+    Path | None, typer.Option("--out", help="Run the whole twin and write everything here.")
+]
+SppOption = Annotated[int, typer.Option("--spp", help="Samples per pixel of the renders.")]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")]
+SampleEveryOption = Annotated[
+    int, typer.Option("--sample-every", help="Keep every N-th frame as PNG.")
+]
+ForceOption = Annotated[
+    bool, typer.Option("--force", help="Run even if the scene fails the measurability checks.")
+]
+LayoutJsonOption = Annotated[bool, typer.Option("--json", help="Print the layout as JSON.")]
+VariantOption = Annotated[
+    str, typer.Option("--variant", help="Mitsuba backend: llvm (CPU), cuda, or auto (GPU if any).")
+]
+
+
 @app.command("run")
 def run_command(
-    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")] = Path(
-        DEFAULT_SCENE
-    ),
-    out: Annotated[
-        Path | None,
-        typer.Option("--out", help="Run the whole twin and write everything here."),
-    ] = None,
-    spp: Annotated[int, typer.Option("--spp", help="Samples per pixel of the renders.")] = 256,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the Monte Carlo and noise.")] = 0,
-    sample_every: Annotated[
-        int, typer.Option("--sample-every", help="Keep every N-th frame as PNG.")
-    ] = 100,
-    force: Annotated[
-        bool, typer.Option("--force", help="Run even if the scene fails the measurability checks.")
-    ] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the layout as JSON.")] = False,
-    variant: Annotated[
-        str,
-        typer.Option("--variant", help="Mitsuba backend: llvm (CPU), cuda, or auto (GPU if any)."),
-    ] = "llvm",
+    scene: SceneArgument = Path(DEFAULT_SCENE),
+    out: RunOutOption = None,
+    spp: SppOption = 256,
+    seed: SeedOption = 0,
+    sample_every: SampleEveryOption = 100,
+    force: ForceOption = False,
+    as_json: LayoutJsonOption = False,
+    variant: VariantOption = "llvm",
 ) -> None:
     """The main job on a scene (default: the dual-side truss).
 
@@ -118,24 +124,36 @@ def run_command(
 
     Without `--out`: the per-marker optics layout of SCENE (default `dual_side_truss`)
     """
-    from twin.optics.layout import scene_layout
     from twin.scene.io import load_scene
 
     sc = load_scene(scene)
     if out is not None:
-        from twin.cli.common import about_scene, note_low_spp, require, stage_progress
-        from twin.jobs.main import run_scene
-        from twin.render.params import RenderParams
+        _run_job(sc, scene, out, (spp, seed, variant), sample_every, force)
+    else:
+        _show_layout(sc, as_json)
 
-        params = RenderParams.from_options(spp=spp, seed=seed, variant=variant)
-        note_low_spp(spp)
-        require(sample_every >= 1, "--sample-every", f"must be >= 1 (got {sample_every})")
-        with about_scene(scene), stage_progress() as progress:
-            summary = run_scene(
-                sc, out, params, sample_every=sample_every, progress=progress, force=force
-            )
-        console.print(f"{summary.verdict()}; report: {out / 'report.html'}", soft_wrap=True)
-        return
+
+def _run_job(sc, scene: Path, out: Path, render: tuple, sample_every: int, force: bool) -> None:
+    """``twin run --out``: the main job, its progress and its one-line verdict."""
+    from twin.cli.common import about_scene, note_low_spp, require, stage_progress
+    from twin.jobs.main import run_scene
+    from twin.render.params import RenderParams
+
+    spp, seed, variant = render
+    params = RenderParams.from_options(spp=spp, seed=seed, variant=variant)
+    note_low_spp(spp)
+    require(sample_every >= 1, "--sample-every", f"must be >= 1 (got {sample_every})")
+    with about_scene(scene), stage_progress() as progress:
+        summary = run_scene(
+            sc, out, params, sample_every=sample_every, progress=progress, force=force
+        )
+    console.print(f"{summary.verdict()}; report: {out / 'report.html'}", soft_wrap=True)
+
+
+def _show_layout(sc, as_json: bool) -> None:
+    """``twin run`` without ``--out``: the scene's per-marker optics layout."""
+    from twin.optics.layout import scene_layout
+
     layout = scene_layout(sc)
     if as_json:
         print_json(optics_cli.layout_rows(layout))

@@ -30,30 +30,38 @@ def _floats(text: str, option: str, n: int | None = None) -> tuple[float, ...]:
     return vals
 
 
+SceneArgument = Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")]
+FocalLengthsOption = Annotated[
+    str | None,
+    typer.Option("--focal-lengths-m", help="Candidate focal lengths, e.g. 0.3,0.41,0.6."),
+]
+CamerasOption = Annotated[
+    list[str] | None,
+    typer.Option("--camera-m", help="Candidate camera position X,Y,Z (repeatable)."),
+]
+OffsetsOption = Annotated[
+    bool, typer.Option("--offsets/--no-offsets", help="Propose jig offsets for overlaps.")
+]
+WriteOption = Annotated[
+    Path | None, typer.Option("--write", help="Save the chosen set-up as a scene file.")
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print a JSON object.")]
+DamageOption = Annotated[
+    str | None,
+    typer.Option(
+        "--damage", help="GROUP=FACTOR: can the markers see this member group's stiffness × FACTOR?"
+    ),
+]
+
+
 def plan_command(
-    scene: Annotated[Path, typer.Argument(help="Scene TOML file or a name in scenes/.")],
-    focal_lengths: Annotated[
-        str | None,
-        typer.Option("--focal-lengths-m", help="Candidate focal lengths, e.g. 0.3,0.41,0.6."),
-    ] = None,
-    cameras: Annotated[
-        list[str] | None,
-        typer.Option("--camera-m", help="Candidate camera position X,Y,Z (repeatable)."),
-    ] = None,
-    offsets: Annotated[
-        bool, typer.Option("--offsets/--no-offsets", help="Propose jig offsets for overlaps.")
-    ] = True,
-    write: Annotated[
-        Path | None, typer.Option("--write", help="Save the chosen set-up as a scene file.")
-    ] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
-    damage: Annotated[
-        str | None,
-        typer.Option(
-            "--damage",
-            help="GROUP=FACTOR: can the markers see this member group's stiffness × FACTOR?",
-        ),
-    ] = None,
+    scene: SceneArgument,
+    focal_lengths: FocalLengthsOption = None,
+    cameras: CamerasOption = None,
+    offsets: OffsetsOption = True,
+    write: WriteOption = None,
+    as_json: JsonOption = False,
+    damage: DamageOption = None,
 ) -> None:
     """Focus distance and F-number that keep every marker within the permissible blur, the
     capacity of the sensor line, and per-marker predictions (diameter, blur, scaling
@@ -116,15 +124,20 @@ def plan_command(
             offsets=offsets,
             progress=lambda done, total: step("candidates", done, total),
         )
-    p = found.best.plan
     if write is not None:
         save_scene(found.scene, write)
-    cap = capacity_note(found.scene, p)
+    cap = capacity_note(found.scene, found.best.plan)
     rows = _candidate_rows(found)
     if as_json:
         print_json(_plan_json(found, cap, rows, changes))
-        _exit_on_problems(found)
-        return
+    else:
+        _print_plan(sc, found, rows, cap, (damage, changes), write)
+    _exit_on_problems(found)
+
+
+def _print_plan(sc, found: Search, rows: list, cap: int, damage: tuple, write) -> None:
+    """The plan as tables: candidates, the chosen settings, predictions, the verdict."""
+    p = found.best.plan
     if len(rows) > 1:
         _print_candidates(rows)
         console.print(f"chosen: camera at {', '.join(f'{v:g}' for v in found.best.camera_m)} m")
@@ -135,11 +148,10 @@ def plan_command(
     )
     _print_predictions(sc.name, p)
     _print_verdict(found)
-    if changes is not None:
-        _print_damage(damage, changes)
+    if damage[1] is not None:
+        _print_damage(*damage)
     if write is not None:
         console.print(f"wrote the chosen set-up to {write}")
-    _exit_on_problems(found)
 
 
 def _plan_json(found, capacity: int, rows: list, changes: list | None) -> dict:

@@ -83,51 +83,59 @@ PrefilterOption = Annotated[
 ]
 
 
+SourceArgument = Annotated[
+    Path,
+    typer.Argument(help="A rendered run folder, an image folder, a video, a .cih or a .cine file."),
+]
+RoisOption = Annotated[
+    Path | None, typer.Option("--rois", help="ROI file (JSON) for external frames.")
+]
+TracksOutOption = Annotated[
+    Path | None,
+    typer.Option("--out", help="Tracks table, .csv or .parquet (default RUN/tracks.csv)."),
+]
+TrackThresholdOption = Annotated[
+    float | None,
+    typer.Option(
+        "--threshold",
+        help="Binarisation threshold θ (DN; default 10 for a rendered run, Otsu's level of "
+        "the first frame's ROIs for external frames).",
+    ),
+]
+MethodOption = Annotated[
+    str,
+    typer.Option(
+        "--method",
+        help="binary [Eqs. (3.7)–(3.11)], weighted, ellipse (a conic fitted to the "
+        "iso-contour at θ), or dic (ZNCC facets).",
+    ),
+]
+FiducialOption = Annotated[
+    int | None,
+    typer.Option("--fiducial", help="Marker id for ego-motion compensation [Eq. (4.1)]."),
+]
+MinZnccOption = Annotated[float, typer.Option("--min-zncc", help="DIC: least ZNCC accepted.")]
+FpsOption = Annotated[
+    float | None,
+    typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
+]
+
+
 def track_command(
-    source: Annotated[
-        Path,
-        typer.Argument(
-            help="A rendered run folder, an image folder, a video, a .cih or a .cine file."
-        ),
-    ],
-    rois: Annotated[
-        Path | None, typer.Option("--rois", help="ROI file (JSON) for external frames.")
-    ] = None,
-    out: Annotated[
-        Path | None,
-        typer.Option("--out", help="Tracks table, .csv or .parquet (default RUN/tracks.csv)."),
-    ] = None,
-    threshold_dn: Annotated[
-        float | None,
-        typer.Option(
-            "--threshold",
-            help="Binarisation threshold θ (DN; default 10 for a rendered run, Otsu's level of "
-            "the first frame's ROIs for external frames).",
-        ),
-    ] = None,
-    method: Annotated[
-        str,
-        typer.Option(
-            "--method",
-            help="binary [Eqs. (3.7)–(3.11)], weighted, ellipse (a conic fitted to the "
-            "iso-contour at θ), or dic (ZNCC facets).",
-        ),
-    ] = "binary",
+    source: SourceArgument,
+    rois: RoisOption = None,
+    out: TracksOutOption = None,
+    threshold_dn: TrackThresholdOption = None,
+    method: MethodOption = "binary",
     scaling: ScalingOption = "projection",
-    fiducial: Annotated[
-        int | None,
-        typer.Option("--fiducial", help="Marker id for ego-motion compensation [Eq. (4.1)]."),
-    ] = None,
+    fiducial: FiducialOption = None,
     subset_px: SubsetOption = None,
     search_px: SearchOption = 10,
     reference: ReferenceOption = "first",
-    min_zncc: Annotated[float, typer.Option("--min-zncc", help="DIC: least ZNCC accepted.")] = 0.8,
+    min_zncc: MinZnccOption = 0.8,
     prefilter_px: PrefilterOption = 1.0,
     step_px: StepOption = None,
-    fps: Annotated[
-        float | None,
-        typer.Option("--fps", help="Frame rate of external frames (default: from the file)."),
-    ] = None,
+    fps: FpsOption = None,
     polarity: PolarityOption = "auto",
     bit_depth: BitDepthOption = None,
     camera: CameraOption = None,
@@ -177,12 +185,26 @@ def track_command(
     `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
     ending in `.parquet` written as Parquet, else CSV
 
-    `--camera FILE` (a camera file of `twin camera calibrate`, made at the frames' full
-    resolution): every position undistorted (Brown–Conrady) before its displacement and,
-    for a rendered run, before pixels → mm through the scene's camera without distortion
+    `--camera FILE` (from `twin camera calibrate`, at the frames' full resolution): every
+    position undistorted before its displacement (and, for a run, before pixels → mm)
     """
     from twin.jobs.track import is_run
 
+    method = _checked(threshold_dn, method, fps, scaling)
+    if is_run(source):
+        tracks, dest = _run_folder(source, out, (threshold_dn, method, fiducial, scaling, camera))
+    else:
+        settings = (subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
+        dic = _dic_options(*settings, forward_backward) if method == "dic" else None
+        reading = (polarity, bit_depth, camera, fps)
+        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading)
+    n, t = len(tracks.marker_ids), len(tracks.frame_index)
+    console.print(f"tracked {n} markers in {t} frames ({_flag_counts(tracks.flags)}) → {dest}")
+
+
+def _checked(threshold_dn: float | None, method: str, fps: float | None, scaling: str) -> str:
+    """``twin track``'s options checked (one line naming the option); the method, lower
+    case."""
     positive = threshold_dn is None or threshold_dn >= 0
     require(positive, "--threshold", f"must be >= 0 (got {threshold_dn})")
     method = method.lower()
@@ -190,18 +212,7 @@ def track_command(
     require(known, "--method", f"{method!r}: not binary|weighted|ellipse|dic")
     require(fps is None or fps > 0, "--fps", f"must be > 0 (got {fps})")
     require(scaling in ("projection", "lut"), "--scaling", f"{scaling!r} is not projection or lut")
-    if is_run(source):
-        settings = (threshold_dn, method, fiducial, scaling, camera)
-        tracks, dest = _run_folder(source, out, settings)
-    else:
-        settings = (subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
-        dic = _dic_options(*settings, forward_backward) if method == "dic" else None
-        reading = (polarity, bit_depth, camera)
-        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, fps)
-    console.print(
-        f"tracked {len(tracks.marker_ids)} markers in {len(tracks.frame_index)} frames "
-        f"({_flag_counts(tracks.flags)}) → {dest}"
-    )
+    return method
 
 
 def _run_folder(source: Path, out: Path | None, settings: tuple):
@@ -236,7 +247,7 @@ def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_p
     return dic
 
 
-def _external(source: Path, rois, out, method, threshold_dn, dic, reading, fps):
+def _external(source: Path, rois, out, method, threshold_dn, dic, reading):
     """Track external footage into ``out`` (pixels only); the tracks and where they went."""
     from twin.jobs.track import write_tracks
     from twin.tracking.sources import source_frame_rate
@@ -258,7 +269,7 @@ def _external(source: Path, rois, out, method, threshold_dn, dic, reading, fps):
         tracks = undistort_tracks(tracks, load_camera(reading[2]), shape)
     uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
     d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
-    rate = fps or source_frame_rate(source)
+    rate = reading[3] or source_frame_rate(source)
     if rate is None:  # said, not silently left out
         console.print(
             f"no frame rate in {source} (an image folder, or a record rate of 0): "
@@ -299,7 +310,7 @@ def _track_external(
     from twin.tracking.sources import describe_source, iter_frames
     from twin.tracking.track import track
 
-    polarity, bit_depth, _camera = reading
+    polarity, bit_depth = reading[:2]
     frames = iter_frames(source)
     first = next(frames)
     roi_list = load_rois(rois, first[1].shape)
