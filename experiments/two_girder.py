@@ -135,7 +135,7 @@ def _twin(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "twin", *args], capture_output=True, text=True)
 
 
-def _true_peaks(run: Path, planned: Scene, rows: list[dict]) -> list[dict]:
+def _true_peaks(run: Path, rows: list[dict]) -> list[dict]:
     """Each large vehicle's measured peak beside the true one at its marker, in the same
     window [t − 2 s, t + 3 s] (twin.traffic.events.vehicle_effects)."""
     gt = np.load(run / "ground_truth.npz")
@@ -204,7 +204,7 @@ def main() -> None:
         )
     write_csv(out / "two_girder.csv", rows)
     with (run / "large_vehicles.csv").open() as f:
-        trucks = _true_peaks(run, planned, list(csv.DictReader(f)))
+        trucks = _true_peaks(run, list(csv.DictReader(f)))
     write_csv(out / "two_girder_vehicles.csv", trucks)
     ratios = np.array([r["ratio"] for r in rows if r["ratio"] is not None])
     fig, ax = plt.subplots(figsize=(5.5, 5.5))

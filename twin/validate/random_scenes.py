@@ -160,7 +160,7 @@ def random_scene(seed: int) -> Scene:
         float(rng.choice([60.0, 100.0, 120.0])) if field else float(rng.choice([120.0, 240.0]))
     )
     exposure = min(exposure, 0.8 / frame_rate)
-    load = _load(rng, structure, edge, frame_rate)
+    load = _load(rng, structure, edge)
     data = {
         "name": f"random scene {seed}",
         "description": "drawn by twin.validate.random_scenes",
@@ -189,7 +189,8 @@ def random_scene(seed: int) -> Scene:
     return Scene.model_validate(data)
 
 
-def _load(rng: np.random.Generator, structure: dict, edge: dict, frame_rate: float) -> dict:
+def _load(rng: np.random.Generator, structure: dict, edge: dict) -> dict:
+    """A truck on a girder half the time, else a tap at mid-span (force by the structure)."""
     if edge["field"] and rng.random() < 0.5:
         speed = float(rng.uniform(8.0, 20.0))
         return {
