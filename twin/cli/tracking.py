@@ -74,6 +74,14 @@ RoundTripOption = Annotated[
         "sample inconsistent where the round trip misses its start by more than 1 px.",
     ),
 ]
+ShapeOption = Annotated[
+    str,
+    typer.Option(
+        "--shape",
+        help="DIC subset shape function: affine (first order) or quadratic (second order: "
+        "a displacement that curves within a subset).",
+    ),
+]
 PrefilterOption = Annotated[
     float,
     typer.Option(
@@ -140,6 +148,7 @@ def track_command(
     bit_depth: BitDepthOption = None,
     camera: CameraOption = None,
     forward_backward: RoundTripOption = False,
+    shape: ShapeOption = "affine",
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -156,7 +165,7 @@ def track_command(
 
     Synopsis: twin track FRAMES --rois FILE --out TRACKS [--method binary|weighted|dic]
     [--subset-px N] [--search-px M] [--reference first|incremental] [--min-zncc Z]
-    [--prefilter-px S] [--step P] [--fps F]
+    [--prefilter-px S] [--step P] [--shape affine|quadratic] [--fps F]
 
     The same on real footage: image frames, a video, a Photron `.cih`/`.mraw` or a Phantom
     `.cine` at its depth (saturation at 2^bits − 1; `--bit-depth N` for data stored deeper)
@@ -174,7 +183,10 @@ def track_command(
     displacement and IC-GN on a cubic B-spline after a Gaussian pre-filter of σ =
     `--prefilter-px` (default 1; it removes the interpolation bias of sharp edges) (first-
     order shape function; unbiased to ±0.006 px against sub-pixel shift,
-    `experiments/dic_bias.py`), against the first frame or an incremental reference
+    `experiments/dic_bias.py`), against the first frame or an incremental reference;
+    `--shape quadratic` adds the displacement's second derivatives to the subset's warp (a
+    60 px-wavelength sine read by 31 px subsets at gain 0.98 where the affine subset reads
+    0.63)
 
     Every sample is flagged when it cannot be believed (`low_correlation`, `search_edge`,
     `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture, a
@@ -195,7 +207,7 @@ def track_command(
         tracks, dest = _run_folder(source, out, (threshold_dn, method, fiducial, scaling, camera))
     else:
         settings = (subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
-        dic = _dic_options(*settings, forward_backward) if method == "dic" else None
+        dic = _dic_options(*settings, forward_backward, shape) if method == "dic" else None
         reading = (polarity, bit_depth, camera, fps)
         tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading)
     n, t = len(tracks.marker_ids), len(tracks.frame_index)
@@ -230,7 +242,9 @@ def _run_folder(source: Path, out: Path | None, settings: tuple):
     return tracks, dest
 
 
-def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_px, round_trip):
+def _dic_options(
+    subset_px, search_px, reference, min_zncc, prefilter_px, step_px, round_trip, shape
+):
     """The DIC options of ``twin track --method dic``, checked."""
     from twin.tracking.dic import DicOptions
 
@@ -242,6 +256,7 @@ def _dic_options(subset_px, search_px, reference, min_zncc, prefilter_px, step_p
         prefilter_sigma_px=prefilter_px,
         step_px=step_px,
         forward_backward=round_trip,
+        shape=shape,
     )
     dic.check()
     return dic

@@ -63,6 +63,7 @@ from twin.tracking.facets import (
     roi_facets,
 )
 from twin.tracking.icgn import ReferenceSubset, reference_subset, register
+from twin.tracking.icgn_quadratic import register_quadratic
 from twin.tracking.rois import Roi
 from twin.tracking.round_trip import returns_to_start
 from twin.tracking.tracks import Tracks
@@ -210,7 +211,7 @@ def _measure(st: _State, image: np.ndarray, opt: DicOptions, full_scale: int) ->
     guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
     if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:
         guess = st.last  # the last sub-pixel solution is the closer start (fewer steps)
-    reg = _register_robustly(image, sub, guess, observable, st.gradients)
+    reg = _register_robustly(image, sub, guess, observable, st.gradients, opt.shape)
     if not reg.inside:
         return _NOTHING
     if not (np.isfinite(reg.u) and np.isfinite(reg.v)):
@@ -361,17 +362,25 @@ def _register_robustly(
     guess: tuple[float, float],
     observable: str | None,
     gradients: tuple[float, float, float, float],
+    shape: str = "affine",
 ):
     """IC-GN from the last frame's warp; where that does not converge, from an
-    undeformed warp; where the affine warp still runs away (a subset that changed too much
-    to be a deformed copy), the displacement alone."""
-    tries = [{"start_gradients": gradients}] if observable is None and any(gradients) else []
-    tries += [{}, {"shape": "translation"}]
+    undeformed warp; where the warp still runs away (a subset that changed too much
+    to be a deformed copy), the displacement alone. ``shape="quadratic"`` tries the
+    second-order shape function (:mod:`twin.tracking.icgn_quadratic`) from both starts
+    first, then these."""
+    starts = [gradients] if observable is None and any(gradients) else []
+    starts.append(None)
+    tries = [(register, {"start_gradients": g}) for g in starts]
+    if shape == "quadratic":
+        tries = [(register_quadratic, kw) for _, kw in tries] + tries
+    tries.append((register, {"shape": "translation"}))
     reg = None
-    for kw in tries:
-        reg = register(image, sub, guess, only=observable, **kw)
+    for fit, kw in tries:
+        reg = fit(image, sub, guess, only=observable, **kw)
         if reg.converged:
             return reg
+    return reg
     return reg
 
 

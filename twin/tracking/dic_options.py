@@ -41,6 +41,9 @@ class DicOptions:
     #: a member of a declared rigid group (the ROIs' ``group``) more than this (px) from
     #: its group's median displacement in a frame is flagged ambiguous
     rigid_tolerance_px: float = 2.0
+    #: the subset's shape function: "affine" (first order) or "quadratic" (second order,
+    #: twin.tracking.icgn_quadratic: a displacement that curves within one subset)
+    shape: str = "affine"
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""
@@ -60,5 +63,7 @@ class DicOptions:
             raise TwinError(
                 f"--prefilter-px: must be in [0, 5] px (got {self.prefilter_sigma_px:g})"
             )
+        if self.shape not in ("affine", "quadratic"):
+            raise TwinError(f"--shape: {self.shape!r} is not 'affine' or 'quadratic'")
         if not self.rigid_tolerance_px > 0:
             raise TwinError(f"rigid_tolerance_px: must be > 0 (got {self.rigid_tolerance_px:g})")
