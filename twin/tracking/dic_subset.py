@@ -1,0 +1,372 @@
+"""One DIC subset tracked through the frames (:mod:`twin.tracking.dic` describes the
+steps): its state (reference, offsets, last displacement, look-alikes), one frame's
+measurement against the current reference — integer search, IC-GN, every flag — and what
+that measurement changes (the next search's start, an incremental reference's renewal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.tracking.centroid import (
+    AMBIGUOUS,
+    ILL_CONDITIONED,
+    INCONSISTENT,
+    LOST,
+    LOW_CORRELATION,
+    SATURATED,
+    SEARCH_EDGE,
+)
+from twin.tracking.dic_options import DicOptions
+from twin.tracking.facets import Facet
+from twin.tracking.icgn import ReferenceSubset, reference_subset, register
+from twin.tracking.icgn_quadratic import register_quadratic
+from twin.tracking.round_trip import returns_to_start
+from twin.tracking.zncc_search import (
+    LookAlike,
+    pyramid_search,
+    search,
+    search_template,
+    second_peak,
+)
+
+#: A subset with more than this fraction of its pixels at the saturation level is flagged
+#: (a few clipped pixels among hundreds barely move the match; a clipped patch does).
+SATURATED_FRACTION = 0.02
+#: A converged match this good is followed (the next search starts there) though it is
+#: flagged low_correlation, so a subset whose look changes for a few frames is found again.
+FOLLOW_ZNCC = 0.5
+#: The sub-pixel solution may lie this fraction of the subset's side (at least 3 px) from
+#: its integer ZNCC peak before the sample is flagged low_correlation. On the Tacoma film
+#: (21 px subsets) rotated and stretched subsets end up to 3.6 px from the peak of the
+#: undeformed template with a ZNCC of 0.8–1.0; subsets that latched onto a neighbouring
+#: cable or lamp post ended 9–12 px away.
+MAX_REFINE_FRACTION = 0.25
+#: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) above which an incremental reference
+#: is renewed (0.1 is ~6° of rotation or 10 % of strain between the reference and the frame).
+REBASE_GRADIENT = 0.1
+#: cos 20°: an edge this close to an image axis leaves the other axis observable.
+_AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
+
+
+@dataclass
+class SubsetState:
+    """One subset's tracking state: reference, accumulated offset, last displacement."""
+
+    facet: Facet
+    subset: ReferenceSubset | None
+    patch: tuple[np.ndarray, tuple[int, int]] | None  # raw patch, centre in it
+    offset: tuple[float, float] = (0.0, 0.0)  # reference centre − first reference centre
+    last: tuple[float, float] = (0.0, 0.0)  # last displacement found from the reference
+    gradients: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # its affine part
+    #: Where the tracked point (the first reference's centre) lies from the current
+    #: reference's centre, in that reference (sub-pixel: references sit on whole pixels)
+    anchor: tuple[float, float] = (0.0, 0.0)
+    #: The last frame matched (not the reference) and the tracked point in it: where an
+    #: incremental reference that stops matching is renewed from
+    good: tuple[np.ndarray, float, float] | None = None
+    #: The subset's look-alikes in its first reference frame, and the last accepted
+    #: displacement: where a look-alike exists, a jump beyond the search range (or half
+    #: its distance) is ambiguous, never silent
+    look_alike: LookAlike | None = None
+    valid: tuple[float, float] = (0.0, 0.0)
+    #: The current reference frame (for the round trip, :mod:`twin.tracking.round_trip`)
+    image: np.ndarray | None = None
+
+
+def subset_reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
+    """The IC-GN subset at (x, y) and, for the integer search, the raw patch around it
+    (with half a subset of margin where the frame has it, so the template can be
+    deformed) and the centre's place in that patch."""
+    half = facet.size // 2
+    sub = reference_subset(image, x, y, half, sigma_px)
+    patch = None
+    if sub is not None:
+        h, w = image.shape
+        m = half // 2 + 2
+        xa, ya = max(x - half - m, 0), max(y - half - m, 0)
+        xb, yb = min(x + half + m + 1, w), min(y + half + m + 1, h)
+        patch = (np.asarray(image[ya:yb, xa:xb], np.float32), (x - xa, y - ya))
+    return sub, patch
+
+
+#: Flags after which an incremental reference is renewed from the last matched frame and
+#: the frame tried again (the subset's look changed faster than the ZNCC rule renews it).
+RETRY_FLAGS = LOW_CORRELATION | AMBIGUOUS | SEARCH_EDGE
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """One subset's answer in one frame (:func:`measure`) and what it asks of the
+    subset's state (:func:`advance`): where the next search starts (``follow``), the
+    warp's affine part and the tracked point of an accepted sample, and whether the
+    incremental reference is renewed at that point (``rebase``: its displacement (pu, pv)
+    from its place in the current reference)."""
+
+    u: float
+    v: float
+    flags: int
+    zncc: float
+    follow: tuple[float, float] | None = None
+    gradients: tuple[float, float, float, float] | None = None
+    point: tuple[float, float] | None = None
+    rebase: tuple[float, float] | None = None
+
+    @property
+    def sample(self) -> tuple[float, float, int, float]:
+        return self.u, self.v, self.flags, self.zncc
+
+
+_NOTHING = _Outcome(np.nan, np.nan, LOST, 0.0)
+
+
+def sample(
+    st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
+) -> tuple[float, float, int, float]:
+    """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame; with
+    an incremental reference, a frame that does not match is tried once more against the
+    last frame that did (which then becomes the reference). The only function here that
+    changes the subset's state (through :func:`advance` and :func:`_rebase_at`)."""
+    out = measure(st, image, opt, full_scale)
+    if opt.reference == "incremental" and out.flags & RETRY_FLAGS and st.good is not None:
+        if _rebase_at(st, *st.good, opt.min_conditioning):
+            out = measure(st, image, opt, full_scale)
+    advance(st, out, image, opt.min_conditioning)
+    return out.sample
+
+
+def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning: float) -> None:
+    """Apply what a frame's outcome asks of the subset's state."""
+    if out.follow is not None:
+        st.last = out.follow
+    if out.gradients is not None:
+        st.gradients = out.gradients
+    if out.point is not None:
+        st.good = (image, *out.point)
+        st.valid = (out.u, out.v)
+    if out.rebase is not None:
+        _rebase(st, image, *out.rebase, min_conditioning)
+
+
+def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int) -> _Outcome:
+    """One subset in one frame against its current reference, the state read, not
+    changed: integer search (coarse-to-fine at the window's edge), IC-GN, the flags."""
+    sub = st.subset
+    if sub is None or st.patch is None:
+        return _NOTHING
+    cx, cy = sub.centre
+    gx, gy = round(st.last[0]), round(st.last[1])
+    observable = _observable_axis(sub, opt.min_conditioning)
+    found = _integer_peak(st, image, opt, (cx + gx, cy + gy), observable)
+    if found is None:
+        return _NOTHING
+    ix, iy, flags = found
+    # along an edge the search's integer offset is arbitrary: stay where the subset was
+    guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
+    if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:
+        guess = st.last  # the last sub-pixel solution is the closer start (fewer steps)
+    reg = _register_robustly(image, sub, guess, observable, st.gradients, opt.shape)
+    if not reg.inside:
+        return _NOTHING
+    if not (np.isfinite(reg.u) and np.isfinite(reg.v)):
+        return _Outcome(np.nan, np.nan, flags | LOW_CORRELATION, 0.0)
+    if reg.zncc < opt.min_zncc or _left_peak(reg, (gx + ix, gy + iy), observable, sub.size):
+        flags |= LOW_CORRELATION
+    if _saturated(image, sub.half, cx + reg.u, cy + reg.v, opt, full_scale):
+        flags |= SATURATED
+    pu, pv = _tracked_point(reg, st.anchor)  # from the point's place in this reference
+    u = st.offset[0] + st.anchor[0] + pu
+    v = st.offset[1] + st.anchor[1] + pv
+    if st.look_alike is not None and st.look_alike.makes_ambiguous(
+        float(np.hypot(u - st.valid[0], v - st.valid[1]))
+    ):
+        flags |= AMBIGUOUS  # a look-alike could as well have made this jump
+    if sub.conditioning < opt.min_conditioning:
+        return _edge_outcome(sub, u, v, flags | ILL_CONDITIONED, reg.zncc)
+    if flags:
+        follow = flags == LOW_CORRELATION and reg.converged and reg.zncc >= FOLLOW_ZNCC
+        # not believed, but the best guess of where to look next
+        return _Outcome(np.nan, np.nan, flags, reg.zncc, follow=(reg.u, reg.v) if follow else None)
+    if opt.forward_backward and not returns_to_start(st.image, image, sub, reg, observable):
+        return _Outcome(np.nan, np.nan, INCONSISTENT, reg.zncc, follow=(reg.u, reg.v))
+    strained = max(abs(g) for g in reg.gradients) > REBASE_GRADIENT
+    renew = opt.reference == "incremental" and (reg.zncc < opt.update_below or strained)
+    return _Outcome(
+        u,
+        v,
+        0,
+        reg.zncc,
+        follow=(reg.u, reg.v),
+        gradients=reg.gradients,
+        point=(cx + st.anchor[0] + pu, cy + st.anchor[1] + pv),
+        rebase=(pu, pv) if renew else None,
+    )
+
+
+def _integer_peak(
+    st: SubsetState,
+    image: np.ndarray,
+    opt: DicOptions,
+    at: tuple[int, int],
+    observable: str | None,
+) -> tuple[int, int, int] | None:
+    """The integer ZNCC peak (offset from ``at``) of the subset's deformed template and
+    the search's flags (search_edge, ambiguous), coarse-to-fine where the window's edge
+    holds the peak; None where the window leaves the frame."""
+    sub = st.subset
+    tpl = search_template(*st.patch, sub.half, st.gradients)
+    radius = st.facet.search_px or opt.search_px
+    found = search(image, tpl, *at, radius)
+    if found is None:
+        return None
+    coarse_second = 0.0
+    if found[3] and opt.pyramid_levels and sub.conditioning >= opt.min_conditioning:
+        far = pyramid_search(image, tpl, *at, radius, opt.pyramid_levels)
+        if far is not None:
+            found, coarse_second = far
+    ix, iy, best, at_edge, corr, peak = found
+    flags = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
+    if coarse_second >= opt.ambiguity:
+        flags |= AMBIGUOUS
+    return ix, iy, flags
+
+
+def _saturated(
+    image: np.ndarray, half: int, x: float, y: float, opt: DicOptions, full_scale: int
+) -> bool:
+    """Whether more than :data:`SATURATED_FRACTION` of the matched subset's pixels sit at
+    the saturation level."""
+    x, y = round(x), round(y)
+    patch = image[max(y - half, 0) : y + half + 1, max(x - half, 0) : x + half + 1]
+    sat = full_scale if opt.saturation_dn is None else opt.saturation_dn
+    return bool(patch.size and (patch >= sat).mean() > SATURATED_FRACTION)
+
+
+def _edge_outcome(sub: ReferenceSubset, u: float, v: float, flags: int, zncc: float) -> _Outcome:
+    """An ill-conditioned subset's sample: the axis along its edge NaN (both for an
+    oblique edge), the other kept unless another flag rejects the sample. Its state is
+    left as it was (an edge is never a reference to follow)."""
+    ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
+    if ax >= _AXIS_ALIGNED:
+        u = np.nan  # an edge along x: the motion along x is not observable
+    elif ay >= _AXIS_ALIGNED:
+        v = np.nan
+    else:
+        u = v = np.nan
+    if flags & ~ILL_CONDITIONED:
+        return _Outcome(np.nan, np.nan, flags, zncc)
+    return _Outcome(u, v, flags, zncc)
+
+
+def _tracked_point(reg, anchor: tuple[float, float]) -> tuple[float, float]:
+    """Displacement of the tracked point from its place in the current reference (the
+    reference's centre + ``anchor``): the warp's translation plus its linear part applied
+    to the anchor — a subset that rotates moves its off-centre points differently from its
+    centre."""
+    ux, uy, vx, vy = reg.gradients
+    ax, ay = anchor
+    return (reg.u + (1 + ux) * ax + uy * ay - ax, reg.v + vx * ax + (1 + vy) * ay - ay)
+
+
+def _observable_axis(sub: ReferenceSubset, min_conditioning: float) -> str | None:
+    """The one axis ("x" or "y") an ill-conditioned subset (an edge within 20° of an image
+    axis) can be tracked along; None for a well-conditioned subset or an oblique edge."""
+    if sub.conditioning >= min_conditioning:
+        return None
+    ax, ay = abs(sub.weak_axis[0]), abs(sub.weak_axis[1])
+    return "y" if ax >= _AXIS_ALIGNED else "x" if ay >= _AXIS_ALIGNED else None
+
+
+def _search_flags(
+    sub: ReferenceSubset,
+    opt: DicOptions,
+    observable: str | None,
+    best: float,
+    at_edge: bool,
+    corr: np.ndarray,
+    peak: tuple[int, int],
+) -> int:
+    """search_edge and ambiguous from the integer correlation surface (along the
+    observable axis only for an edge)."""
+    if observable == "x":  # only the observable axis can sit on the window's edge
+        at_edge = peak[0] in (0, corr.shape[1] - 1)
+    elif observable == "y":
+        at_edge = peak[1] in (0, corr.shape[0] - 1)
+    flags = SEARCH_EDGE if at_edge else 0
+    if sub.conditioning >= opt.min_conditioning or observable is not None:
+        second = second_peak(corr, peak, observable)
+        if best > 0 and second >= opt.ambiguity * best:
+            flags |= AMBIGUOUS
+    return flags
+
+
+def _left_peak(reg, peak_uv: tuple[int, int], observable: str | None, size: int) -> bool:
+    """Whether the sub-pixel solution lies further than :data:`MAX_REFINE_FRACTION` of the
+    subset's side (at least 3 px) from the integer correlation peak it started from (along
+    the observable axes): it slid to another feature, and the ZNCC it reached there says
+    nothing about this one."""
+    du = abs(reg.u - peak_uv[0]) if observable != "y" else 0.0
+    dv = abs(reg.v - peak_uv[1]) if observable != "x" else 0.0
+    return max(du, dv) > max(3.0, MAX_REFINE_FRACTION * size)
+
+
+def _register_robustly(
+    image: np.ndarray,
+    sub: ReferenceSubset,
+    guess: tuple[float, float],
+    observable: str | None,
+    gradients: tuple[float, float, float, float],
+    shape: str = "affine",
+):
+    """IC-GN from the last frame's warp; where that does not converge, from an
+    undeformed warp; where the warp still runs away (a subset that changed too much
+    to be a deformed copy), the displacement alone. ``shape="quadratic"`` tries the
+    second-order shape function (:mod:`twin.tracking.icgn_quadratic`) from both starts
+    first, then these."""
+    starts = [gradients] if observable is None and any(gradients) else []
+    starts.append(None)
+    tries = [(register, {"start_gradients": g}) for g in starts]
+    if shape == "quadratic":
+        tries = [(register_quadratic, kw) for _, kw in tries] + tries
+    tries.append((register, {"shape": "translation"}))
+    reg = None
+    for fit, kw in tries:
+        reg = fit(image, sub, guess, only=observable, **kw)
+        if reg.converged:
+            return reg
+    return reg
+    return reg
+
+
+def _rebase(
+    st: SubsetState, image: np.ndarray, u: float, v: float, min_conditioning: float
+) -> None:
+    """Take the current frame around the tracked point (displaced by (u, v) from its place
+    in the current reference) as the new reference subset (:func:`_rebase_at`)."""
+    cx, cy = st.subset.centre
+    _rebase_at(st, image, cx + st.anchor[0] + u, cy + st.anchor[1] + v, min_conditioning)
+
+
+def _rebase_at(
+    st: SubsetState, image: np.ndarray, px: float, py: float, min_conditioning: float
+) -> bool:
+    """Make ``image`` around the tracked point, at (px, py) in it, the new reference:
+    centred on the nearest whole pixel, the point's sub-pixel offset from it kept as the
+    anchor — unless the new subset is worse conditioned than ``min_conditioning`` while
+    the old one was not (a subset that drifted onto an edge or a blur would lose an axis
+    for good). Whether it was taken."""
+    cx, cy = st.subset.centre
+    x, y = round(px), round(py)
+    sub, patch = subset_reference(image, st.facet, x, y, st.subset.prefilter_sigma_px)
+    keep = st.subset.conditioning >= min_conditioning
+    if sub is None or (sub.conditioning < min_conditioning and keep):
+        return False
+    st.offset = (st.offset[0] + x - cx, st.offset[1] + y - cy)
+    st.anchor = (px - x, py - y)
+    st.last = (0.0, 0.0)  # the new reference's centre, in the frame it was taken from
+    st.gradients = (0.0, 0.0, 0.0, 0.0)
+    st.subset, st.patch, st.image = sub, patch, image
+    st.good = None  # the frame just taken is the reference: nothing newer to fall back on
+    return True
