@@ -98,6 +98,31 @@ def test_speckle_jumps_of_25_and_50_px_in_one_frame(reference):
     print(f"{reference}: {valid.mean():.2%} valid")
 
 
+def test_a_grid_is_led_through_a_jump_by_its_reliable_subsets():
+    """Reliability-guided propagation (Pan 2009) on its own (the ROI-as-one-template
+    restart off): the 676-subset grid through the 25 / 50 px jumps. Each subset measured
+    from its own last displacement finds the 25 px jumps in 43.6 % of samples (a few
+    through the coarse-to-fine search, none wrong); guided, every subset of a frame whose
+    first subset finds the jump follows it (71.3 %: 99.3–100 % in the five frames it
+    reaches, none in the two of the 50 px jump, beyond every search), still none wrong;
+    with the restart, both 99.98 % (guided 18 % faster)."""
+    jumps = [(0, 0), (0, 0), (25, 0), (25, 0), (25, -50), (25, -50), (0, 0)]
+    frames = _speckle_frames(jumps)
+    true = np.array(jumps, float)
+    found = {}
+    for guided in (False, True):
+        opt = DicOptions(step_px=10, subset_px=21, guided=guided, group_start=False)
+        tr = track_dic(iter(frames), [Roi(1, 60, 60, 280, 280)], options=opt)
+        du = tr.x_px - tr.x_px[0] - true[:, :1]
+        dv = tr.y_px - tr.y_px[0] - true[:, 1:]
+        valid = np.isfinite(du) & np.isfinite(dv)
+        assert not (valid & (np.hypot(du, dv) > 0.5)).any()  # none wrong
+        found[guided] = valid.mean(axis=1)
+    assert found[False].mean() < 0.5
+    assert (found[True][[0, 1, 2, 3, 6]] >= 0.99).all()  # every frame the pyramid reaches
+    assert found[True][[4, 5]].max() < 0.05
+
+
 def test_the_neighbour_test_passes_strain_and_flags_a_false_match():
     """A 12 × 12 grid under 2 % strain and a 1.5° rotation: no outlier; one subset
     planted 6 px off (a false match the correlation accepted): flagged, alone."""

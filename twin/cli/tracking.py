@@ -176,7 +176,9 @@ def track_command(
     its group's median displacement `ambiguous`) (unknown keys refused; overlaps reported)
 
     `--step P` puts a grid of subsets P px apart in every ROI (point ids ROI·1000 + k, row-
-    major)
+    major), measured reliability-guided: the best-correlated accepted subset's answer
+    starts its neighbours' searches (Pan 2009), so a grid follows a jump its first subset
+    finds
 
     `dic` registers a subset centred on each ROI (`--subset-px`, odd, default the ROI's
     shorter side) by an integer ZNCC search of ±`--search-px` around the previous

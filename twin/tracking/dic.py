@@ -39,6 +39,7 @@ frame that matched.
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Iterable, Iterator
 from dataclasses import replace
 
@@ -110,6 +111,63 @@ def _group_restart(
             row[i] = out.sample
 
 
+def _neighbour_guess(st: SubsetState, nb: SubsetState, nb_sample: tuple) -> tuple[float, float]:
+    """Where ``st``'s search starts from an accepted neighbour: the neighbour's
+    displacement carried to ``st``'s centre by its warp's gradients (first order, Pan
+    2009), from ``st``'s current reference."""
+    ux, uy, vx, vy = nb.gradients
+    ddx = st.facet.centre[0] - nb.facet.centre[0]
+    ddy = st.facet.centre[1] - nb.facet.centre[1]
+    u = nb_sample[0] + ux * ddx + uy * ddy
+    v = nb_sample[1] + vx * ddx + vy * ddy
+    return u - st.offset[0] - st.anchor[0], v - st.offset[1] - st.anchor[1]
+
+
+def _from_neighbour(st, nb, nb_sample, img, opt, full_scale) -> tuple:
+    """One subset's sample with its search started from an accepted neighbour; where that
+    is not accepted, from its own last displacement (:func:`sample`)."""
+    kept = st.last
+    st.last = _neighbour_guess(st, nb, nb_sample)
+    out = measure(st, img, opt, full_scale)
+    if not out.flags & ~ILL_CONDITIONED:
+        advance(st, out, img, opt.min_conditioning)
+        return out.sample
+    st.last = kept
+    return sample(st, img, opt, full_scale)
+
+
+def _accepted(r: tuple) -> bool:
+    return r[2] == 0 and bool(np.isfinite(r[0]) and np.isfinite(r[1]))
+
+
+def _guided_row(states, img, opt, full_scale, neighbours, rank) -> list[tuple]:
+    """One frame's samples of every subset, reliability-guided (Pan 2009): in each grid,
+    the subset ranked first (``rank``: the last frame's ZNCC) is measured from its own
+    last displacement, then — best correlation first — each neighbour of an accepted
+    subset from that subset's answer, so the reliable part of a grid leads the rest
+    through a large motion; a subset no accepted neighbour reaches is measured on its own
+    (the next seed)."""
+    row: list[tuple | None] = [None] * len(states)
+    for start in sorted(range(len(states)), key=lambda i: -rank[i]):
+        if row[start] is not None:
+            continue
+        row[start] = sample(states[start], img, opt, full_scale)
+        heap: list[tuple[float, int, int]] = []
+        if _accepted(row[start]):
+            heap = [(-row[start][3], i, start) for i in neighbours[start]]
+        heapq.heapify(heap)
+        while heap:
+            _, i, j = heapq.heappop(heap)
+            if row[i] is not None:
+                continue
+            row[i] = _from_neighbour(states[i], states[j], row[j], img, opt, full_scale)
+            if _accepted(row[i]):
+                for k in neighbours[i]:
+                    if row[k] is None:
+                        heapq.heappush(heap, (-row[i][3], k, i))
+    return row
+
+
 def dic_displacements(
     reference: np.ndarray,
     frames: Iterable[np.ndarray],
@@ -138,7 +196,8 @@ def dic_displacements(
         A group number per facet (the facets of one ROI): where a frame's motion outruns
         some subsets' searches, their group's region is found as one template
         (:func:`~twin.tracking.zncc_search.group_shift`) and those subsets measured again
-        from there.
+        from there; with ``options.guided`` a grid's subsets are measured
+        reliability-guided (each from its best accepted neighbour's answer).
 
     Returns
     -------
@@ -153,6 +212,8 @@ def dic_displacements(
     References
     ----------
     .. [1] B. Pan, K. Li and W. Tong, Exp. Mech. 53, 1277–1289, 2013 (IC-GN).
+    .. [2] B. Pan, "Reliability-guided digital image correlation for image deformation
+       measurement", Appl. Opt. 48, 1535–1542, 2009.
     """
     opt = options or DicOptions()
     if search_px is not None:
@@ -171,9 +232,16 @@ def dic_displacements(
             radius = st.facet.search_px or opt.search_px
             st.look_alike = LookAlike(ref, st.patch, st.subset, radius, opt)
     d_rows, s_rows, f_rows = [], [], []
+    guided = groups is not None and opt.guided
+    near = grid_neighbours(facets, groups, min_members=2) if guided else []
+    rank = [st.subset.conditioning if st.subset is not None else -1.0 for st in states]
     for frame in frames:
         img = np.asarray(frame)
-        row = [sample(st, img, opt, full_scale) for st in states]
+        if guided:
+            row = _guided_row(states, img, opt, full_scale, near, rank)
+            rank = [r[3] if _accepted(r) else -1.0 for r in row]
+        else:
+            row = [sample(st, img, opt, full_scale) for st in states]
         if groups is not None and opt.group_start:
             _group_restart(states, row, groups, ref, img, opt, full_scale)
         d_rows.append([(r[0], r[1]) for r in row])

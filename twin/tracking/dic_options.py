@@ -44,6 +44,10 @@ class DicOptions:
     #: the subset's shape function: "affine" (first order) or "quadratic" (second order,
     #: twin.tracking.icgn_quadratic: a displacement that curves within one subset)
     shape: str = "affine"
+    #: a grid's subsets measured reliability-guided (Pan 2009): the best-correlated
+    #: accepted subset's answer starts its neighbours' searches (False: each from its own
+    #: last displacement)
+    guided: bool = True
 
     def check(self) -> None:
         """Raise a one-line TwinError naming the bad option."""

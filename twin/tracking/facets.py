@@ -79,10 +79,12 @@ def roi_facets(roi: Roi, subset_px: int | None, step_px: int | None) -> list[Fac
 MIN_GRID_FOR_MEDIAN_TEST = 9
 
 
-def grid_neighbours(facets: list[Facet], groups: list[int]) -> list[np.ndarray]:
+def grid_neighbours(
+    facets: list[Facet], groups: list[int], *, min_members: int = MIN_GRID_FOR_MEDIAN_TEST
+) -> list[np.ndarray]:
     """Each subset's neighbours in its grid: the subsets of its group (ROI) within 1.5
-    grid steps (the 8-neighbourhood); none for groups of fewer than
-    :data:`MIN_GRID_FOR_MEDIAN_TEST` subsets.
+    grid steps (the 8-neighbourhood); none for groups of fewer than ``min_members``
+    subsets.
 
     Parameters
     ----------
@@ -90,6 +92,9 @@ def grid_neighbours(facets: list[Facet], groups: list[int]) -> list[np.ndarray]:
         The subsets.
     groups : list of int
         The group of each.
+    min_members : int
+        Smallest group that gets neighbours (the median test's 9 by default;
+        reliability-guided propagation asks for 2).
 
     Returns
     -------
@@ -100,7 +105,7 @@ def grid_neighbours(facets: list[Facet], groups: list[int]) -> list[np.ndarray]:
     centres = np.array([f.centre for f in facets], float).reshape(-1, 2)
     for g in set(groups):
         idx = np.flatnonzero(np.asarray(groups) == g)
-        if len(idx) < MIN_GRID_FOR_MEDIAN_TEST:
+        if len(idx) < max(min_members, 2):
             continue
         dist = np.hypot(*(centres[idx, None, :] - centres[None, idx, :]).transpose(2, 0, 1))
         step = dist[dist > 0].min()
