@@ -462,59 +462,117 @@ def test_jpeg_and_colour_frames_are_read_as_luminance(cli, tmp_path):
     assert bad.code == 2 and "no image frames (looked for PNG, TIF, TIFF, JPG" in bad.err
 
 
-def test_dark_printed_dots_in_jpeg_frames_by_default(cli, tmp_path):
-    """A folder of JPEG frames of dark printed dots on white (a hand-pushed model: 32 px
-    dots 80 px apart, jumping up to 8 px a frame), drawn 8 × 8 supersampled and blurred
-    like a photograph (σ 1.5 px), nothing of the tracker's in the drawing: default binary
-    tracking (polarity read from the first frame, θ by Otsu) is valid in every frame and
-    follows the truth within 0.08 px RMS (measured 0.056 / 0.069 px: the binarised edge's
-    pixel locking, 0.065 px for 20 px dots), the intensity-weighted centroid on the same
-    inverted frames within 0.02 px (measured 0.014 / 0.009 px), the ellipse fitted to the
-    iso-contour at θ within 0.015 px (measured 0.0074 / 0.0080 px: no pixel locking)."""
-    import json
-
+def _draw_dots(folder, centres, shape, radius_px, frames, rng):
+    """JPEG frames of dark printed dots on white: each dot's ink drawn 8 × 8 supersampled
+    (in a window around it), blurred like a photograph (σ 1.5 px), 2 DN of noise, the
+    dots jumping together up to 8 px a frame — nothing of the tracker's in the drawing.
+    The true centres, (frames, dots, 2), pixel centres at integers."""
     import cv2
     from scipy.ndimage import gaussian_filter
 
-    rng = np.random.default_rng(4)
-    folder = tmp_path / "dots"
     folder.mkdir()
-    centres = np.array([[50.3, 50.6], [130.7, 49.2], [210.2, 51.9]])
     truth = []
-    for k in range(40):
-        shift = rng.uniform(-8, 8, 2) if k else np.zeros(2)
-        pos = centres + shift
-        yy, xx = np.mgrid[0 : 100 * 8, 0 : 260 * 8] / 8 + 1 / 16 - 0.5
-        dots = sum(np.hypot(xx - cx, yy - cy) < 16 for cx, cy in pos)
-        ink = dots.reshape(100, 8, 260, 8).mean(axis=(1, 3))
+    for k in range(frames):
+        pos = centres + (rng.uniform(-8, 8, 2) if k else np.zeros(2))
+        ink = np.zeros(shape)
+        for cx, cy in pos:
+            xa, ya = int(cx - radius_px) - 2, int(cy - radius_px) - 2
+            n = int(2 * radius_px) + 5
+            yy, xx = np.mgrid[0 : n * 8, 0 : n * 8] / 8 + 1 / 16 - 0.5
+            disk = np.hypot(xx + xa - cx, yy + ya - cy) < radius_px
+            ink[ya : ya + n, xa : xa + n] += disk.reshape(n, 8, n, 8).mean(axis=(1, 3))
         img = gaussian_filter(230 - 200 * ink, 1.5) + rng.normal(0, 2.0, ink.shape)
         cv2.imwrite(str(folder / f"{k:04d}.jpg"), np.clip(img, 0, 255).astype(np.uint8))
         truth.append(pos)
-    truth = np.array(truth)
+    return np.array(truth)
+
+
+def _dot_errors(cli, folder, rois_file, truth, method):
+    """RMS error (lateral, vertical) of a tracked dots folder's displacements from frame
+    0 against the truth, and whether any sample was flagged; the track's stdout."""
+    out = rois_file.parent / f"{method}.csv"
+    args = ["track", str(folder), "--rois", str(rois_file), "--out", str(out)]
+    res = cli(*args, *(["--method", method] if method != "binary" else []))
+    assert res.code == 0, res.err
+    rows = [r.split(",") for r in out.read_text().splitlines()[1:]]
+    rms = []
+    for axis, col in (("lateral", 0), ("vertical", 1)):
+        got = np.array([[float(r[4]) for r in rows if r[3] == axis and int(r[2]) == i]
+                        for i in range(truth.shape[1])]).T  # fmt: skip
+        err = (got - got[0]) - (truth[:, :, col] - truth[0, :, col])
+        rms.append(float(np.sqrt(np.mean(err**2))))
+    return rms, any(r[7] for r in rows), " ".join(res.out.split())
+
+
+def test_dark_printed_dots_in_jpeg_frames_by_default(cli, tmp_path):
+    """A folder of JPEG frames of dark printed dots on white (a hand-pushed model: 32 px
+    dots 80 px apart, :func:`_draw_dots`): default binary tracking (polarity read from the
+    first frame, θ by Otsu) is valid in every frame and follows the truth within 0.08 px
+    RMS (measured 0.056 / 0.069 px: the binarised edge's digitisation, see the next
+    test), the intensity-weighted centroid on the same inverted frames within 0.02 px
+    (measured 0.014 / 0.009 px), the ellipse fitted to the iso-contour at θ within
+    0.015 px (measured 0.0074 / 0.0080 px: no pixel locking)."""
+    import json
+
+    centres = np.array([[50.3, 50.6], [130.7, 49.2], [210.2, 51.9]])
+    truth = _draw_dots(tmp_path / "dots", centres, (100, 260), 16, 40, np.random.default_rng(4))
     rois = [
         {"marker_id": i, "x0": int(cx) - 34, "y0": 8, "width": 68, "height": 84}
         for i, (cx, _) in enumerate(centres)
     ]
     (tmp_path / "rois.json").write_text(json.dumps(rois))
     for method, bound in (("binary", 0.08), ("weighted", 0.02), ("ellipse", 0.015)):
-        out = tmp_path / f"{method}.csv"
-        args = ["--rois", str(tmp_path / "rois.json"), "--out", str(out)]
-        res = cli(
-            "track", str(folder), *args, *(["--method", method] if method != "binary" else [])
-        )
-        assert res.code == 0, res.err
-        text = " ".join(res.out.split())
+        rms, flagged, text = _dot_errors(cli, tmp_path / "dots", tmp_path / "rois.json",
+                                         truth, method)  # fmt: skip
         assert "dark targets, θ =" in text and "Otsu's level" in text
-        rows = [r.split(",") for r in out.read_text().splitlines()[1:]]
-        assert not any(r[7] for r in rows)  # no sample flagged
-        for axis, col in (("lateral", 0), ("vertical", 1)):
-            got = np.array([[float(r[4]) for r in rows if r[3] == axis and int(r[2]) == i]
-                            for i in range(3)]).T  # fmt: skip
-            err = (got - got[0]) - (truth[:, :, col] - truth[0, :, col])
-            assert np.sqrt(np.mean(err**2)) < bound, (method, axis, np.sqrt(np.mean(err**2)))
-    bright = cli("track", str(folder), "--rois", str(tmp_path / "rois.json"), "--out",
-                 str(tmp_path / "b.csv"), "--polarity", "bright")  # fmt: skip
+        assert not flagged and max(rms) < bound, (method, rms)
+    bright = cli("track", str(tmp_path / "dots"), "--rois", str(tmp_path / "rois.json"),
+                 "--out", str(tmp_path / "b.csv"), "--polarity", "bright")  # fmt: skip
     assert bright.code == 0 and "at_roi_edge" in bright.out  # the white surround, as before
+
+
+def _digitisation_std_px(radius_px: float, rng, n: int = 600) -> float:
+    """The binarised centroid's own limit: the per-axis std of the centroid of a sharp
+    disk's pixels (pixel centres inside it) over random sub-pixel placements."""
+    yy, xx = np.mgrid[0:160, 0:160].astype(float)
+    err = []
+    for cx, cy in rng.uniform(79, 80, (n, 2)):
+        inside = np.hypot(xx - cx, yy - cy) < radius_px
+        err.append(xx[inside].mean() - cx)
+    return float(np.std(err))
+
+
+def test_binary_dots_reach_the_digitisation_limit(cli, tmp_path):
+    """The binarised centroid of a dot is the centroid of the pixels inside its
+    iso-contour: a digitised disk, whose centroid scatters with the dot's sub-pixel
+    placement — per axis 0.042 px for a 32 px dot, 0.029 px for 48 px, 0.027 px for 64 px
+    (:func:`_digitisation_std_px`). A displacement from frame 0 carries two such errors
+    (×√2): 0.059 px at 32 px, above the issue's 0.05 px; the default binary tracking
+    meets 0.05 px from ~48 px dots. 64 px printed dots 160 px apart (the issue's model
+    spacing), four folders of 40 JPEG frames: every sample valid, RMS ≤ 0.05 px over
+    them (measured 0.034 / 0.041 px) and within 0.7–1.4× the limit √2 · 0.027 = 0.039 px.
+    One folder's RMS varies with frame 0's own error, which every displacement shares:
+    0.027–0.051 px over eight folders (mean 0.037)."""
+    import json
+
+    limit = np.sqrt(2) * _digitisation_std_px(32.0, np.random.default_rng(0))
+    assert 0.03 < limit < 0.045, limit
+    centres = np.array([[60.3, 60.6], [220.7, 59.2], [380.2, 61.9]])
+    rois = [
+        {"marker_id": i, "x0": int(cx) - 52, "y0": 8, "width": 104, "height": 106}
+        for i, (cx, _) in enumerate(centres)
+    ]
+    (tmp_path / "rois.json").write_text(json.dumps(rois))
+    squares = []
+    for seed in (5, 6, 7, 8):
+        folder = tmp_path / f"dots{seed}"
+        truth = _draw_dots(folder, centres, (122, 444), 32, 40, np.random.default_rng(seed))
+        rms, flagged, _ = _dot_errors(cli, folder, tmp_path / "rois.json", truth, "binary")
+        assert not flagged
+        squares.append(np.square(rms))
+    pooled = np.sqrt(np.mean(squares, axis=0))
+    assert pooled.max() <= 0.05, pooled
+    assert ((0.7 * limit <= pooled) & (pooled <= 1.4 * limit)).all(), (pooled, limit)
 
 
 def test_ellipse_fit_finds_the_centre_of_a_tilted_ellipse():
