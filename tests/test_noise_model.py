@@ -38,6 +38,46 @@ def test_centroid_scatter_against_monte_carlo(blur_r, read_noise_e, peak_dn):
     assert wy.std() == pytest.approx(w.sigma_y_px, rel=0.12)
 
 
+@pytest.mark.parametrize(("side_px", "blur_r"), [(30, 1.5), (30, 3.0), (50, 2.0)])
+def test_dic_record_error_against_monte_carlo(side_px, blur_r):
+    """A printed target (the render's speckle print, pixel-integrated and blurred) moved
+    by an exact Fourier shift, 40 quiet frames then 120 at random sub-pixel positions,
+    read out through the sensor and tracked by the run's DIC against the first frame,
+    rest position the quiet frames' mean: the RMSE within 0.8–1.25× the planner's
+    figure — one frame's σ (Pan et al.), √(1 + 1/40) for the rest mean, DIC's own error
+    on the noise-free image (measured 0.87–1.04×). Pan et al.'s σ for two independent
+    images (× √2) reads 0.62–0.75× here: the reference frame's noise moves every frame's
+    answer alike and the rest position takes it out."""
+    from twin.plan.accuracy import dic_systematic_px, printed_image
+    from twin.plan.noise import dic_sigma_px
+    from twin.render.frames import fourier_shift
+    from twin.tracking.dic import DicOptions, track_dic
+    from twin.tracking.rois import Roi
+
+    sensor = SensorResponse(1.0, 20000.0, 12.0, 0.0, 8)
+    rng = np.random.default_rng(1)
+    pad, n_rest, half = 30, 40, side_px // 2
+    big = np.pad(1500 * printed_image(side_px, blur_r, 7, margin_px=12), pad, mode="edge")
+    shifts = np.zeros((160, 2))
+    shifts[n_rest:] = rng.uniform(-1.5, 1.5, (120, 2))
+    c = big.shape[0] // 2
+    sigma = np.array(dic_sigma_px(big[c - half : c + half + 1, c - half : c + half + 1], sensor))
+    core = big[pad - 4 : 4 - pad, pad - 4 : 4 - pad] * sensor.gain_dn_per_e
+    bias = dic_systematic_px(core, 2 * half + 1, shifts[n_rest : n_rest + 40], 255)
+    predicted = np.hypot(sigma * np.sqrt(1 + 1 / n_rest), bias)
+    frames = []
+    for k, (dx, dy) in enumerate(shifts):
+        e = np.clip(fourier_shift(big, dx, dy), 0, None)
+        frames.append((k, sensor._read_out(e.ravel(), rng).reshape(e.shape)))
+    roi = Roi(0, c - half, c - half, 2 * half + 1, 2 * half + 1)
+    tr = track_dic(frames, [roi], options=DicOptions())
+    d = np.stack([tr.x_px[:, 0], tr.y_px[:, 0]], 1)
+    err = (d - d[:n_rest].mean(0)) - (shifts - shifts[:n_rest].mean(0))
+    rmse = np.sqrt(np.mean(err[n_rest:] ** 2, axis=0))
+    assert ((rmse >= 0.8 * predicted) & (rmse <= 1.25 * predicted)).all(), (rmse, predicted)
+    assert (rmse < 0.8 * np.sqrt(2) * sigma).all()  # the two-image figure is too large
+
+
 def test_a_blurred_image_averages_over_edge_pixels():
     """The same noise through a sharp and a 10 px-blurred edge: the blurred binary image has
     many more pixels near θ, each flipping, yet their average is what the centroid reads —

@@ -10,8 +10,9 @@ locking; the rest position is the mean of :func:`twin.tracking.convert.quiet_fra
 Printed targets (DIC over the target's image): the speckle print the render uses
 (:func:`twin.render.geometry.speckle_pattern`), integrated over each pixel and blurred by the
 pillbox, on its backdrop; with one fiducial the Eq. (4.1) compensation adds the fiducial's
-scatter to every marker's. Not modelled: DIC's interpolation bias, Monte Carlo render noise
-and motion blur within an exposure.
+errors to every marker's; DIC's own error on that image over the record's motion stands for
+its interpolation bias. Not modelled: Monte Carlo render noise and motion blur within an
+exposure.
 """
 
 from __future__ import annotations
@@ -112,12 +113,56 @@ def tracking_noise(
     return out
 
 
+def dic_systematic_px(
+    image_dn: np.ndarray, subset_px: int, motion_px: np.ndarray, saturation_dn: int
+) -> tuple[float, float]:
+    """DIC's own error on the noise-free expected image over a record (its interpolation
+    bias, the printed targets' counterpart of pixel locking): the image moved exactly by
+    each instant's motion (a Fourier phase ramp, as the render moves printed textures),
+    tracked against itself at rest by the run's DIC, RMS of (measured − motion) per axis.
+
+    Parameters
+    ----------
+    image_dn : (H, W) ndarray
+        The target's expected image at rest, DN, on its backdrop.
+    subset_px : int
+        The run's subset side (odd).
+    motion_px : (S, 2) ndarray
+        The record's image motion (u, v) at instants in time order.
+    saturation_dn : int
+        The sensor's saturation level.
+    """
+    from twin.render.frames import fourier_shift
+    from twin.tracking.dic import DicOptions, dic_displacements
+    from twin.tracking.facets import Facet
+
+    motion = np.asarray(motion_px, float).reshape(-1, 2)
+    pad = int(np.ceil(np.abs(motion).max())) + 4
+    ref = np.pad(np.asarray(image_dn, float), pad, mode="edge")
+    frames = [fourier_shift(ref, du, dv) for du, dv in motion]
+    h, w = ref.shape
+    half = subset_px // 2
+    facet = Facet(0, w // 2 - half, h // 2 - half, 2 * half + 1)
+    opts = DicOptions(saturation_dn=saturation_dn)
+    d, _, flags = dic_displacements(ref, frames, [facet], options=opts)
+    ok = flags[:, 0] == 0
+    if not ok.any():
+        return np.inf, np.inf
+    err = d[ok, 0] - motion[ok]
+    return float(np.sqrt(np.mean(err[:, 0] ** 2))), float(np.sqrt(np.mean(err[:, 1] ** 2)))
+
+
 def _dic_noise(scene, layout, sensor, per_e, terms) -> list[TrackingNoise]:
-    """DIC of each printed target's image (the subset: the target's ROI less its margin),
-    Pan et al.'s σ per axis; with one fiducial (Eq. 4.1) its σ adds to every other's."""
+    """DIC of each printed target's image (the subset: the target's ROI less its margin):
+    Pan et al.'s σ of one frame with the rest mean's, and DIC's own error on the
+    expected image over the record's motion (:func:`dic_systematic_px`); with one fiducial
+    (Eq. 4.1) its errors add to every other's."""
+    rest = quiet_frames(scene)
+    n_rest = max(rest.stop - rest.start, 1)
+    motion = motion_samples_px(scene, layout)
     out = []
-    for mk, m, (radiance, _disk_r, blur_r) in zip(
-        scene.markers, layout.markers, terms, strict=True
+    for j, (mk, m, (radiance, _disk_r, blur_r)) in enumerate(
+        zip(scene.markers, layout.markers, terms, strict=True)
     ):
         side = max(m.apparent_diameter_px - m.blur_px, 1.0)
         subset = (
@@ -126,17 +171,28 @@ def _dic_noise(scene, layout, sensor, per_e, terms) -> list[TrackingNoise]:
         margin = max((subset - int(np.ceil(side))) // 2, 0) + 1
         img = printed_image(side, blur_r, mk.id, margin_px=margin) * radiance * per_e
         sx, sy = dic_sigma_px(img, sensor)
-        out.append(TrackingNoise((sx, sy), (0.0, 0.0)))
+        scale = np.sqrt(1 + 1 / n_rest)
+        dn = np.minimum(img * sensor.gain_dn_per_e + sensor.dark_level_dn, sensor.saturation_dn)
+        odd = subset - (1 - subset % 2)  # the run's subset: the inner ROI's side, made odd
+        bias = dic_systematic_px(dn, odd, motion[:, j], sensor.saturation_dn)
+        out.append(TrackingNoise((sx * scale, sy * scale), bias))
     fiducials = [j for j, mk in enumerate(scene.markers) if mk.fiducial]
     if len(fiducials) == 1:
-        f = out[fiducials[0]].random_px
-        out = [
-            n
-            if j == fiducials[0]
-            else TrackingNoise(
-                (float(np.hypot(n.random_px[0], f[0])), float(np.hypot(n.random_px[1], f[1]))),
-                n.locking_px,
-            )
-            for j, n in enumerate(out)
-        ]
+        f = out[fiducials[0]]
+        out = [n if j == fiducials[0] else _with_fiducial(n, f) for j, n in enumerate(out)]
     return out
+
+
+def _with_fiducial(n: TrackingNoise, f: TrackingNoise) -> TrackingNoise:
+    """A marker's errors after the Eq. (4.1) compensation by fiducial ``f``: each added
+    in quadrature (independent targets)."""
+    return TrackingNoise(
+        (
+            float(np.hypot(n.random_px[0], f.random_px[0])),
+            float(np.hypot(n.random_px[1], f.random_px[1])),
+        ),
+        (
+            float(np.hypot(n.locking_px[0], f.locking_px[0])),
+            float(np.hypot(n.locking_px[1], f.locking_px[1])),
+        ),
+    )

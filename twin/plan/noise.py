@@ -17,9 +17,13 @@ linearised about that image:
 - **weighted centroid** Σx(I − b)⁺ / Σ(I − b)⁺: the same linearisation with the variance
   of each clipped pixel value.
 - **DIC** (Pan, Xie & Wang 2010, *Appl. Opt.* 49(28) 5501): a subset's translation
-  found by least squares has σ_u² = σ² Σ f_x² / (Σ f_x²)² per image (σ the pixel noise,
-  f_x the intensity gradient across the subset); the reference image's own noise doubles
-  the variance.
+  found by least squares has σ_u² = Σ f_x² σᵢ² / (Σ f_x²)² from each image's noise (σᵢ
+  the pixel noise, f_x the intensity gradient across the subset). Pan et al. double it
+  for two independent images; against one fixed reference frame (the run's ``first``
+  reference) the reference's own noise moves every frame's answer by the same amount,
+  which the rest position (the mean of the quiet frames) takes out with it — what is left
+  is the current frame's σ² and the rest mean's σ²/n (Monte Carlo through the twin's DIC:
+  ``tests/test_noise_model.py``).
 
 Units: pixels of the image, electrons and DN of the scene's sensor.
 """
@@ -161,9 +165,9 @@ def weighted_centroid_stats(
 
 
 def dic_sigma_px(mean_e: np.ndarray, sensor: SensorResponse) -> tuple[float, float]:
-    """(σ_u, σ_v) of a subset's displacement between two noisy images of ``mean_e``
-    (Pan, Xie & Wang 2010): 2·Σ f_x² σᵢ² / (Σ f_x²)² per axis, the gradients f_x, f_y of
-    the expected image in DN by central differences."""
+    """(σ_u, σ_v) of a subset's displacement from one noisy image of ``mean_e`` (Pan, Xie
+    & Wang 2010): √(Σ f_x² σᵢ²) / Σ f_x² per axis, the gradients f_x, f_y of the expected
+    image in DN by central differences (a second noisy image adds its own, in quadrature)."""
     f = np.asarray(mean_e, float) * sensor.gain_dn_per_e
     s2 = pixel_sigma_dn(mean_e, sensor)[1:-1, 1:-1] ** 2
     fx = (f[1:-1, 2:] - f[1:-1, :-2]) / 2
@@ -171,7 +175,7 @@ def dic_sigma_px(mean_e: np.ndarray, sensor: SensorResponse) -> tuple[float, flo
     out = []
     for g in (fx, fy):
         energy = float((g**2).sum())
-        out.append(np.sqrt(2 * float((g**2 * s2).sum())) / energy if energy > 0 else np.inf)
+        out.append(np.sqrt(float((g**2 * s2).sum())) / energy if energy > 0 else np.inf)
     return out[0], out[1]
 
 
