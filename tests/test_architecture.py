@@ -169,14 +169,16 @@ def test_no_function_over_80_lines():
 
 def test_no_closure_state_backend_switch_or_bare_catch_all():
     """``nonlocal`` state, ``matplotlib.use`` in a library function and ``except
-    Exception`` are gone; the one catch-all left (a sweep case's failure is its result)
-    says so on its line."""
+    Exception`` are gone; the catch-alls left say why on their line: a sweep case's
+    failure is its result, and pyuff (the UFF reader) raises bare ``Exception`` on a
+    malformed file."""
     found = []
     for path in ROOT.rglob("*.py"):
         for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             code = line.split("#")[0]
             if "nonlocal " in code or "matplotlib.use(" in code:
                 found.append(f"{path.name}:{i}")
-            if "except Exception" in code and "result to record" not in line:
+            allowed = "result to record" in line or "pyuff raises bare Exception" in line
+            if "except Exception" in code and not allowed:
                 found.append(f"{path.name}:{i}")
     assert found == []

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from twin.scene import load_scene, save_scene
 
 
@@ -28,6 +30,16 @@ def test_run_writes_summary_and_report(cli, tmp_path):
         assert m["credible"] and abs(m["frequency_hz"] / m["fe_frequency_hz"] - 1) < 0.03
         assert m["mac"] >= 0.9
     assert summary["optics"]["all_in_depth_of_field"]
+    # the same modes and the tracks as Universal File Format (twin.analysis.uff)
+    from twin.analysis.uff import read_uff_modes, read_uff_tracks
+
+    modes, nodes = read_uff_modes(out / "modes.uff")
+    assert [m.frequency_hz for m in modes] == pytest.approx(
+        [m["frequency_hz"] for m in summary["modes"]], rel=5e-6
+    )
+    assert sorted(nodes) == sorted(m.id for m in sc.markers)
+    data, _, fs, unit, _ = read_uff_tracks(out / "tracks.uff")
+    assert data.shape == (720, 2 * len(sc.markers)) and unit == "m" and abs(fs / 240 - 1) < 1e-5
     html = (out / "report.html").read_text()
     assert html.startswith("<!doctype html>") and html.count("data:image/png;base64,") >= 5
     assert sorted(p.name for p in (out / "frames").iterdir()) == [

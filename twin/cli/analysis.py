@@ -41,6 +41,14 @@ def analyze_command(
         typer.Option("--plots", help="Write spectra, stabilisation and shape PNGs here."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
+    uff: Annotated[
+        Path | None,
+        typer.Option(
+            "--uff",
+            help="Write the credible modes here as Universal File Format (164, 2411 nodes "
+            "with --scene, 55 per mode).",
+        ),
+    ] = None,
 ) -> None:
     """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles).
 
@@ -60,6 +68,11 @@ def analyze_command(
     `--scene` drops the fiducials, starts just after the tap (unless `--start`), adds each
     mode's nearest FE frequency, kind and MAC and the torsion channels of dual-side layouts
     — the same analysis and the same modes as `twin run`
+
+    `--uff FILE`: the credible modes as UFF datasets (SI units 164; with `--scene` the
+    markers' positions as nodes, 2411; one 55 per mode: frequency, damping ratio, the
+    shape's lateral component as X and vertical as Y), for ARTeMIS, MEscope, pyOMA2 or
+    SDyPy
 
     `--plots`: spectra with half-power damping, stabilisation diagram, shapes of the
     credible modes per chord, spectrogram (128-sample bins, 33 ms) and, with `--scene`, the
@@ -82,6 +95,8 @@ def analyze_command(
     )
     if n_torsion and not as_json:
         console.print(f"{n_torsion} torsion channels from the two sides")
+    if uff is not None:
+        _write_modes_uff(uff, found.credible, sc, quiet=as_json)
     if plots is not None:
         begin = analysis_start_s(sc) if start is None else start
         _write_plots(plots, data, chans, fs_hz, begin, found, sc, quiet=as_json)
@@ -93,6 +108,16 @@ def analyze_command(
         _print_others(found.other)
     elif why := found.none_reason():
         console.print(why)
+
+
+def _write_modes_uff(path: Path, modes: list, scene: Scene | None, *, quiet: bool) -> None:
+    from twin.analysis.uff import marker_geometry, mode_datasets, write_uff
+
+    geometry = marker_geometry(scene) if scene is not None else None
+    write_uff(path, mode_datasets(modes, geometry))
+    if not quiet:
+        where = "with the markers' positions" if geometry else "no geometry (give --scene)"
+        console.print(f"wrote {len(modes)} credible modes to {path} ({where})")
 
 
 def _write_plots(

@@ -99,7 +99,9 @@ def run_command(
     Ends with a one-line verdict (what the layout measures: the worst RMSE per axis, the
     worst marker with its distance and blur, unmeasured axes, the credible modes)
 
-    Writes the ground truth, every N-th frame as PNG, `tracks.csv`, `summary.json` (per
+    Writes the ground truth, every N-th frame as PNG, `tracks.csv` and `tracks.uff`
+    (Universal File Format 58 time responses, m), `modes.uff` (the credible modes as UFF
+    55 with the markers as 2411 nodes, SI units 164), `summary.json` (per
     marker axis `rmse_mm`, `max_error_mm`, `bias_mm`, `noise_mm`, `rmse_px`, valid `frames`,
     `flagged`, `role`, `reason` — an axis with no valid sample has `null` figures and the
     reason, e.g. "saturated in 2,400 of 2,400 frames", and is listed in `problems`; the Eq.

@@ -74,6 +74,14 @@ RoundTripOption = Annotated[
         "sample inconsistent where the round trip misses its start by more than 1 px.",
     ),
 ]
+UffOutOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--uff",
+        help="Also write the displacements here as Universal File Format time responses "
+        "(58, one per marker axis; metres for a run, pixels for footage).",
+    ),
+]
 ShapeOption = Annotated[
     str,
     typer.Option(
@@ -149,6 +157,7 @@ def track_command(
     camera: CameraOption = None,
     forward_backward: RoundTripOption = False,
     shape: ShapeOption = "affine",
+    uff: UffOutOption = None,
 ) -> None:
     """Marker centroids in every frame → a tidy CSV (time, marker, axis, px, mm, flags).
 
@@ -199,26 +208,37 @@ def track_command(
     `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
     ending in `.parquet` written as Parquet, else CSV
 
+    `--uff FILE`: the displacements also as Universal File Format time responses (SI
+    units 164, one 58 per marker axis, evenly sampled from the first frame, metres for a
+    run and pixels for footage; a lost sample filled linearly and counted in its ID line,
+    a channel under 90 % valid left out, each said)
+
     `--camera FILE` (from `twin camera calibrate`, at the frames' full resolution): every
     position undistorted before its displacement (and, for a run, before pixels → mm)
     """
     from twin.jobs.track import is_run
 
-    method = _checked(threshold_dn, method, fps, scaling)
+    method = _checked(threshold_dn, method, fps, scaling, uff)
     if is_run(source):
-        tracks, dest = _run_folder(source, out, (threshold_dn, method, fiducial, scaling, camera))
+        settings = (threshold_dn, method, fiducial, scaling, camera)
+        tracks, dest = _run_folder(source, out, settings, uff)
     else:
         settings = (subset_px, search_px, reference, min_zncc, prefilter_px, step_px)
         dic = _dic_options(*settings, forward_backward, shape) if method == "dic" else None
         reading = (polarity, bit_depth, camera, fps)
-        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading)
+        tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, uff)
     n, t = len(tracks.marker_ids), len(tracks.frame_index)
     console.print(f"tracked {n} markers in {t} frames ({_flag_counts(tracks.flags)}) → {dest}")
 
 
-def _checked(threshold_dn: float | None, method: str, fps: float | None, scaling: str) -> str:
+def _checked(
+    threshold_dn: float | None, method: str, fps: float | None, scaling: str, uff: Path | None
+) -> str:
     """``twin track``'s options checked (one line naming the option); the method, lower
     case."""
+    if uff is not None:
+        require(not uff.is_dir(), "--uff", f"{uff} is a folder: name a .uff file")
+        require(uff.parent.is_dir(), "--uff", f"{uff.parent} is not a folder")
     positive = threshold_dn is None or threshold_dn >= 0
     require(positive, "--threshold", f"must be >= 0 (got {threshold_dn})")
     method = method.lower()
@@ -229,7 +249,7 @@ def _checked(threshold_dn: float | None, method: str, fps: float | None, scaling
     return method
 
 
-def _run_folder(source: Path, out: Path | None, settings: tuple):
+def _run_folder(source: Path, out: Path | None, settings: tuple, uff: Path | None):
     """Track a rendered run (θ = 10 DN unless given) into ``out`` (default RUN/tracks.csv)
     with pixels and millimetres; the tracks and where they went."""
     from twin.jobs.track import track_run, write_tracks
@@ -241,7 +261,19 @@ def _run_folder(source: Path, out: Path | None, settings: tuple):
     )
     dest = out or source / "tracks.csv"
     write_tracks(dest, tracks, scene.camera.frame_rate_hz, d_px, d_m)
+    if uff is not None:
+        _tracks_uff(uff, tracks, scene.camera.frame_rate_hz, d_px, d_m)
     return tracks, dest
+
+
+def _tracks_uff(path: Path, tracks, rate: float | None, d_px, d_m) -> None:
+    """``--uff``: the displacements as UFF 58, each channel not written whole named."""
+    from twin.jobs.track import write_tracks_uff
+
+    for note in write_tracks_uff(path, tracks, rate, d_px, d_m):
+        console.print(f"{path}: {note}")
+    unit = "m" if d_m is not None else "px"
+    console.print(f"wrote {len(tracks.marker_ids) * 2} time responses ({unit}) to {path}")
 
 
 def _dic_options(
@@ -264,7 +296,7 @@ def _dic_options(
     return dic
 
 
-def _external(source: Path, rois, out, method, threshold_dn, dic, reading):
+def _external(source: Path, rois, out, method, threshold_dn, dic, reading, uff=None):
     """Track external footage into ``out`` (pixels only); the tracks and where they went."""
     from twin.jobs.track import write_tracks
     from twin.tracking.sources import source_frame_rate
@@ -277,6 +309,9 @@ def _external(source: Path, rois, out, method, threshold_dn, dic, reading):
         raise TwinError(f"--out: {out} is a folder: name a .csv or .parquet file")
     if not out.parent.is_dir():
         raise TwinError(f"--out: {out.parent} is not a folder")
+    rate = reading[3] or source_frame_rate(source)
+    if uff is not None and rate is None:  # before any tracking
+        raise TwinError(f"--uff {uff}: the frame rate of {source} is unknown (give --fps)")
     tracks = _track_external(source, rois, method, threshold_dn, dic, reading)
     if reading[2] is not None:  # positions as an ideal pinhole would see them
         from twin.tracking.camera_calibration import load_camera, undistort_tracks
@@ -286,13 +321,14 @@ def _external(source: Path, rois, out, method, threshold_dn, dic, reading):
         tracks = undistort_tracks(tracks, load_camera(reading[2]), shape)
     uv = np.stack([tracks.x_px, tracks.y_px], axis=-1)
     d_px = uv - uv[:1]  # from the first frame (NaN where it was lost)
-    rate = reading[3] or source_frame_rate(source)
     if rate is None:  # said, not silently left out
         console.print(
             f"no frame rate in {source} (an image folder, or a record rate of 0): "
             "time_s is left empty — give --fps"
         )
     write_tracks(out, tracks, rate, d_px, None)
+    if uff is not None:
+        _tracks_uff(uff, tracks, rate, d_px, None)
     return tracks, out
 
 

@@ -23,13 +23,14 @@ from twin.analysis.identify import (
     moving_channels,
     valid_channels,
 )
+from twin.analysis.uff import marker_geometry, mode_datasets, write_uff
 from twin.backend import choose_variant
 from twin.errors import TwinError
 from twin.fileio import atomic_text
 from twin.jobs.background import Background
 from twin.jobs.folder import claim_folder, finish_folder
 from twin.jobs.render_track import render_and_track, workers_asked
-from twin.jobs.track import write_tracks
+from twin.jobs.track import write_tracks, write_tracks_uff
 from twin.optics.layout import SceneLayout, scene_layout
 from twin.plan.checks import measurability_findings, refuse_findings
 from twin.plan.windows import record_motion_px
@@ -231,7 +232,8 @@ def run_scene(
         measured, unless ``force``; then the problems are listed in the summary).
     out_dir : path-like
         Run folder: ground_truth.npz, markers.csv, modes.json, scene.toml, frames/ (every
-        ``sample_every``-th frame), tracks.csv, score.png, analysis plots, summary.json and
+        ``sample_every``-th frame), tracks.csv, tracks.uff (UFF 58, m), modes.uff (the
+        credible modes: UFF 164, 2411, 55), score.png, analysis plots, summary.json and
         report.html.
     params : RenderParams, optional
         Samples per pixel and seed (the fast path renders each marker once).
@@ -259,8 +261,11 @@ def run_scene(
     scores = score_tracks(tracks, d_m, gt, scene, reference=fiducial, layout=layout)
     figures = Background(_figures, out, tracks, d_m, gt, scene, scores, model, basis, layout)
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
+    uff_notes = write_tracks_uff(out / "tracks.uff", tracks, scene.camera.frame_rate_hz, None, d_m)
     step("analysis", 0, 1)
     analysis = _analyse(scene, d_m, out)
+    credible = [m for m in analysis.modes if m.credible]
+    write_uff(out / "modes.uff", mode_datasets(credible, marker_geometry(scene)))
     step("analysis", 1, 1)
     views, views_note = _figures_done(figures)
     traffic = _traffic(scene, gt, d_m, out, step)
@@ -272,13 +277,13 @@ def run_scene(
         frames=len(gt.times_s),
         frame_rate_hz=scene.camera.frame_rate_hz,
         markers=scores,
-        modes=[m for m in analysis.modes if m.credible],
+        modes=credible,
         other_poles=[m for m in analysis.modes if not m.credible],
         fe_modes=_fe_modes(basis),
         optics=_optics(scene, layout, tracks, rois, findings),
         deflection_events=analysis.events,
         eq_4_1_fiducial=fiducial,
-        problems=problems + ([views_note] if views_note else []),
+        problems=problems + ([views_note] if views_note else []) + uff_notes,
         traffic=traffic,
     )
     _write_outputs(out, summary, layout, rois, views, analysis)

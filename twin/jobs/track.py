@@ -64,6 +64,39 @@ def write_tracks(
     add_to_folder(path.parent, [path])  # a run folder's record: its rerun removes it
 
 
+def write_tracks_uff(
+    path: Path,
+    tracks: Tracks,
+    frame_rate_hz: float | None,
+    d_px: np.ndarray | None,
+    d_m: np.ndarray | None,
+) -> list[str]:
+    """Write the displacements as UFF 58 time responses (:mod:`twin.analysis.uff`): in
+    metres where ``d_m`` is given, else in pixels; the notes on channels not written whole.
+
+    A one-line error where the frame rate is unknown or the frames are not evenly spaced
+    (a 58 is evenly sampled)."""
+    from twin.analysis.uff import track_datasets, write_uff
+
+    if frame_rate_hz is None:
+        raise TwinError(f"--uff {path}: the frame rate is unknown (give --fps)")
+    steps = np.unique(np.diff(tracks.frame_index))
+    if len(steps) > 1:
+        raise TwinError(f"--uff {path}: the tracked frames are not evenly spaced")
+    step = int(steps[0]) if len(steps) else 1
+    d, unit = (d_m, "m") if d_m is not None else (d_px, "px")
+    if d is None:
+        raise TwinError(f"--uff {path}: no displacements to write")
+    data = np.asarray(d, float).reshape(len(d), -1)
+    chans = [(int(mid), axis) for mid in tracks.marker_ids for axis in AXES]
+    datasets, notes = track_datasets(
+        data, chans, frame_rate_hz / step, unit, start_s=tracks.frame_index[0] / frame_rate_hz
+    )
+    write_uff(path, datasets)
+    add_to_folder(path.parent, [path])
+    return notes
+
+
 class _Tidy(NamedTuple):
     """What one tracks table is made of."""
 
