@@ -102,6 +102,33 @@ def test_harmonics_of_a_stronger_mode_are_artefacts():
     assert assess_modes([mode(60.2)], 240.0, [1.0])[0].artefact
 
 
+def test_a_multiple_that_moves_the_image_more_than_a_harmonic_can_is_a_mode():
+    """Two equal continuous spans have their third vertical mode at exactly 4× the first
+    ((2π/π)²): by frequency alone it is the first's 4th harmonic. A tracking harmonic is
+    at most the tracker's systematic error (≤ 0.25 px); a 0.7 px motion at 4× is a mode,
+    0.05 px stays an artefact; where the pixel scale is unknown, the old rule. The band's
+    peak of a 0.6 px sine beside a 5 px one at a quarter of its frequency reads 0.6 px."""
+    from twin.analysis.credible import assess_modes
+    from twin.analysis.harmonics import mode_peak_px
+    from twin.analysis.ssi import Mode
+
+    def mode(f):
+        return Mode(f, 0.01, np.ones(3), 28, 0.001 * f, 0.001, 0.99, 2.0, 30)
+
+    modes = [mode(11.7266), mode(46.9063)]
+    kept = assess_modes(modes, 240.0, [1.0, 0.1], amplitude_px=[5.0, 0.7])
+    assert [v.credible for v in kept] == [True, True]
+    assert assess_modes(modes, 240.0, [1.0, 0.1], amplitude_px=[5.0, 0.05])[1].artefact
+    assert assess_modes(modes, 240.0, [1.0, 0.1])[1].artefact
+    t = np.arange(2400) / 240.0
+    y = np.stack([5 * np.sin(2 * np.pi * 11.7266 * t) + 0.6 * np.sin(2 * np.pi * 46.9063 * t),
+                  0.1 * np.sin(2 * np.pi * 46.9063 * t)], axis=1)  # fmt: skip
+    peaks = mode_peak_px(y, 240.0, [11.7266, 46.9063, 119.0], np.array([1.0, 1.0]))
+    assert peaks[0] == pytest.approx(5.0, rel=0.06) and peaks[1] == pytest.approx(0.6, rel=0.06)
+    assert peaks[2] is None  # the band reaches Nyquist
+    assert mode_peak_px(y, 240.0, [11.7266], np.array([np.nan, np.nan])) == [None]
+
+
 def test_a_record_without_modes_says_why_nothing_was_found(low_snr_runs):
     """White noise in every channel: SSI-cov gives no mode at all, and the answer says why
     (the stabilisation diagram's best effort), where a record with modes gives no reason."""

@@ -31,13 +31,14 @@ def test_run_writes_summary_and_report(cli, tmp_path):
         assert m["mac"] >= 0.9
     assert summary["optics"]["all_in_depth_of_field"]
     # the same modes and the tracks as Universal File Format (twin.analysis.uff)
-    from twin.analysis.uff import read_uff_modes, read_uff_tracks
+    from twin.analysis.uff import read_uff_tracks
+    from twin.scene.modal_file import read_modal_file
 
-    modes, nodes = read_uff_modes(out / "modes.uff")
-    assert [m.frequency_hz for m in modes] == pytest.approx(
+    modes = read_modal_file(out / "modes.uff")
+    assert list(modes.frequencies_hz) == pytest.approx(
         [m["frequency_hz"] for m in summary["modes"]], rel=5e-6
     )
-    assert sorted(nodes) == sorted(m.id for m in sc.markers)
+    assert sorted(int(n) for n in modes.node_names) == sorted(m.id for m in sc.markers)
     data, _, fs, unit, _ = read_uff_tracks(out / "tracks.uff")
     assert data.shape == (720, 2 * len(sc.markers)) and unit == "m" and abs(fs / 240 - 1) < 1e-5
     html = (out / "report.html").read_text()

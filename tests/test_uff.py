@@ -11,14 +11,9 @@ import pytest
 from test_analysis import FREQS, records, tracks_csv
 
 from twin.analysis.identify import IdentifiedMode
-from twin.analysis.uff import (
-    mode_datasets,
-    read_uff_modes,
-    read_uff_tracks,
-    track_datasets,
-    write_uff,
-)
+from twin.analysis.uff import mode_datasets, read_uff_tracks, track_datasets, write_uff
 from twin.errors import TwinError
+from twin.scene.modal_file import read_modal_file
 
 
 def _modes() -> list[IdentifiedMode]:
@@ -42,19 +37,20 @@ def test_modes_round_trip_to_the_files_precision(tmp_path):
     path = write_uff(tmp_path / "modes.uff", mode_datasets(modes, geometry))
     types = [s["type"] for s in pyuff.UFF(str(path)).read_sets()]
     assert types == [164, 2411, 55, 55]
-    back, nodes = read_uff_modes(path)
-    assert {k: tuple(v) for k, v in nodes.items()} == geometry
-    for m, b in zip(modes, back, strict=True):
-        assert b.frequency_hz == pytest.approx(m.frequency_hz, rel=5e-6)
-        assert b.damping_ratio == pytest.approx(m.damping_ratio, rel=5e-6)
-        assert list(b.nodes) == [1, 3, 7]
-        for i, node in enumerate(b.nodes):
-            want = m.shape[str(node)]
-            assert b.shape[i, 0] == pytest.approx(want["lateral"], rel=5e-6, abs=1e-6)
-            assert b.shape[i, 1] == pytest.approx(want["vertical"], rel=5e-6, abs=1e-6)
-            assert b.shape[i, 2] == 0.0
+    back = read_modal_file(path)
+    assert back.node_names == ("1", "3", "7")
+    assert [tuple(x) for x in back.xyz_m] == [geometry[k] for k in (1, 3, 7)]
+    for j, m in enumerate(modes):
+        assert back.frequencies_hz[j] == pytest.approx(m.frequency_hz, rel=5e-6)
+        assert back.damping_ratios[j] == pytest.approx(m.damping_ratio, rel=5e-6)
+        for i, node in enumerate(back.node_names):
+            want = m.shape[node]
+            assert back.shapes[i, 0, j] == pytest.approx(want["lateral"], rel=5e-6, abs=1e-6)
+            assert back.shapes[i, 1, j] == pytest.approx(want["vertical"], rel=5e-6, abs=1e-6)
+            assert back.shapes[i, 2, j] == 0.0
     alone = write_uff(tmp_path / "no_geometry.uff", mode_datasets(modes, None))
-    assert read_uff_modes(alone)[1] == {}  # no scene: no nodes, the modes still
+    with pytest.raises(TwinError, match="no node dataset"):
+        read_modal_file(alone)  # no scene: the modes alone, not a structure
 
 
 def test_tracks_round_trip_exactly_and_name_what_they_fill(tmp_path):
@@ -91,16 +87,16 @@ def test_tracks_round_trip_exactly_and_name_what_they_fill(tmp_path):
 def test_bad_uff_files_are_one_line(tmp_path):
     """A missing file, a text file that is not UFF, a UFF without modes or time responses:
     one line naming the file."""
-    with pytest.raises(TwinError, match="no such UFF file"):
-        read_uff_modes(tmp_path / "missing.uff")
+    with pytest.raises(TwinError, match="no such modal file"):
+        read_modal_file(tmp_path / "missing.uff")
     junk = tmp_path / "junk.uff"
     junk.write_text("    -1\n    55\nthis is not a dataset\n    -1\n")
     with pytest.raises(TwinError, match=r"junk\.uff"):
-        read_uff_modes(junk)
+        read_modal_file(junk)
     sets, _ = track_datasets(np.zeros((10, 1)) + 1.0, [(1, "lateral")], 100.0, "px")
     only_tracks = write_uff(tmp_path / "t.uff", sets)
     with pytest.raises(TwinError, match="no normal-mode dataset"):
-        read_uff_modes(only_tracks)
+        read_modal_file(only_tracks)
     with pytest.raises(TwinError, match="no time-response dataset"):
         read_uff_tracks(write_uff(tmp_path / "m.uff", mode_datasets(_modes(), None)))
     with pytest.raises(TwinError, match="unit 'mm' is not m or px"):
@@ -124,9 +120,10 @@ def test_analyze_writes_its_credible_modes_and_pyoma2_finds_them_in_the_58(cli, 
     assert res.code == 0, res.err
     found = [m for m in json.loads(res.out) if m["credible"]]
     assert len(found) >= 2
-    back, _ = read_uff_modes(tmp_path / "m.uff")
-    assert [b.frequency_hz for b in back] == pytest.approx([m["frequency_hz"] for m in found],
-                                                           rel=5e-6)  # fmt: skip
+    import pyuff
+
+    back = [s["freq"] for s in pyuff.UFF(str(tmp_path / "m.uff")).read_sets() if s["type"] == 55]
+    assert back == pytest.approx([m["frequency_hz"] for m in found], rel=5e-6)
     sets, notes = track_datasets(y * 1e-3, chans, 240.0, "m")
     uff = write_uff(tmp_path / "t.uff", sets)
     import pyuff

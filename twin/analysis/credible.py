@@ -12,7 +12,9 @@ A cluster of stable SSI poles is a *credible* mode when
 - its frequency is consistent across those orders (spread ≤ ``max_frequency_spread``);
 - it is not a measurement artefact: an integer multiple (2×–5×) of a stronger plausible
   mode's frequency — the harmonics that pixel locking of a moving binarised edge adds to
-  a large vibration — or a sub-multiple of the frame rate;
+  a large vibration — unless it moves a marker by more than any such harmonic can
+  (:data:`twin.analysis.harmonics.MAX_TRACKING_HARMONIC_PX`, where the channels' pixel
+  scale is known), or a sub-multiple of the frame rate;
 - it is not a split of a better-supported mode within 0.5 % (the same mode's poles
   divided between two shapes).
 
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from twin.analysis.harmonics import MAX_TRACKING_HARMONIC_PX
 from twin.analysis.ssi import Mode
 
 
@@ -62,7 +65,12 @@ class Verdict:
 
 
 def _harmonic_of(
-    i: int, modes: list[Mode], strength: list[float], bases: set[int], lim: CredibilityLimits
+    i: int,
+    modes: list[Mode],
+    strength: list[float],
+    bases: set[int],
+    lim: CredibilityLimits,
+    amplitude_px: float | None = None,
 ) -> Mode | None:
     """The stronger, physically plausible mode of which mode i is an integer multiple.
 
@@ -70,8 +78,12 @@ def _harmonic_of(
     the spread of k·f₀ (the fundamental's cluster spread times k), whichever is larger, at
     most ``harmonic_tolerance``: a physical mode 0.4 % from a multiple of a sharply
     identified mode is not taken for its harmonic (the truss's 47.66 Hz torsion mode beside
-    3 × 15.94 Hz). Only modes that pass the physical criteria count as fundamentals.
+    3 × 15.94 Hz). Only modes that pass the physical criteria count as fundamentals. A
+    mode whose image motion (``amplitude_px``) exceeds what the tracking's harmonics reach
+    is no harmonic.
     """
+    if amplitude_px is not None and amplitude_px > MAX_TRACKING_HARMONIC_PX:
+        return None
     f = modes[i].frequency_hz
     for j in bases:
         base = modes[j]
@@ -109,6 +121,7 @@ def assess_modes(
     fs_hz: float,
     strength: list[float],
     limits: CredibilityLimits | None = None,
+    amplitude_px: list[float | None] | None = None,
 ) -> list[Verdict]:
     """The credibility of each SSI mode.
 
@@ -123,6 +136,10 @@ def assess_modes(
         channels at its frequency), to tell a harmonic from its fundamental.
     limits : CredibilityLimits, optional
         The thresholds (defaults above).
+    amplitude_px : list of float or None, optional
+        Each mode's largest image motion (px, :func:`twin.analysis.harmonics.mode_peak_px`;
+        None where not known): a multiple of a stronger mode that moves the image more
+        than the tracking's harmonics can is a mode of its own.
 
     Returns
     -------
@@ -134,8 +151,9 @@ def assess_modes(
     physical = [_physical(m, lim) for m in modes]
     bases = {i for i, v in enumerate(physical) if v.credible}
     out = []
+    peaks = amplitude_px or [None] * len(modes)
     for i, m in enumerate(modes):
-        base = _harmonic_of(i, modes, strength, bases, lim)
+        base = _harmonic_of(i, modes, strength, bases, lim, peaks[i])
         sub = next(
             (
                 k

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.analysis.credible import assess_modes
+from twin.analysis.harmonics import channel_px_per_mm, mode_peak_px
 from twin.analysis.ssi import (
     MIN_CLUSTER_POLES,
     Mode,
@@ -212,6 +213,7 @@ def identify_modes(
     start_s: float = 0.0,
     block_rows: int = 40,
     max_order: int = 60,
+    px_per_unit: np.ndarray | None = None,
 ) -> Identification:
     """SSI-cov modes of the channels (NaN gaps filled by interpolation).
 
@@ -227,6 +229,10 @@ def identify_modes(
         Seconds skipped at the start (e.g. the tap itself).
     block_rows, max_order : int
         SSI-cov block rows and largest model order (:func:`twin.analysis.ssi.ssi_cov`).
+    px_per_unit : (channels,) ndarray, optional
+        Pixels per unit of each channel (NaN: unknown): a mode at a multiple of a stronger
+        one that moves the image more than a tracking harmonic can is kept
+        (:mod:`twin.analysis.harmonics`).
 
     Returns
     -------
@@ -241,7 +247,11 @@ def identify_modes(
     # channel of pure noise (the lateral axis of a vertical mode) would weigh as much as
     # the moving ones
     modes = [_physical_mpc(m, scale) for m in modes]
-    verdicts = assess_modes(modes, fs_hz, _strength(y / scale, fs_hz, modes))
+    peaks = None
+    if px_per_unit is not None:
+        freqs = [m.frequency_hz for m in modes]
+        peaks = mode_peak_px(y, fs_hz, freqs, np.asarray(px_per_unit, float)[keep])
+    verdicts = assess_modes(modes, fs_hz, _strength(y / scale, fs_hz, modes), amplitude_px=peaks)
     chans = [channels[j] for j in keep]
     out = []
     for m, verdict in zip(modes, verdicts, strict=True):
@@ -492,6 +502,8 @@ def analyse_tracks(
     start_s: float | None = None,
     block_rows: int = 40,
     max_order: int = 60,
+    unit: str | None = "mm",
+    layout=None,
 ) -> tuple[Identification, int]:
     """Modes of a tracks table; with its scene, from the moving markers only (fiducials
     out), compared with the FE model and joined by the torsion modes of a dual-side
@@ -511,6 +523,11 @@ def analyse_tracks(
         Seconds skipped; default just after the scene's tap (:func:`analysis_start_s`).
     block_rows, max_order : int
         SSI-cov settings.
+    unit : {"mm", "px"} or None
+        The data's unit: with the scene, each channel's pixel scale tells a mode at a
+        multiple of a stronger one from a harmonic of the tracking (None: not used).
+    layout : SceneLayout, optional
+        The scene's optical layout, where the caller has it (its scaling factors).
 
     Returns
     -------
@@ -523,7 +540,12 @@ def analyse_tracks(
     if scene is not None:
         data, channels = moving_channels(data, channels, scene)
     opts = {"start_s": start_s, "block_rows": block_rows, "max_order": max_order}
-    found = identify_modes(data, channels, fs_hz, **opts)
+    scale = None  # pixels per unit: known for px, and for mm through the scene's optics
+    if unit == "px":
+        scale = np.ones(len(channels))
+    elif scene is not None and unit == "mm":
+        scale = channel_px_per_mm(scene, channels, layout)
+    found = identify_modes(data, channels, fs_hz, px_per_unit=scale, **opts)
     if scene is None:
         return found, 0
     fe = FEReference.of(scene)

@@ -16,8 +16,10 @@ UFF datasets (read and written here through pyuff, SDyPy's implementation):
   scale: length exponent 0, unit label "px"), response node the marker, direction +X
   lateral or +Y vertical; a lost sample is NaN.
 
-The ASCII forms are written (frequencies, damping and time base with six significant
-digits, the 58 ordinates in double precision); every file is written atomically.
+UFF modes are read back by :func:`twin.scene.modal_file.read_modal_file` (a modal
+structure's file), time responses by :func:`read_uff_tracks`. The ASCII forms are written
+(frequencies, damping and time base with six significant digits, the 58 ordinates in
+double precision); every file is written atomically.
 
 References
 ----------
@@ -29,7 +31,6 @@ References
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,17 +43,6 @@ AXIS_DIRECTION = {"lateral": 1, "vertical": 2}
 _DIRECTION_AXIS = {v: k for k, v in AXIS_DIRECTION.items()}
 #: UFF specific data types: displacement, time.
 _DISPLACEMENT, _TIME = 8, 17
-
-
-@dataclass(frozen=True)
-class UffMode:
-    """A mode as a UFF 55 holds it: frequency, damping ratio and the shape's X, Y, Z
-    components at each node."""
-
-    frequency_hz: float
-    damping_ratio: float
-    nodes: np.ndarray  # (N,) node (marker) ids
-    shape: np.ndarray  # (N, 3)
 
 
 def _units() -> dict:
@@ -238,36 +228,6 @@ def _read_sets(path: str | os.PathLike[str]) -> list[dict]:
     except Exception as exc:  # pyuff raises bare Exception on a malformed file
         raise TwinError(f"{p}: not a readable UFF file ({type(exc).__name__}: {exc})") from None
     return [sets] if isinstance(sets, dict) else list(sets)
-
-
-def read_uff_modes(path: str | os.PathLike[str]) -> tuple[list[UffMode], dict[int, np.ndarray]]:
-    """The normal modes (55) of a UFF file, by mode number, and its node geometry (15 or
-    2411: node id → (x, y, z), in the file's length unit — metres when its 164 is SI)."""
-    sets = _read_sets(path)
-    geometry: dict[int, np.ndarray] = {}
-    modes = []
-    for s in sets:
-        if s.get("type") in (15, 2411):
-            for i, x, y, z in zip(s["node_nums"], s["x"], s["y"], s["z"], strict=True):
-                geometry[int(i)] = np.array([x, y, z], float)
-        elif s.get("type") == 55 and s.get("analysis_type") == 2:
-            shape = np.stack(
-                [np.asarray(s.get(f"r{k}", 0.0 * s["r1"]), float) for k in (1, 2, 3)], 1
-            )
-            modes.append((int(s.get("mode_n", len(modes) + 1)), s, shape))
-    if not modes:
-        raise TwinError(f"{path}: no normal-mode dataset (UFF 55, analysis type 2)")
-    modes.sort(key=lambda t: t[0])
-    out = [
-        UffMode(
-            float(s["freq"]),
-            float(s.get("modal_damp_vis", 0.0)),
-            np.asarray(s["node_nums"]).astype(int),
-            shape,
-        )
-        for _, s, shape in modes
-    ]
-    return out, geometry
 
 
 def read_uff_tracks(

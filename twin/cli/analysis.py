@@ -90,9 +90,8 @@ def analyze_command(
         from twin.scene.io import load_scene
 
         sc = load_scene(scene)
-    found, n_torsion = analyse_tracks(
-        data, chans, fs_hz, scene=sc, start_s=start, block_rows=block_rows, max_order=max_order
-    )
+    opts = {"start_s": start, "block_rows": block_rows, "max_order": max_order, "unit": unit}
+    found, n_torsion = analyse_tracks(data, chans, fs_hz, scene=sc, **opts)
     if n_torsion and not as_json:
         console.print(f"{n_torsion} torsion channels from the two sides")
     if uff is not None:

@@ -23,7 +23,7 @@ def modes_command(
     Synopsis: twin modes SCENE [--count N] [--json]
 
     Natural frequencies, kinds (vertical, lateral, torsional, axial, local) and damping of
-    the scene's FE model
+    the scene's FE model (or, for `kind = "modal"`, of its modal file)
 
     `--json`: list of `{"mode", "frequency_hz", "kind", "damping_ratio"}`
     """
@@ -43,7 +43,13 @@ def modes_command(
     if as_json:
         print_json(rows)
         return
-    table = Table(title=f"{sc.name}: {len(model.nodes)} nodes, {model.total_mass():.1f} kg")
+    # a modal structure's mass is in its mass-normalised shapes, not in the nodes
+    what = (
+        f"modes from {Path(sc.structure.modal_file).name}"
+        if sc.structure.kind == "modal"
+        else f"{model.total_mass():.1f} kg"
+    )
+    table = Table(title=f"{sc.name}: {len(model.nodes)} nodes, {what}")
     for col in ("mode", "frequency Hz", "kind", "damping"):
         table.add_column(col, justify="right")
     for r in rows:

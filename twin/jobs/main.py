@@ -88,7 +88,7 @@ def _channels(scene: Scene, d_m: np.ndarray) -> tuple[np.ndarray, list[tuple[int
     return data[:, good], [chans[j] for j in good]
 
 
-def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
+def _analyse(scene: Scene, d_m: np.ndarray, out: Path, layout=None) -> _Analysis:
     """SSI-cov modes against the FE model (:func:`analyse_tracks`, as ``twin analyze``),
     spectra, stabilisation, field plots."""
     from twin.analysis.plots import save_field_plots, save_plots
@@ -101,7 +101,7 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path) -> _Analysis:
     notes: list[str] = []
     error_file = out / "analysis_error.txt"
     try:
-        found, _ = analyse_tracks(data, chans, fs, scene=scene, start_s=start)
+        found, _ = analyse_tracks(data, chans, fs, scene=scene, start_s=start, layout=layout)
         modes, poles = found.modes, found.poles
         if why := found.none_reason():
             notes.append(why)
@@ -263,7 +263,7 @@ def run_scene(
     write_tracks(out / "tracks.csv", tracks, scene.camera.frame_rate_hz, d_px, d_m)
     uff_notes = write_tracks_uff(out / "tracks.uff", tracks, scene.camera.frame_rate_hz, None, d_m)
     step("analysis", 0, 1)
-    analysis = _analyse(scene, d_m, out)
+    analysis = _analyse(scene, d_m, out, layout)
     credible = [m for m in analysis.modes if m.credible]
     write_uff(out / "modes.uff", mode_datasets(credible, marker_geometry(scene)))
     step("analysis", 1, 1)

@@ -146,7 +146,12 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     from twin.fileio import read_toml
 
     p = resolve_scene_path(path)
-    return scene_from_dict(read_toml(p, "scene file"), source=str(p))
+    data = read_toml(p, "scene file")
+    st = data.get("structure")
+    if isinstance(st, dict) and isinstance(st.get("modal_file"), str):
+        # relative to the scene file, as a user writes it beside the scene
+        st["modal_file"] = str((p.parent / st["modal_file"]).resolve())
+    return scene_from_dict(data, source=str(p))
 
 
 def scene_to_toml(scene: Scene) -> str:

@@ -8,7 +8,9 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from twin.errors import TwinError
 from twin.scene.base import PositiveFloat, Vec3, _Model
+from twin.scene.modal_file import read_modal_file
 
 #: A node's degrees of freedom: translations along world x (lateral), y (vertical),
 #: z (bridge axis), rotations about them.
@@ -132,8 +134,14 @@ GIRDER_FLANGES_M = (0.40, 0.025, 0.50, 0.032)
 class Structure(_Model):
     """The structure the markers sit on: a thesis generator or a user table."""
 
-    kind: Literal["warren_truss", "plate_girder", "custom"] = Field(
-        description="Generator used for the structural model."
+    kind: Literal["warren_truss", "plate_girder", "custom", "modal"] = Field(
+        description="Generator used for the structural model (modal: another FE tool's "
+        "modes, read from `modal_file`)."
+    )
+    modal_file: str | None = Field(
+        default=None,
+        description="modal: the modes file (UFF nodes 2411/15 + modes 55, or JSON; "
+        "twin.scene.modal_file), relative to the scene file.",
     )
     length_m: PositiveFloat | None = Field(
         default=None, description="Span length (custom: default the nodes' extent along z)."
@@ -225,7 +233,9 @@ class Structure(_Model):
         nodes' extent along z, x and y (at least 1 mm) and its origin to the front end
         of that box. (Set after validation: the model is frozen.)"""
         given = {k: getattr(self, k) for k in ("length_m", "width_m", "height_m")}
-        if self.kind != "custom":
+        if (self.kind == "modal") != (self.modal_file is not None):
+            raise ValueError("modal_file: given exactly when kind = 'modal'")
+        if self.kind not in ("custom", "modal"):
             for key, value in given.items():
                 if value is None:
                     raise ValueError(f"{key}: required for a {self.kind} structure")
@@ -236,11 +246,13 @@ class Structure(_Model):
                     f"height_m: the steel depth {self.height_m:g} m leaves no web between "
                     f"flanges {top:g} m and {bottom:g} m thick"
                 )
-        if self.kind != "custom":
+        if self.kind not in ("custom", "modal"):
             if self.origin_m is None:
                 object.__setattr__(self, "origin_m", (0.0, 0.0, 0.0))
             return self
-        xyz = np.array([n.xyz_m for n in self.nodes], float).reshape(-1, 3)
+        if None not in (*given.values(), self.origin_m):
+            return self  # all given: a modal file is read when the model is built
+        xyz = self._node_coordinates()
         lo, hi = (xyz.min(axis=0), xyz.max(axis=0)) if len(xyz) else (np.zeros(3),) * 2
         for key, axis in (("length_m", 2), ("width_m", 0), ("height_m", 1)):
             if given[key] is None:
@@ -249,6 +261,15 @@ class Structure(_Model):
             origin = (float((lo[0] + hi[0]) / 2), float(lo[1]), float(lo[2]))
             object.__setattr__(self, "origin_m", origin)
         return self
+
+    def _node_coordinates(self) -> np.ndarray:
+        """(N, 3) the nodes of a custom structure, or of a modal one's file."""
+        if self.kind == "modal":
+            try:
+                return read_modal_file(self.modal_file).xyz_m
+            except TwinError as exc:
+                raise ValueError(f"modal_file: {exc}") from None
+        return np.array([n.xyz_m for n in self.nodes], float).reshape(-1, 3)
 
     @model_validator(mode="after")
     def _custom_complete(self) -> Structure:

@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from twin.errors import TwinError
+from twin.scene.modal_file import read_modal_file
 from twin.scene.models import Scene, Structure
 from twin.scene.structure_models import GIRDER_FLANGES_M
 from twin.structure import sections as S
 from twin.structure.generators import TrussOptions, plate_girder, warren_truss
 from twin.structure.mechanisms import rigid_body_problem, unstiffened_mass_problem
 from twin.structure.model import DOF_NAMES, SUPPORTS, FEModel
-from twin.structure.modes import ModalBasis, modal_analysis, rayleigh_coefficients, rayleigh_ratios
+from twin.structure.modes import (
+    ModalBasis,
+    classify_modes,
+    modal_analysis,
+    rayleigh_coefficients,
+    rayleigh_ratios,
+)
 
 _SHAPES = {
     "rectangle": S.rectangle,
@@ -112,6 +121,8 @@ def estimated_dofs(st: Structure) -> int:
         nodes = 4 * panels + 2 * (4 * panels) * max(1, st.segments - 1)
     elif st.kind == "plate_girder":
         nodes = st.girders * (10 * st.segments + 1) * 2
+    elif st.kind == "modal":
+        nodes = len(_modal_model(st).node_names)
     else:
         nodes = len(st.nodes) + sum(m.segments - 1 for m in st.members)
     return 6 * nodes
@@ -254,7 +265,51 @@ def _build(st: Structure) -> FEModel:
             web_thickness_m=st.girder_web_thickness_m or 0.012,
             slab_thickness_m=st.slab_thickness_m or 0.22,
         )
+    if st.kind == "modal":
+        return _modal_nodes(st)
     return _custom(st)
+
+
+def _modal_model(st: Structure):
+    """The modal structure's file read, a problem with it named as the scene's field."""
+    try:
+        return read_modal_file(st.modal_file)
+    except TwinError as exc:
+        raise TwinError(f"structure.modal_file: {exc}") from None
+
+
+def _modal_nodes(st: Structure) -> FEModel:
+    """The nodes of a modal structure's file (no members: its stiffness and mass are in
+    the modes)."""
+    mm = _modal_model(st)
+    model = FEModel(name=Path(st.modal_file).stem)
+    for name, xyz in zip(mm.node_names, mm.xyz_m, strict=True):
+        model.add_node(tuple(xyz), name)
+    return model
+
+
+def modal_file_basis(st: Structure, model: FEModel, n_modes: int | None = None) -> ModalBasis:
+    """A modal structure's modes (:mod:`twin.scene.modal_file`): the file's mass-normalised
+    translations at every node (rotations zero: a jig's lever arm turns with nothing),
+    the first ``n_modes`` (default ``st.modes``) of them, kinds from the shapes (the nodes
+    taken as equal masses), damping ratios the file's where it gives them, else the
+    scene's (or its Rayleigh damping)."""
+    mm = _modal_model(st)
+    n = min(n_modes or st.modes, len(mm.frequencies_hz))
+    shapes = np.zeros((6 * len(mm.node_names), n))
+    for i in range(len(mm.node_names)):
+        shapes[6 * i : 6 * i + 3] = mm.shapes[i, :, :n]
+    f = mm.frequencies_hz[:n]
+    zeta = np.full(n, st.damping_ratio)
+    if st.rayleigh_hz is not None:
+        alpha, beta = rayleigh_coefficients(
+            st.rayleigh_hz[0], st.damping_ratio, st.rayleigh_hz[1], st.damping_ratio
+        )
+        zeta = rayleigh_ratios(f, alpha, beta)
+    given = np.isfinite(mm.damping_ratios[:n])
+    zeta[given] = mm.damping_ratios[:n][given]
+    m_diag = np.tile([1.0, 1.0, 1.0, 0.0, 0.0, 0.0], len(mm.node_names))
+    return ModalBasis(f, shapes, classify_modes(model, shapes, m_diag), zeta)
 
 
 def scene_modes(
@@ -270,6 +325,8 @@ def scene_modes(
     """
     st = scene.structure
     model = model or build_model(scene)
+    if st.kind == "modal":
+        return modal_file_basis(st, model, n_modes)
     k_mat, m_mat = model.assemble()
     problem = unstiffened_mass_problem(model, k_mat, m_mat)
     if problem:
