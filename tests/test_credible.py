@@ -129,6 +129,30 @@ def test_a_multiple_that_moves_the_image_more_than_a_harmonic_can_is_a_mode():
     assert mode_peak_px(y, 240.0, [11.7266], np.array([np.nan, np.nan])) == [None]
 
 
+def test_a_forcing_sinusoid_is_a_harmonic_and_a_light_mode_stays_credible():
+    """The OMA pitfall: a 12.5 Hz harmonic force (10× the white force's spread) on an
+    18-channel ambient record whose 15.6 Hz mode is damped 0.3 %, 10 seeds of 40 s. Its
+    coordinate is a steady sinusoid (kurtosis 1.50) where the modes' are random (2.2–3.7):
+    labelled "harmonic excitation" in 10 of 10 seeds — by SSI's cluster or, where SSI
+    found no stable pole, the spectral peak — and never credible (before: credible in 2 of
+    10 and silent in the rest), while the light mode stays credible in 10 of 10; spurious
+    credible modes 3 in the 10 runs (0 without the forcing)."""
+    from twin.validate.oma import ambient_record
+
+    labelled = light = spurious = 0
+    for seed in range(10):
+        rec = ambient_record(seed, noise_ratio=0.05, duration_s=40.0,
+                             damping=(0.02, 0.003, 0.015), forcing_hz=12.5)  # fmt: skip
+        found = identify_modes(rec.y, [(j, "vertical") for j in range(18)], 240.0)
+        near = [m for m in found.modes if abs(m.frequency_hz - 12.5) < 0.15]
+        assert not any(m.credible for m in near), seed
+        labelled += any(m.reason.startswith("harmonic excitation") for m in near)
+        light += any(m.credible and abs(m.frequency_hz / 15.6 - 1) < 0.01 for m in found.modes)
+        true = rec.frequencies_hz
+        spurious += sum(np.abs(m.frequency_hz / true - 1).min() > 0.03 for m in found.credible)
+    assert labelled >= 9 and light >= 9 and spurious <= 3, (labelled, light, spurious)
+
+
 def test_a_record_without_modes_says_why_nothing_was_found(low_snr_runs):
     """White noise in every channel: SSI-cov gives no mode at all, and the answer says why
     (the stabilisation diagram's best effort), where a record with modes gives no reason."""

@@ -9,8 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.analysis.credible import assess_modes
-from twin.analysis.harmonics import channel_px_per_mm, mode_peak_px
+from twin.analysis.credible import Verdict, assess_modes
+from twin.analysis.harmonics import (
+    channel_px_per_mm,
+    mode_peak_px,
+    spectral_harmonics,
+    steady_sinusoid,
+)
 from twin.analysis.ssi import (
     MIN_CLUSTER_POLES,
     Mode,
@@ -252,8 +257,20 @@ def identify_modes(
         freqs = [m.frequency_hz for m in modes]
         peaks = mode_peak_px(y, fs_hz, freqs, np.asarray(px_per_unit, float)[keep])
     verdicts = assess_modes(modes, fs_hz, _strength(y / scale, fs_hz, modes), amplitude_px=peaks)
+    verdicts = [_forced(v, m, y / scale, fs_hz) for v, m in zip(verdicts, modes, strict=True)]
     chans = [channels[j] for j in keep]
     out = []
+    # peaks beside a credible mode or a labelled artefact are judged there already
+    known = [
+        m.frequency_hz for m, v in zip(modes, verdicts, strict=True) if v.credible or v.artefact
+    ]
+    for f, kurt, v in spectral_harmonics(y / scale, fs_hz, known):
+        reason = (
+            f"harmonic excitation: a spectral peak whose coordinate is a steady sinusoid "
+            f"(kurtosis {kurt:.2f}; a random response gives 3), no stable SSI pole"
+        )
+        modes.append(Mode(f, 0.0, v, 0))
+        verdicts.append(Verdict(False, reason, artefact=True))
     for m, verdict in zip(modes, verdicts, strict=True):
         shape = m.shape * scale
         energy = {
@@ -277,7 +294,24 @@ def identify_modes(
                 mpc=m.mpc,
             )
         )
-    return Identification(out, poles)
+    return Identification(sorted(out, key=lambda m: m.frequency_hz), poles)
+
+
+def _forced(verdict: Verdict, mode: Mode, y: np.ndarray, fs_hz: float) -> Verdict:
+    """A credible mode whose coordinate is a steady sinusoid is a harmonic excitation
+    (:func:`twin.analysis.harmonics.steady_sinusoid`), not a mode of the structure."""
+    if not verdict.credible:
+        return verdict
+    kurt = steady_sinusoid(y, fs_hz, mode.frequency_hz, mode.damping_ratio, mode.shape)
+    if kurt is None:
+        return verdict
+    return Verdict(
+        False,
+        f"harmonic excitation: its coordinate is a steady sinusoid (kurtosis {kurt:.2f}; a "
+        "random response gives 3) — a machine or a periodic force, or a mode too lightly "
+        "damped to decay within the record",
+        artefact=True,
+    )
 
 
 def _physical_mpc(mode: Mode, scale: np.ndarray) -> Mode:

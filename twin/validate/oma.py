@@ -40,6 +40,9 @@ def ambient_record(
     duration_s: float = 10.0,
     fs_hz: float = 240.0,
     oversample: int = 4,
+    damping: tuple[float, float, float] = KNOWN_DAMPING,
+    forcing_hz: float | None = None,
+    forcing_ratio: float = 10.0,
 ) -> AmbientRecord:
     """Three modes driven by white noise, each with the same spread, seen by ``channels``
     sensors along a line, plus white noise ``noise_ratio`` times the record's spread.
@@ -56,6 +59,12 @@ def ambient_record(
         Record length and sample rate.
     oversample : int
         Fine steps per sample for the integration.
+    damping : (3,) tuple of float
+        The modes' damping ratios.
+    forcing_hz : float, optional
+        A harmonic force (a machine, a periodic load) at this frequency on top of the
+        white noise, ``forcing_ratio`` times the white force's spread in amplitude, on each
+        mode in a random proportion: the structure's steady forced response, not a mode.
 
     Returns
     -------
@@ -64,8 +73,12 @@ def ambient_record(
     rng = np.random.default_rng(seed)
     n = round(duration_s * fs_hz)
     f = np.array(KNOWN_FREQUENCIES_HZ)
-    z = np.array(KNOWN_DAMPING)
+    z = np.array(damping, float)
     force = rng.standard_normal((n * oversample, len(f)))
+    if forcing_hz is not None:
+        t = np.arange(n * oversample) / (fs_hz * oversample)
+        share = rng.standard_normal(len(f))
+        force = force + forcing_ratio * np.outer(np.sin(2 * np.pi * forcing_hz * t), share)
     q, _ = modal_response(2 * np.pi * f, z, force, 1 / (fs_hz * oversample))
     q = q[::oversample]
     x = np.linspace(0.0, 1.0, channels)
