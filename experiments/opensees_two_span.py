@@ -70,8 +70,15 @@ def write(path: Path, freqs, nodes, shapes) -> None:
     path.unlink(missing_ok=True)
     uff = pyuff.UFF(str(path))
     sets = [
-        pyuff.prepare_164(units_code=1, units_description="SI: m, N, s", temp_mode=2,
-                          length=1.0, force=1.0, temp=1.0, temp_offset=273.15),  # fmt: skip
+        pyuff.prepare_164(
+            units_code=1,
+            units_description="SI: m, N, s",
+            temp_mode=2,
+            length=1.0,
+            force=1.0,
+            temp=1.0,
+            temp_offset=273.15,
+        ),
         pyuff.prepare_2411(
             node_nums=np.arange(1, len(nodes) + 1),
             def_cs=np.zeros(len(nodes), int),
@@ -85,13 +92,28 @@ def write(path: Path, freqs, nodes, shapes) -> None:
     for n, (f, phi) in enumerate(zip(freqs, shapes, strict=True), 1):
         sets.append(
             pyuff.prepare_55(
-                id1="OpenSees two-span continuous beam", id2=f"mode {n}", id3="NONE",
-                id4="NONE", id5="NONE", model_type=1, analysis_type=2, data_ch=2,
-                spec_data_type=8, data_type=2, n_data_per_node=3,
-                r1=phi[:, 0], r2=phi[:, 1], r3=phi[:, 2],
-                node_nums=np.arange(1, len(nodes) + 1), load_case=1, mode_n=n,
-                modal_m=1.0, freq=float(f), modal_damp_vis=0.0, modal_damp_his=0.0,
-            )  # fmt: skip
+                id1="OpenSees two-span continuous beam",
+                id2=f"mode {n}",
+                id3="NONE",
+                id4="NONE",
+                id5="NONE",
+                model_type=1,
+                analysis_type=2,
+                data_ch=2,
+                spec_data_type=8,
+                data_type=2,
+                n_data_per_node=3,
+                r1=phi[:, 0],
+                r2=phi[:, 1],
+                r3=phi[:, 2],
+                node_nums=np.arange(1, len(nodes) + 1),
+                load_case=1,
+                mode_n=n,
+                modal_m=1.0,
+                freq=float(f),
+                modal_damp_vis=0.0,
+                modal_damp_his=0.0,
+            )
         )
     uff.write_sets(sets, mode="add")
 

@@ -293,3 +293,25 @@ def test_analyze_on_one_or_two_channels(cli, tmp_path, channels):
     short = tracks_csv(tmp_path / "short.csv", y[:60, :channels], chans)
     bad = cli("analyze", str(short), "--fs", "240")
     assert bad.code == 2 and bad.err.startswith("error: ") and bad.err.count("\n") == 1
+
+
+def test_every_dropped_channel_and_filled_gap_is_named(cli, tmp_path):
+    """A dead channel (marker 4 lateral lost in every frame), one that never moves and a
+    channel with two gaps: ``twin analyze`` says "16 of 18 channels", names the two left
+    out and the gaps filled (before: "18 channels", 17 analysed, gaps silent); the
+    modes are still found (9.799, 15.598, 30.999 Hz)."""
+    y, _ = records(10.0, ambient=False)
+    chans = [(j, a) for j in range(9) for a in ("lateral", "vertical")]
+    y[:, 8] = np.nan
+    y[:, 9] = 0.0
+    y[100:104, 3] = np.nan
+    y[500:503, 3] = np.nan
+    path = tracks_csv(tmp_path / "tracks.csv", y, chans)
+    res = cli("analyze", str(path), "--fs", "240")
+    assert res.code == 0, res.err
+    text = " ".join(res.out.split())
+    assert "16 of 18 channels (mm)" in text
+    assert "marker 4 lateral: 100% of its samples lost: not analysed" in text
+    assert "marker 4 vertical: no motion at all: not analysed" in text
+    assert "marker 1 vertical: 7 lost samples in 2 gaps filled linearly" in text
+    assert "9.799" in text and "15.598" in text and "30.999" in text

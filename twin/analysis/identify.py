@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import csv
 import os
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from twin.analysis.channels import prepared_channels
 from twin.analysis.credible import Verdict, assess_modes
 from twin.analysis.harmonics import (
     channel_px_per_mm,
@@ -148,6 +149,8 @@ class Identification:
 
     modes: list[IdentifiedMode]
     poles: list[list[Pole]]
+    #: Each channel left out of the analysis and each gap filled, in words.
+    notes: list[str] = field(default_factory=list)
 
     @property
     def credible(self) -> list[IdentifiedMode]:
@@ -181,33 +184,6 @@ class Identification:
             f"{best.frequency_hz:.3g} Hz, of {stable} stable poles in all) — too short or "
             "too noisy a record for this analysis"
         )
-
-
-#: A channel is analysed when more than this fraction of its samples is valid.
-MIN_VALID_FRACTION = 0.9
-
-
-def valid_channels(data: np.ndarray) -> list[int]:
-    """Indices of the columns with more than ``MIN_VALID_FRACTION`` valid samples."""
-    y = np.asarray(data, float)
-    return [j for j in range(y.shape[1]) if np.isfinite(y[:, j]).mean() > MIN_VALID_FRACTION]
-
-
-def _fill_gaps(data: np.ndarray) -> tuple[np.ndarray, list[int]]:
-    """Channels with enough valid samples (:func:`valid_channels`) and some motion, their
-    few gaps (lost markers) filled linearly; returns the filled array and the kept channel
-    indices."""
-    y = np.asarray(data, float)
-    keep = [j for j in valid_channels(y) if np.nanstd(y[:, j]) > 0]
-    if not keep:
-        raise TwinError("no channel has enough valid samples to analyse")
-    y = y[:, keep].copy()
-    t = np.arange(len(y))
-    for j in range(y.shape[1]):
-        bad = ~np.isfinite(y[:, j])
-        if bad.any():
-            y[bad, j] = np.interp(t[bad], t[~bad], y[~bad, j])
-    return y, keep
 
 
 def identify_modes(
@@ -245,7 +221,7 @@ def identify_modes(
         Each mode with its direction (the axis carrying most of the shape's energy) and
         its shape per marker; the stabilisation diagram's poles.
     """
-    y, keep = _fill_gaps(np.asarray(data, float)[round(start_s * fs_hz) :])
+    y, keep, notes = prepared_channels(np.asarray(data, float)[round(start_s * fs_hz) :], channels)
     scale = y.std(axis=0)
     modes, poles = ssi_cov(y / scale, fs_hz, block_rows=block_rows, max_order=max_order)
     # phase collinearity of the shape in the channels' own units: scaled to unit spread, a
@@ -294,7 +270,7 @@ def identify_modes(
                 mpc=m.mpc,
             )
         )
-    return Identification(sorted(out, key=lambda m: m.frequency_hz), poles)
+    return Identification(sorted(out, key=lambda m: m.frequency_hz), poles, notes)
 
 
 def _forced(verdict: Verdict, mode: Mode, y: np.ndarray, fs_hz: float) -> Verdict:
@@ -593,4 +569,5 @@ def analyse_tracks(
             for m in _new_modes(tor.modes, modes)
         ]
         modes += compare_torsion_with_fe(new, scene, fe)
-    return Identification(sorted(modes, key=lambda m: m.frequency_hz), found.poles), len(names)
+    ordered = sorted(modes, key=lambda m: m.frequency_hz)
+    return Identification(ordered, found.poles, found.notes), len(names)

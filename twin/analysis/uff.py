@@ -125,11 +125,11 @@ def track_datasets(
     is not written whole. A 58 holds no missing value (pyuff writes NaN as 0.0): a channel
     with lost samples is written with them filled linearly between its neighbours and the
     count in its ID line 3 (and the note), one with too few valid samples
-    (:data:`twin.analysis.identify.MIN_VALID_FRACTION`) is left out; torsion or other
+    (:data:`twin.analysis.channels.MIN_VALID_FRACTION`) is left out; torsion or other
     channels that are not an image axis are left out."""
     import pyuff
 
-    from twin.analysis.identify import MIN_VALID_FRACTION
+    from twin.analysis.channels import MIN_VALID_FRACTION
 
     if unit not in ("m", "px"):
         raise TwinError(f"UFF tracks: unit {unit!r} is not m or px")

@@ -102,7 +102,11 @@ def analyze_command(
     if as_json:
         print_json([m.to_dict() for m in found.modes])
         return
-    _print_modes(found.credible, f"{tracks}: {len(chans)} channels ({unit}), SSI-cov: identified")
+    for note in found.notes:  # every channel left out, every gap filled
+        console.print(note)
+    used = len(chans) - sum("not analysed" in n for n in found.notes)
+    title = f"{tracks}: {used} of {len(chans)} channels ({unit}), SSI-cov: identified"
+    _print_modes(found.credible, title)
     if found.other:
         _print_others(found.other)
     elif why := found.none_reason():

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.analysis.channels import valid_channels
 from twin.analysis.identify import (
     IdentifiedMode,
     analyse_tracks,
     analysis_start_s,
     moving_channels,
-    valid_channels,
 )
 from twin.analysis.uff import marker_geometry, mode_datasets, write_uff
 from twin.backend import choose_variant
@@ -103,6 +103,7 @@ def _analyse(scene: Scene, d_m: np.ndarray, out: Path, layout=None) -> _Analysis
     try:
         found, _ = analyse_tracks(data, chans, fs, scene=scene, start_s=start, layout=layout)
         modes, poles = found.modes, found.poles
+        notes += [f"modal analysis: {n}" for n in found.notes]
         if why := found.none_reason():
             notes.append(why)
         error_file.unlink(missing_ok=True)
