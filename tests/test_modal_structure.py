@@ -132,3 +132,26 @@ def test_a_json_modal_model_gives_the_same_modes(tmp_path):
     np.testing.assert_array_equal(back.frequencies_hz, uff.frequencies_hz)
     np.testing.assert_allclose(back.shapes, uff.shapes, rtol=1e-12, atol=1e-15)
     assert np.isnan(back.damping_ratios).all()
+
+
+def test_a_car_crossing_the_modal_beam_runs_along_its_nodes(tmp_path):
+    """Traffic on a structure whose nodes have no deck-line names (another tool's nodes
+    "1" … "41"): the axles run along the line the nodes form (it crashed with an
+    IndexError before). A 1.5 t car at 10 m/s: the marker at the first span's middle
+    deflects most when the front axle (55 %, 8.09 kN) is over it, 0.6 s after the car's
+    entry at 0.5 s, by about the static deflection of two continuous spans under a point
+    load mid-span, 23PL³/(1536 EI) = 157 mm (dynamic amplification and the rear axle on
+    the span: measured 163 mm at 0.58 s)."""
+    from twin.scene.models import Vehicle
+    from twin.structure.simulate import simulate
+
+    sc = load_scene(_scene(tmp_path, seconds=2.0))
+    car = Vehicle(vehicle_class="car", speed_m_s=10.0, entry_time_s=0.5, lane_x_m=0.0, direction=1)
+    load = sc.load.model_copy(update={"kind": "traffic", "vehicles": (car,)})
+    gt, _, _ = simulate(sc.model_copy(update={"load": load}))
+    j = [m.id for m in sc.markers].index(2)  # the marker at z = 8.1 m
+    y = gt.marker_displacement_m[:, j, 1]
+    ei = 210e9 * 0.044 * 0.02**3 / 12
+    static = 23 * 0.55 * 1500 * 9.80665 * 2.0**3 / (1536 * ei)
+    assert 0.9 * static <= -y.min() <= 1.25 * static, (-y.min(), static)
+    assert 0.55 <= gt.times_s[np.argmin(y)] <= 0.75

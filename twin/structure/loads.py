@@ -98,7 +98,11 @@ def longitudinal_lines(
     """Deck lines along the bridge: (lateral x, node indices sorted by z) per line.
 
     A line is the set of named nodes ``<line>_<k>`` whose name starts with one of
-    ``prefix_filter`` (e.g. ``("girder", "edge")`` or ``("lower_",)``).
+    ``prefix_filter`` (e.g. ``("girder", "edge")`` or ``("lower_",)``). A structure
+    without such names (a custom one, another tool's modal model: nodes "1", "2", …) gets
+    its lines from its geometry: the nodes grouped by lateral and vertical position (to
+    1 cm), of each lateral position the group spanning farthest along the bridge (the
+    lowest of equal ones), three nodes at least.
     """
     groups: dict[str, list[int]] = {}
     for name, idx in model.node_names.items():
@@ -106,10 +110,28 @@ def longitudinal_lines(
             line = name.rsplit("_", 1)[0]
             groups.setdefault(line, []).append(idx)
     xyz = model.coords
+    if not groups:
+        return _geometric_lines(xyz)
     lines = []
     for idx in groups.values():
         arr = np.array(sorted(idx, key=lambda i: xyz[i, 2]))
         lines.append((float(np.mean(xyz[arr, 0])), arr))
+    return sorted(lines, key=lambda item: item[0])
+
+
+def _geometric_lines(xyz: np.ndarray) -> list[tuple[float, np.ndarray]]:
+    """:func:`longitudinal_lines` of unnamed nodes, from their positions."""
+    levels: dict[tuple[float, float], list[int]] = {}
+    for i, (x, y, _) in enumerate(xyz):
+        levels.setdefault((round(float(x), 2), round(float(y), 2)), []).append(i)
+    best: dict[float, tuple[float, float, list[int]]] = {}
+    for (x, y), idx in levels.items():
+        if len(idx) < 3:
+            continue
+        span = float(np.ptp(xyz[idx, 2]))
+        if x not in best or (span, -y) > (best[x][0], -best[x][1]):
+            best[x] = (span, y, idx)
+    lines = [(x, np.array(sorted(idx, key=lambda i: xyz[i, 2]))) for x, (_, _, idx) in best.items()]
     return sorted(lines, key=lambda item: item[0])
 
 

@@ -133,6 +133,11 @@ def modal_forces(
             )
         return ambient_modal_force(basis.shapes, nodes, times_s, load.ambient_rms_n, seed=load.seed)
     lines = longitudinal_lines(model, ("girder", "edge", "lower_"))
+    if not lines:
+        raise TwinError(
+            "load.vehicles: the structure has no line of nodes along the bridge for the "
+            "axles to run on (nodes named girder…/edge…/lower_…, or three or more nodes in a row)"
+        )
     st = scene.structure
     z0, z1 = st.origin_m[2], st.origin_m[2] + st.length_m
     out = np.zeros((len(times_s), n))
