@@ -119,6 +119,8 @@ def test_analyze_writes_its_credible_modes_and_pyoma2_finds_them_in_the_58(cli, 
     res = cli("analyze", str(path), "--fs", "240", "--json", "--uff", str(tmp_path / "m.uff"))
     assert res.code == 0, res.err
     found = [m for m in json.loads(res.out) if m["credible"]]
+    folder = cli("analyze", str(path), "--fs", "240", "--uff", str(tmp_path))
+    assert folder.code == 2 and "--uff: " in folder.err and "is a folder" in folder.err
     assert len(found) >= 2
     import pyuff
 

@@ -84,6 +84,7 @@ def analyze_command(
     require(fs_hz > 0, "--fs", f"must be > 0 (got {fs_hz:g})")
     require(block_rows >= 2, "--block-rows", f"must be >= 2 (got {block_rows})")
     require(max_order >= 2, "--max-order", f"must be >= 2 (got {max_order})")
+    require(uff is None or not uff.is_dir(), "--uff", f"{uff} is a folder: name a .uff file")
     data, chans, unit = read_tracks(tracks)
     sc = None
     if scene is not None:
