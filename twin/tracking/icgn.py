@@ -358,6 +358,44 @@ def register(
     return _register_numpy(img, subset, p, free, sd, h_inv, max_iterations, tolerance_px, reach)
 
 
+def sample_warped(
+    img: np.ndarray,
+    subset: ReferenceSubset,
+    window: tuple,
+    x: np.ndarray,
+    y: np.ndarray,
+    reach: int,
+) -> tuple:
+    """The frame's values at the warped subset's points (x, y) (frame pixels), from a
+    cubic B-spline window around them, moved or grown when the points leave it; shared by
+    the affine and the quadratic NumPy loops.
+
+    ``window`` is (coefficients or None, origin). Returns ("ok", zero-mean values, their
+    norm, window, reach), or ("outside",) where a point leaves the frame, ("unfit",)
+    where no window holds them, ("blank",) where the values are uniform."""
+    h, w = img.shape
+    coeffs, origin = window
+    xmin, xmax, ymin, ymax = x.min(), x.max(), y.min(), y.max()
+    if xmin < 0 or ymin < 0 or xmax > w - 1 or ymax > h - 1:
+        return ("outside",)
+    if coeffs is None or not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
+        reach = max(reach, int(np.ceil(max(xmax - xmin, ymax - ymin) / 2)) + 6)
+        xc, yc = int(np.floor((xmin + xmax) / 2)), int(np.floor((ymin + ymax) / 2))
+        coeffs, origin = _spline_window(
+            img, xc - reach, yc - reach, 2 * reach + 2, subset.prefilter_sigma_px
+        )
+        if not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
+            # so deformed that it does not fit a window, or at the frame's very edge:
+            # never sample outside the coefficients
+            return ("unfit",)
+    g = sample_bspline(coeffs, x - origin[0], y - origin[1])
+    g_zero = g - g.mean()
+    g_norm = float(np.sqrt(g_zero @ g_zero))
+    if g_norm == 0:
+        return ("blank",)
+    return "ok", g_zero, g_norm, (coeffs, origin), reach
+
+
 def _register_numpy(
     img: np.ndarray,
     subset: ReferenceSubset,
@@ -370,33 +408,20 @@ def _register_numpy(
     reach: int,
 ) -> Registration:
     """:func:`register`'s loop in NumPy (without Numba): the same steps."""
-    h, w = img.shape
     cx, cy = subset.centre
-    coeffs, origin = None, (0, 0)
-    corners = np.array([[-1.0, 1.0, -1.0, 1.0], [-1.0, -1.0, 1.0, 1.0]]) * subset.half
+    window = (None, (0, 0))
     g_norm, g_zero = 1.0, np.zeros_like(subset.zero_mean)
     for it in range(1, max_iterations + 1):
         x = cx + p[0] + (1 + p[1]) * subset.dx + p[2] * subset.dy
         y = cy + p[3] + p[4] * subset.dx + (1 + p[5]) * subset.dy
-        # an affine map's extremes over the square subset lie at its corners
-        xc = cx + p[0] + (1 + p[1]) * corners[0] + p[2] * corners[1]
-        yc = cy + p[3] + p[4] * corners[0] + (1 + p[5]) * corners[1]
-        xmin, xmax, ymin, ymax = xc.min(), xc.max(), yc.min(), yc.max()
-        if xmin < 0 or ymin < 0 or xmax > w - 1 or ymax > h - 1:
+        got = sample_warped(img, subset, window, x, y, reach)
+        if got[0] == "outside":
             return Registration(p[0], p[3], 0.0, it, False, False)
-        if coeffs is None or not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
-            reach = max(reach, _reach(subset.half, p))
-            x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[3])) - reach
-            coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2, subset.prefilter_sigma_px)
-            if not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
-                # so deformed that it does not fit a window, or at the frame's very edge:
-                # never sample outside the coefficients
-                return Registration(np.nan, np.nan, 0.0, it, False, True)
-        g = sample_bspline(coeffs, x - origin[0], y - origin[1])
-        g_zero = g - g.mean()
-        g_norm = float(np.sqrt(g_zero @ g_zero))
-        if g_norm == 0:
+        if got[0] == "unfit":
+            return Registration(np.nan, np.nan, 0.0, it, False, True)
+        if got[0] == "blank":
             return Registration(p[0], p[3], 0.0, it, False, True)
+        _, g_zero, g_norm, window, reach = got
         residual = subset.zero_mean - (subset.norm / g_norm) * g_zero
         dp = np.zeros(6)
         dp[free] = -h_inv @ (sd.T @ residual)

@@ -28,13 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.tracking.icgn import (
-    ReferenceSubset,
-    Registration,
-    _fits,
-    _spline_window,
-    sample_bspline,
-)
+from twin.tracking.icgn import ReferenceSubset, Registration, sample_warped
 
 #: Parameter order: u, u_x, u_y, u_xx, u_xy, u_yy, v, v_x, v_y, v_xx, v_xy, v_yy.
 N_PARAMS = 12
@@ -106,7 +100,6 @@ def register_quadratic(
     ``only="x"`` or ``"y"`` solves the six parameters of that axis, the other axis kept
     at the guess (an edge)."""
     img = np.asarray(image)
-    h, w = img.shape
     cx, cy = subset.centre
     g = start_gradients or (0.0, 0.0, 0.0, 0.0)
     p = np.zeros(N_PARAMS)
@@ -114,25 +107,18 @@ def register_quadratic(
     free = {"x": list(range(6)), "y": list(range(6, 12))}.get(only or "", list(range(12)))
     sd = quadratic_steepest(subset)[:, free]
     h_inv = np.linalg.pinv(sd.T @ sd, hermitian=True)
-    coeffs, origin, reach = None, (0, 0), subset.half + 6
+    window, reach = (None, (0, 0)), subset.half + 6
     g_zero, g_norm = np.zeros_like(subset.zero_mean), 1.0
     for it in range(1, max_iterations + 1):
         wx, wy = warp_points(p, subset.dx, subset.dy)
-        x, y = cx + wx, cy + wy
-        xmin, xmax, ymin, ymax = x.min(), x.max(), y.min(), y.max()
-        if xmin < 0 or ymin < 0 or xmax > w - 1 or ymax > h - 1:
+        got = sample_warped(img, subset, window, cx + wx, cy + wy, reach)
+        if got[0] == "outside":
             return Registration(p[0], p[6], 0.0, it, False, False)
-        if coeffs is None or not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
-            reach = max(reach, int(np.ceil(max(xmax - xmin, ymax - ymin) / 2)) + 6)
-            x0, y0 = int(np.floor(cx + p[0])) - reach, int(np.floor(cy + p[6])) - reach
-            coeffs, origin = _spline_window(img, x0, y0, 2 * reach + 2, subset.prefilter_sigma_px)
-            if not _fits(coeffs, origin, xmin, xmax, ymin, ymax):
-                return Registration(np.nan, np.nan, 0.0, it, False, True)
-        vals = sample_bspline(coeffs, x - origin[0], y - origin[1])
-        g_zero = vals - vals.mean()
-        g_norm = float(np.sqrt(g_zero @ g_zero))
-        if g_norm == 0:
+        if got[0] == "unfit":
+            return Registration(np.nan, np.nan, 0.0, it, False, True)
+        if got[0] == "blank":
             return Registration(p[0], p[6], 0.0, it, False, True)
+        _, g_zero, g_norm, window, reach = got
         residual = subset.zero_mean - (subset.norm / g_norm) * g_zero
         dp = np.zeros(N_PARAMS)
         dp[free] = -h_inv @ (sd.T @ residual)
