@@ -46,6 +46,18 @@ WriteOption = Annotated[
     Path | None, typer.Option("--write", help="Save the chosen set-up as a scene file.")
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print a JSON object.")]
+PlaceOption = Annotated[
+    int | None,
+    typer.Option(
+        "--place",
+        min=1,
+        help="Choose N marker positions along the lines of the scene's markers for the first "
+        "--modes FE modes (Effective Independence, weighted by each position's planned noise).",
+    ),
+]
+ModesOption = Annotated[
+    int, typer.Option("--modes", min=1, help="--place: the global FE modes to identify.")
+]
 DamageOption = Annotated[
     str | None,
     typer.Option(
@@ -62,6 +74,8 @@ def plan_command(
     write: WriteOption = None,
     as_json: JsonOption = False,
     damage: DamageOption = None,
+    place: PlaceOption = None,
+    modes: ModesOption = 6,
 ) -> None:
     """Focus distance and F-number that keep every marker within the permissible blur, the
     capacity of the sensor line, and per-marker predictions (diameter, blur, scaling
@@ -71,6 +85,8 @@ def plan_command(
 
     Synopsis: twin plan SCENE [--focal-lengths-m F1,F2,…] [--camera-m X,Y,Z …]
     [--offsets/--no-offsets] [--write SCENE_OUT] [--damage GROUP=FACTOR] [--json]
+
+    Synopsis: twin plan SCENE --place N [--modes K] [--write SCENE_OUT] [--json]
 
     Layout planner (`--damage diagonal=0.9`: the first 10 FE modes before and after that
     member group's stiffness × FACTOR at the layout's markers — Δf and MAC — each called
@@ -104,6 +120,15 @@ def plan_command(
     `--write` saves the chosen set-up as a scene
 
     Says which constraint fails when nothing works
+
+    `--place N`: where to put N markers for the first K global FE modes (`--modes`,
+    default 6): every node along the lines the scene's markers hang on is a candidate (a
+    copy of that line's marker: kind, size, side, mirror path), kept where its image is in
+    the ROI and the depth of field; each axis's mode-shape row is divided by its planned
+    resolution and Effective Independence (Kammer 1991) keeps N, a kept set the planner
+    refuses losing its weakest named marker; the chosen, a uniform and the scene's own
+    layout compared by the Fisher information's determinant and condition and the largest
+    off-diagonal AutoMAC; `--write` saves the scene with the chosen markers
     """
     import contextlib
 
@@ -112,6 +137,8 @@ def plan_command(
     from twin.scene.io import save_scene
 
     sc = load_scene(scene)
+    if place is not None:
+        return _place(sc, scene, place, modes, write, as_json)
     changes = _damage(sc, damage, scene) if damage else None
     fls = _floats(focal_lengths, "--focal-lengths-m") if focal_lengths else None
     cams = tuple(_floats(c, "--camera-m", 3) for c in cameras) if cameras else None
@@ -133,6 +160,44 @@ def plan_command(
     else:
         _print_plan(sc, found, rows, cap, (damage, changes), write)
     _exit_on_problems(found)
+
+
+def _place(sc, path: Path, n: int, modes: int, write: Path | None, as_json: bool) -> None:
+    """``twin plan --place``: the chosen layout against a uniform one and the scene's own."""
+    from dataclasses import asdict
+
+    from twin.plan.place import place_markers
+    from twin.scene.io import save_scene
+
+    with about_scene(path):
+        found = place_markers(sc, n, modes)
+    if write is not None:
+        save_scene(sc.model_copy(update={"markers": found.markers}), write)
+    layouts = {"chosen": found.chosen, "uniform": found.uniform, "own": found.own}
+    if as_json:
+        print_json({
+            "modes_hz": found.modes_hz, "nodes": found.nodes, "candidates": found.candidates,
+            "usable": found.usable, "problems": found.problems,
+            **{k: asdict(v) for k, v in layouts.items()},
+        })  # fmt: skip
+    else:
+        modes_hz = ", ".join(f"{f:.2f}" for f in found.modes_hz)
+        table = Table(title=f"{n} markers for the modes at {modes_hz} Hz")
+        for col in ("layout", "markers", "log10 det Fisher", "condition", "max AutoMAC"):
+            table.add_column(col, justify="right")
+        counts = {"chosen": n, "uniform": n, "own": sum(not m.fiducial for m in sc.markers)}
+        for name, m in layouts.items():
+            table.add_row(name, str(counts[name]), f"{m.log10_det_fisher:.2f}",
+                          f"{m.condition:.3g}", f"{m.max_off_automac:.3f}")  # fmt: skip
+        console.print(table)
+        where = f"{found.usable} usable of {found.candidates} positions"
+        console.print(f"chosen among {where}: " + ", ".join(found.nodes))
+        for p in found.problems:
+            console.print(f"problem: {escape(p)}")
+        if write is not None:
+            console.print(f"wrote {write}")
+    if found.problems:
+        raise typer.Exit(1)
 
 
 def _print_plan(sc, found: Search, rows: list, cap: int, damage: tuple, write) -> None:

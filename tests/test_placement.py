@@ -1,0 +1,78 @@
+"""Where to put the markers (twin.plan.placement, twin.plan.place): Effective Independence
+against an exhaustive search, the planned noise as the weight, and ``twin plan --place``
+on the shipped dual-side truss."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from twin.plan.placement import auto_mac, effective_independence, fisher, metrics
+
+
+def _beam_rows(n_candidates: int = 19, modes: int = 3, noise=None):
+    """A simply supported beam's first modes sin(kπx/L) at evenly spaced interior
+    candidates, one measured axis each, unit noise unless given."""
+    x = np.arange(1, n_candidates + 1) / (n_candidates + 1)
+    rows = np.stack([np.sin(k * np.pi * x) for k in range(1, modes + 1)], axis=1)
+    sigma = np.ones(n_candidates) if noise is None else np.asarray(noise, float)
+    return rows / sigma[:, None], np.arange(n_candidates)
+
+
+def test_effective_independence_is_near_the_exhaustive_optimum():
+    """4 of 19 positions for 3 modes of a simply supported beam: Effective Independence's
+    det Q within 10 % of the best of all 3,876 sets (measured: it is the best), AutoMAC
+    ≤ 0.3."""
+    rows, owner = _beam_rows()
+    chosen = effective_independence(rows, owner, 4)
+    det = np.linalg.det(fisher(rows[chosen]))
+    best = max(np.linalg.det(fisher(rows[list(c)])) for c in itertools.combinations(range(19), 4))
+    assert det >= 0.9 * best, (det, best)
+    assert metrics(rows[chosen]).max_off_automac <= 0.3
+    np.testing.assert_allclose(np.diag(auto_mac(rows)), 1.0)
+
+
+def test_a_noisier_position_weighs_less():
+    """The same beam with the candidate EfI first keeps made 100× noisier (a far, blurred
+    or hazy marker): it is no longer kept; a position the camera cannot use is never
+    kept."""
+    rows, owner = _beam_rows()
+    first = effective_independence(rows, owner, 4)
+    noise = np.ones(19)
+    noise[first[0]] = 100.0
+    rows2, _ = _beam_rows(noise=noise)
+    assert first[0] not in effective_independence(rows2, owner, 4)
+    allowed = np.ones(19, bool)
+    allowed[first] = False
+    assert not set(effective_independence(rows, owner, 4, allowed=allowed)) & set(first)
+
+
+def test_plan_place_on_the_dual_side_truss(cli, tmp_path):
+    """``twin plan dual_side_truss --place 8 --modes 6``: 34 candidate positions along the
+    two lower chords, all usable; the chosen 8 have a larger Fisher determinant than 8 spread
+    uniformly (measured 10^64.17 against 10^62.33), AutoMAC ≤ 0.3 (0.142), no planner
+    problem; the written scene plans clean (exit 0). Bad requests: one line."""
+    out = tmp_path / "placed.toml"
+    res = cli("plan", "dual_side_truss", "--place", "8", "--modes", "6", "--json",
+              "--write", str(out))  # fmt: skip
+    assert res.code == 0, res.err
+    found = json.loads(res.out)
+    assert found["candidates"] == found["usable"] == 34 and len(found["nodes"]) == 8
+    assert found["chosen"]["log10_det_fisher"] > found["uniform"]["log10_det_fisher"]
+    assert found["chosen"]["max_off_automac"] <= 0.3 and found["problems"] == []
+    assert len(found["modes_hz"]) == 6
+    again = cli("plan", str(out))
+    assert again.code == 0, again.err
+    many = cli("plan", "dual_side_truss", "--place", "8", "--modes", "500")
+    assert many.code == 2 and "--modes: the FE model has" in many.err
+    crowd = cli("plan", "dual_side_truss", "--place", "40")
+    assert crowd.code == 2 and "only 34 of 34 candidate positions" in crowd.err
+
+
+@pytest.mark.parametrize("bad", ["0", "-2"])
+def test_place_needs_a_positive_count(cli, bad):
+    res = cli("plan", "dual_side_truss", "--place", bad)
+    assert res.code == 2 and "--place" in res.err

@@ -1,0 +1,176 @@
+"""``twin plan --place N``: where to put N markers so that the campaign identifies the
+modes it must (:mod:`twin.plan.placement`), at what each position costs optically.
+
+Candidates are the nodes along the lines the user's own markers hang on (a chord, a
+girder; both sides where the scene has the mirror optics), each a copy of the marker of
+that line moved to the node with the same jig: the same kind, size, side and mirror path.
+A candidate whose image leaves the sensor's ROI or whose blur passes the permissible blur
+is not a candidate. Each measured axis (image lateral, vertical) gives a row of the K
+modes' shape components (the FE model's, at the marker), divided by the planner's
+expected resolution for that marker and axis (tracking noise and heat haze,
+:func:`twin.plan.planner.predictions`). Effective Independence keeps N; a kept set that
+the planner refuses (overlapping images or windows) loses the named marker that
+contributes least, and the choice is made again without it.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.errors import TwinError
+from twin.plan.placement import LayoutMetrics, effective_independence, metrics
+from twin.scene.models import Marker, Scene
+
+#: Nodes within this (m) of a marker's node in the two transverse coordinates are its line.
+LINE_TOLERANCE_M = 0.01
+#: Modes of these kinds are what a campaign identifies (member-local and axial modes are
+#: neither seen by a camera in front nor asked for).
+GLOBAL_KINDS = ("vertical", "lateral", "torsional", "bending about x", "bending about z")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A chosen layout and how it compares."""
+
+    markers: tuple[Marker, ...]  # the chosen candidates (and the scene's fiducials)
+    nodes: tuple[str, ...]  # the node each chosen marker hangs on
+    chosen: LayoutMetrics
+    uniform: LayoutMetrics
+    own: LayoutMetrics
+    modes_hz: tuple[float, ...]
+    problems: tuple[str, ...]  # what the planner still finds in the chosen layout
+    candidates: int  # positions along the markers' lines
+    usable: int  # of them in the ROI and the depth of field
+
+
+def candidate_markers(scene: Scene, model) -> tuple[list[Marker], list[str]]:
+    """Every node along the lines of the scene's markers, as a copy of the line's marker
+    (new ids from 1000 on), and the node names."""
+    from twin.structure.kinematics import attachment_node
+
+    xyz = model.coords
+    names = {i: n for n, i in model.node_names.items()}
+    out, nodes, taken = [], [], set()
+    for mk in (m for m in scene.markers if not m.fiducial):
+        n = attachment_node(model, mk)
+        lever = np.asarray(mk.attach_m, float) - xyz[n]
+        across = np.abs(xyz[:, :2] - xyz[n, :2]).max(axis=1) <= LINE_TOLERANCE_M
+        for k in np.flatnonzero(across):
+            key = (int(k), mk.side)
+            if key in taken:
+                continue
+            taken.add(key)
+            attach = tuple(float(c) for c in xyz[k] + lever)
+            out.append(
+                mk.model_copy(update={"id": 1000 + len(out), "attach_m": attach, "node": None})
+            )
+            nodes.append(names.get(int(k), str(k)))
+    return out, nodes
+
+
+def _rows(scene: Scene, markers: list[Marker], modes: int):
+    """The noise-weighted rows (2 per marker), their owners, each marker's optical
+    feasibility and the modes' frequencies."""
+    from twin.optics.layout import scene_layout
+    from twin.plan.planner import predictions
+    from twin.structure.build import build_model, scene_modes
+    from twin.structure.kinematics import marker_shapes
+
+    sc = scene.model_copy(update={"markers": tuple(markers)})
+    model = build_model(sc)
+    basis = scene_modes(sc, model)
+    pick = [i for i, k in enumerate(basis.kinds) if k in GLOBAL_KINDS][:modes]
+    if len(pick) < modes:
+        raise TwinError(f"--modes: the FE model has {len(pick)} global modes, not {modes}")
+    shapes = marker_shapes(model, basis.shapes[:, pick], sc.markers)  # (M, 3, K), m
+    lay = scene_layout(sc)
+    pred = predictions(sc)
+    u0, v0, w, h = sc.sensor.roi_box
+    rows, owner, ok = [], [], []
+    for j, (m, lm, p) in enumerate(zip(sc.markers, lay.markers, pred, strict=True)):
+        half = lm.apparent_diameter_px / 2
+        inside = u0 + half <= lm.u_px <= u0 + w - half and v0 + half <= lm.v_px <= v0 + h - half
+        sharp = lm.blur_px <= sc.lens.permissible_blur_px
+        ok.append(bool(inside and sharp and not m.fiducial))
+        haze = p.haze_mm or 0.0
+        for axis, sigma in ((0, p.noise_lateral_mm), (1, p.noise_vertical_mm)):
+            total = float(np.hypot(sigma, haze))
+            weight = 1.0 / total if np.isfinite(total) and total > 0 else 0.0
+            rows.append(shapes[j, axis] * 1e3 * weight)  # mm of shape per mm of noise
+            owner.append(j)
+    return np.array(rows), np.array(owner), np.array(ok), basis.frequencies_hz[pick]
+
+
+def _uniform(candidates: list[Marker], allowed: np.ndarray, n: int) -> list[int]:
+    """N candidates spread evenly along the bridge among the allowed ones."""
+    idx = sorted(np.flatnonzero(allowed), key=lambda i: (candidates[i].attach_m[2], i))
+    if len(idx) <= n:
+        return sorted(idx)
+    return sorted(idx[round(float(k))] for k in np.linspace(0, len(idx) - 1, n))
+
+
+def _mentioned(problems: list[str]) -> set[int]:
+    """Marker ids a planner problem names."""
+    ids: set[int] = set()
+    for p in problems:
+        for m in re.finditer(r"markers? (\d+)(?: and (\d+))?", p):
+            ids |= {int(g) for g in m.groups() if g}
+    return ids
+
+
+def place_markers(scene: Scene, n: int, modes: int, *, max_rounds: int = 30) -> Placement:
+    """Choose ``n`` marker positions for the first ``modes`` global FE modes (module
+    description); the chosen, the uniform and the scene's own layout compared."""
+    from twin.plan.checks import measurability_problems
+    from twin.structure.build import build_model
+
+    if n < 1 or modes < 1:
+        raise TwinError(f"--place / --modes: must be >= 1 (got {n}, {modes})")
+    candidates, nodes = candidate_markers(scene, build_model(scene))
+    fiducials = [m for m in scene.markers if m.fiducial]
+    rows, owner, allowed, freqs = _rows(scene, candidates, modes)
+    if allowed.sum() < n:
+        raise TwinError(
+            f"--place: only {int(allowed.sum())} of {len(candidates)} candidate positions "
+            f"are inside the sensor's ROI and the depth of field, fewer than {n}"
+        )
+    usable = int(allowed.sum())
+    allowed = allowed.copy()
+    problems: list[str] = []
+    for _ in range(max_rounds):
+        chosen = effective_independence(rows, owner, n, allowed=allowed)
+        trial = scene.model_copy(
+            update={"markers": tuple(fiducials + [candidates[i] for i in chosen])}
+        )
+        problems = measurability_problems(trial)
+        named = _mentioned(problems) & {candidates[i].id for i in chosen}
+        if not problems or not named or allowed.sum() <= n:
+            break
+        weakest = _weakest([i for i in chosen if candidates[i].id in named], rows, owner, chosen)
+        allowed[weakest] = False
+    own_rows, _, _, _ = _rows(scene, list(scene.markers), modes)
+    return Placement(
+        markers=tuple(fiducials + [candidates[i] for i in chosen]),
+        nodes=tuple(nodes[i] for i in chosen),
+        chosen=metrics(rows[np.isin(owner, chosen)]),
+        uniform=metrics(rows[np.isin(owner, _uniform(candidates, allowed, n))]),
+        own=metrics(own_rows),
+        modes_hz=tuple(float(f) for f in freqs),
+        problems=tuple(problems),
+        candidates=len(candidates),
+        usable=usable,
+    )
+
+
+def _weakest(named: list[int], rows: np.ndarray, owner: np.ndarray, chosen: list[int]) -> int:
+    """Of the named chosen candidates, the one whose rows carry least of the layout's
+    information (its Effective Independence share)."""
+    sel = np.isin(owner, chosen)
+    q = np.linalg.pinv(rows[sel].T @ rows[sel])
+    share = {
+        i: float(np.einsum("ij,jk,ik->", rows[owner == i], q, rows[owner == i])) for i in named
+    }
+    return min(share, key=share.get)
