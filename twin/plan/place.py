@@ -71,9 +71,10 @@ def candidate_markers(scene: Scene, model) -> tuple[list[Marker], list[str]]:
     return out, nodes
 
 
-def _rows(scene: Scene, markers: list[Marker], modes: int):
-    """The noise-weighted rows (2 per marker), their owners, each marker's optical
-    feasibility and the modes' frequencies."""
+def candidate_rows(scene: Scene, markers: list[Marker], modes: int):
+    """The noise-weighted rows (2 per marker: lateral, vertical), the marker each belongs
+    to, each marker's optical feasibility (its image in the ROI, its blur within the
+    permissible) and the ``modes`` global modes' frequencies."""
     from twin.optics.layout import scene_layout
     from twin.plan.planner import predictions
     from twin.structure.build import build_model, scene_modes
@@ -104,7 +105,7 @@ def _rows(scene: Scene, markers: list[Marker], modes: int):
     return np.array(rows), np.array(owner), np.array(ok), basis.frequencies_hz[pick]
 
 
-def _uniform(candidates: list[Marker], allowed: np.ndarray, n: int) -> list[int]:
+def uniform_layout(candidates: list[Marker], allowed: np.ndarray, n: int) -> list[int]:
     """N candidates spread evenly along the bridge among the allowed ones."""
     idx = sorted(np.flatnonzero(allowed), key=lambda i: (candidates[i].attach_m[2], i))
     if len(idx) <= n:
@@ -131,7 +132,7 @@ def place_markers(scene: Scene, n: int, modes: int, *, max_rounds: int = 30) -> 
         raise TwinError(f"--place / --modes: must be >= 1 (got {n}, {modes})")
     candidates, nodes = candidate_markers(scene, build_model(scene))
     fiducials = [m for m in scene.markers if m.fiducial]
-    rows, owner, allowed, freqs = _rows(scene, candidates, modes)
+    rows, owner, allowed, freqs = candidate_rows(scene, candidates, modes)
     if allowed.sum() < n:
         raise TwinError(
             f"--place: only {int(allowed.sum())} of {len(candidates)} candidate positions "
@@ -151,12 +152,12 @@ def place_markers(scene: Scene, n: int, modes: int, *, max_rounds: int = 30) -> 
             break
         weakest = _weakest([i for i in chosen if candidates[i].id in named], rows, owner, chosen)
         allowed[weakest] = False
-    own_rows, _, _, _ = _rows(scene, list(scene.markers), modes)
+    own_rows, _, _, _ = candidate_rows(scene, list(scene.markers), modes)
     return Placement(
         markers=tuple(fiducials + [candidates[i] for i in chosen]),
         nodes=tuple(nodes[i] for i in chosen),
         chosen=metrics(rows[np.isin(owner, chosen)]),
-        uniform=metrics(rows[np.isin(owner, _uniform(candidates, allowed, n))]),
+        uniform=metrics(rows[np.isin(owner, uniform_layout(candidates, allowed, n))]),
         own=metrics(own_rows),
         modes_hz=tuple(float(f) for f in freqs),
         problems=tuple(problems),
