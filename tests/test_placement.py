@@ -52,15 +52,16 @@ def test_a_noisier_position_weighs_less():
 
 def test_plan_place_on_the_dual_side_truss(cli, tmp_path):
     """``twin plan dual_side_truss --place 8 --modes 6``: 34 candidate positions along the
-    two lower chords, all usable; the chosen 8 have a larger Fisher determinant than 8 spread
-    uniformly (measured 10^64.17 against 10^62.33), AutoMAC ≤ 0.3 (0.142), no planner
+    two lower chords, 25 usable (the rest reach the fiducials or do not move); the chosen 8
+    have a larger Fisher determinant than 8 spread uniformly (measured 10^64.17 against
+    10^62.72, both planner-clean), AutoMAC ≤ 0.3 (0.142), no planner
     problem; the written scene plans clean (exit 0). Bad requests: one line."""
     out = tmp_path / "placed.toml"
     res = cli("plan", "dual_side_truss", "--place", "8", "--modes", "6", "--json",
               "--write", str(out))  # fmt: skip
     assert res.code == 0, res.err
     found = json.loads(res.out)
-    assert found["candidates"] == found["usable"] == 34 and len(found["nodes"]) == 8
+    assert found["candidates"] == 34 and found["usable"] == 25 and len(found["nodes"]) == 8
     assert found["chosen"]["log10_det_fisher"] > found["uniform"]["log10_det_fisher"]
     assert found["chosen"]["max_off_automac"] <= 0.3 and found["problems"] == []
     assert len(found["modes_hz"]) == 6
@@ -68,8 +69,8 @@ def test_plan_place_on_the_dual_side_truss(cli, tmp_path):
     assert again.code == 0, again.err
     many = cli("plan", "dual_side_truss", "--place", "8", "--modes", "500")
     assert many.code == 2 and "--modes: the FE model has" in many.err
-    crowd = cli("plan", "dual_side_truss", "--place", "40")
-    assert crowd.code == 2 and "only 34 of 34 candidate positions" in crowd.err
+    crowd = cli("plan", "dual_side_truss", "--place", "30")
+    assert crowd.code == 2 and "only 25 of 34 candidate positions are usable" in crowd.err
 
 
 @pytest.mark.parametrize("bad", ["0", "-2"])

@@ -4,8 +4,9 @@ modes it must (:mod:`twin.plan.placement`), at what each position costs opticall
 Candidates are the nodes along the lines the user's own markers hang on (a chord, a
 girder; both sides where the scene has the mirror optics), each a copy of the marker of
 that line moved to the node with the same jig: the same kind, size, side and mirror path.
-A candidate whose image leaves the sensor's ROI or whose blur passes the permissible blur
-is not a candidate. Each measured axis (image lateral, vertical) gives a row of the K
+A candidate whose image leaves the sensor's ROI, whose blur passes the permissible blur,
+whose image reaches into a fiducial's window, or that does not move in the modes (a
+support) is not a candidate. Each measured axis (image lateral, vertical) gives a row of the K
 modes' shape components (the FE model's, at the marker), divided by the planner's
 expected resolution for that marker and axis (tracking noise and heat haze,
 :func:`twin.plan.planner.predictions`). Effective Independence keeps N; a kept set that
@@ -43,7 +44,7 @@ class Placement:
     modes_hz: tuple[float, ...]
     problems: tuple[str, ...]  # what the planner still finds in the chosen layout
     candidates: int  # positions along the markers' lines
-    usable: int  # of them in the ROI and the depth of field
+    usable: int  # of them in the ROI and the DoF, clear of the fiducials, moving
 
 
 def candidate_markers(scene: Scene, model) -> tuple[list[Marker], list[str]]:
@@ -80,7 +81,10 @@ def candidate_rows(scene: Scene, markers: list[Marker], modes: int):
     from twin.structure.build import build_model, scene_modes
     from twin.structure.kinematics import marker_shapes
 
-    sc = scene.model_copy(update={"markers": tuple(markers)})
+    # the scene's fiducials stay where they are: their images are in the layout too
+    ids = {m.id for m in markers}
+    fids = [m for m in scene.markers if m.fiducial and m.id not in ids]
+    sc = scene.model_copy(update={"markers": tuple(markers) + tuple(fids)})
     model = build_model(sc)
     basis = scene_modes(sc, model)
     pick = [i for i, k in enumerate(basis.kinds) if k in GLOBAL_KINDS][:modes]
@@ -91,7 +95,7 @@ def candidate_rows(scene: Scene, markers: list[Marker], modes: int):
     pred = predictions(sc)
     u0, v0, w, h = sc.sensor.roi_box
     rows, owner, ok = [], [], []
-    for j, (m, lm, p) in enumerate(zip(sc.markers, lay.markers, pred, strict=True)):
+    for j, (m, lm, p) in enumerate(zip(markers, lay.markers, pred, strict=False)):
         half = lm.apparent_diameter_px / 2
         inside = u0 + half <= lm.u_px <= u0 + w - half and v0 + half <= lm.v_px <= v0 + h - half
         sharp = lm.blur_px <= sc.lens.permissible_blur_px
@@ -102,15 +106,54 @@ def candidate_rows(scene: Scene, markers: list[Marker], modes: int):
             weight = 1.0 / total if np.isfinite(total) and total > 0 else 0.0
             rows.append(shapes[j, axis] * 1e3 * weight)  # mm of shape per mm of noise
             owner.append(j)
-    return np.array(rows), np.array(owner), np.array(ok), basis.frequencies_hz[pick]
+    rows, owner, ok = np.array(rows), np.array(owner), np.array(ok)
+    ok &= ~_near_fiducial(sc, lay)[: len(markers)]
+    # a position that does not move in any of the modes (a support) measures nothing
+    energy = np.bincount(owner, weights=(rows**2).sum(axis=1), minlength=len(ok))
+    ok &= energy > 1e-6 * energy.max()
+    return rows, owner, ok, basis.frequencies_hz[pick]
+
+
+def _near_fiducial(scene: Scene, lay) -> np.ndarray:
+    """Markers whose image, with its motion over the record, reaches into a fiducial's
+    window (its image + 12 px) or a fiducial's image into theirs: the fiducials stay."""
+    from twin.plan.windows import record_motion_px
+    from twin.tracking.rois import ROI_MARGIN_PX
+
+    motion = record_motion_px(scene, lay)
+    fid = [j for j, m in enumerate(scene.markers) if m.fiducial]
+    out = np.zeros(len(lay.markers), bool)
+    for j, lm in enumerate(lay.markers):
+        for f in fid:
+            fl = lay.markers[f]
+            half = (lm.apparent_diameter_px + fl.apparent_diameter_px) / 2
+            reach = half + 2 * ROI_MARGIN_PX + motion[j] + motion[f]
+            out[j] |= j != f and abs(lm.u_px - fl.u_px) < reach and abs(lm.v_px - fl.v_px) < reach
+    return out
 
 
 def uniform_layout(candidates: list[Marker], allowed: np.ndarray, n: int) -> list[int]:
-    """N candidates spread evenly along the bridge among the allowed ones."""
-    idx = sorted(np.flatnonzero(allowed), key=lambda i: (candidates[i].attach_m[2], i))
-    if len(idx) <= n:
-        return sorted(idx)
-    return sorted(idx[round(float(k))] for k in np.linspace(0, len(idx) - 1, n))
+    """N allowed candidates spread evenly: shared between the lines (a side, a chord) in
+    proportion to their lengths in candidates, evenly along each line."""
+    lines: dict[tuple, list[int]] = {}
+    for i in np.flatnonzero(allowed):
+        m = candidates[i]
+        key = (m.side, round(m.attach_m[0], 2), round(m.attach_m[1], 2))
+        lines.setdefault(key, []).append(int(i))
+    total = sum(len(v) for v in lines.values())
+    if total <= n:
+        return sorted(i for v in lines.values() for i in v)
+    share = {k: max(1, round(n * len(v) / total)) for k, v in lines.items()}
+    while sum(share.values()) > n:
+        share[max(share, key=share.get)] -= 1
+    while sum(share.values()) < n:
+        share[max(lines, key=lambda k: len(lines[k]) - share[k])] += 1
+    out = []
+    for k, idx in lines.items():
+        idx = sorted(idx, key=lambda i: candidates[i].attach_m[2])
+        take = min(share[k], len(idx))
+        out += [idx[round(float(t))] for t in np.linspace(0, len(idx) - 1, take)] if take else []
+    return sorted(out)
 
 
 def _mentioned(problems: list[str]) -> set[int]:
@@ -136,7 +179,8 @@ def place_markers(scene: Scene, n: int, modes: int, *, max_rounds: int = 30) -> 
     if allowed.sum() < n:
         raise TwinError(
             f"--place: only {int(allowed.sum())} of {len(candidates)} candidate positions "
-            f"are inside the sensor's ROI and the depth of field, fewer than {n}"
+            "are usable (in the sensor's ROI and the depth of field, clear of the fiducials, "
+            f"moving in the modes), fewer than {n}"
         )
     usable = int(allowed.sum())
     allowed = allowed.copy()
