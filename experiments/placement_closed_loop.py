@@ -9,7 +9,8 @@ the K target FE modes it identifies as credible within 1 % and MAC ≥ 0.9 — b
 layout's Fisher determinant and largest off-diagonal AutoMAC.
 
 Usage: ``python experiments/placement_closed_loop.py [--scene S] [--n 8] [--modes 6]
-[--random 20] [--spp 64] [--out DIR]`` (~11 s per run on the dual-side truss)
+[--random 20] [--spp 64] [--ambient-s T] [--out DIR]`` (~11 s per 10 s run on the
+dual-side truss)
 → ``placement.csv`` (layout, nodes, log10 det, AutoMAC, modes identified).
 """
 
@@ -56,8 +57,18 @@ def main() -> None:
     parser.add_argument("--random", type=int, default=20)
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--out", type=Path, default=Path("out") / "placement")
+    parser.add_argument(
+        "--ambient-s",
+        type=float,
+        default=None,
+        help="replace the scene's load by ambient forces on its nodes for this many seconds "
+        "(the scene's own tap may not excite every target mode)",
+    )
     args = parser.parse_args()
     sc = load_scene(args.scene)
+    if args.ambient_s is not None:
+        update = {"kind": "ambient", "duration_s": args.ambient_s}
+        sc = sc.model_copy(update={"load": sc.load.model_copy(update=update)})
     found = place_markers(sc, args.n, args.modes)
     cands, nodes = candidate_markers(sc, build_model(sc))
     rows, owner, allowed, freqs = candidate_rows(sc, cands, args.modes)

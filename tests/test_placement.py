@@ -77,3 +77,14 @@ def test_plan_place_on_the_dual_side_truss(cli, tmp_path):
 def test_place_needs_a_positive_count(cli, bad):
     res = cli("plan", "dual_side_truss", "--place", bad)
     assert res.code == 2 and "--place" in res.err
+
+
+def test_modes_one_line_of_markers_cannot_tell_apart_are_named(cli):
+    """The field girder's markers sit on one guardrail line: at one edge a bending and a
+    torsion mode can move alike (16.21 / 16.34 Hz: AutoMAC 0.98 at the chosen 5), which
+    no choice of positions on that line separates: said, with the fix."""
+    res = cli("plan", "field_girder", "--place", "5", "--modes", "4", "--json")
+    assert res.code == 0, res.err
+    assert json.loads(res.out)["chosen"]["max_off_automac"] > 0.9
+    text = " ".join(cli("plan", "field_girder", "--place", "5", "--modes", "4").out.split())
+    assert "look alike at these markers" in text and "more lines of markers" in text

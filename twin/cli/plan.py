@@ -192,6 +192,14 @@ def _place(sc, path: Path, n: int, modes: int, write: Path | None, as_json: bool
         console.print(table)
         where = f"{found.usable} usable of {found.candidates} positions"
         console.print(f"chosen among {where}: " + ", ".join(found.nodes))
+        worst = found.chosen
+        if worst.max_off_automac > 0.9:  # said: these markers cannot tell the two apart
+            a, b = (found.modes_hz[k] for k in worst.worst_pair)
+            console.print(
+                f"the {a:.2f} and {b:.2f} Hz modes look alike at these markers (AutoMAC "
+                f"{worst.max_off_automac:.2f}): more lines of markers (the other side, another "
+                "height) would tell them apart"
+            )
         for p in found.problems:
             console.print(f"problem: {escape(p)}")
         if write is not None:

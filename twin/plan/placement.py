@@ -36,6 +36,7 @@ class LayoutMetrics:
     log10_det_fisher: float  # log10 det Q (−inf where singular)
     condition: float  # of Q (inf where singular)
     max_off_automac: float  # largest off-diagonal AutoMAC
+    worst_pair: tuple[int, int] = (0, 0)  # the two modes (indices) it is between
 
 
 def fisher(rows: np.ndarray) -> np.ndarray:
@@ -58,12 +59,13 @@ def metrics(rows: np.ndarray) -> LayoutMetrics:
     sign, logdet = np.linalg.slogdet(q)
     vals = np.linalg.eigvalsh(q)
     cond = float(vals[-1] / vals[0]) if vals[0] > 0 else float("inf")
-    mac = auto_mac(rows)
-    off = mac[~np.eye(len(mac), dtype=bool)]
+    mac = auto_mac(rows) - np.eye(q.shape[0]) * 2  # the diagonal out of the search
+    i, j = np.unravel_index(int(np.argmax(mac)), mac.shape)
     return LayoutMetrics(
         float(logdet / np.log(10)) if sign > 0 else float("-inf"),
         cond,
-        float(off.max()) if off.size else 0.0,
+        float(max(mac[i, j], 0.0)) if q.shape[0] > 1 else 0.0,
+        (int(min(i, j)), int(max(i, j))),
     )
 
 
