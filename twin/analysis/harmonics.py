@@ -13,8 +13,14 @@ first ((2π/π)²), and was dropped as a harmonic before this test.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy import signal
+
+if TYPE_CHECKING:
+    from twin.optics.layout import SceneLayout
+    from twin.scene.models import Scene
 
 #: The largest amplitude (px) a harmonic of the tracking's pixel locking reaches: above
 #: the binarised centroid's worst systematic error (0.14 px) with a margin.
@@ -56,7 +62,9 @@ def mode_peak_px(
     return out
 
 
-def channel_px_per_mm(scene, channels: list[tuple[int, str]], layout=None) -> np.ndarray:
+def channel_px_per_mm(
+    scene: Scene, channels: list[tuple[int, str]], layout: SceneLayout | None = None
+) -> np.ndarray:
     """Pixels per millimetre of each (marker, axis) channel: the marker's exact scaling
     factor along that image axis (``layout``, the run's :class:`twin.optics.layout.
     SceneLayout`, computed when not given); NaN for any other channel (torsion, unknown

@@ -32,11 +32,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from twin.errors import TwinError
 from twin.fileio import atomic_write
+
+if TYPE_CHECKING:
+    from twin.scene.models import Scene
 
 #: The image axes and their UFF global directions (1: +X, 2: +Y).
 AXIS_DIRECTION = {"lateral": 1, "vertical": 2}
@@ -200,7 +204,7 @@ def track_datasets(
     return out, notes
 
 
-def marker_geometry(scene) -> dict[int, tuple[float, float, float]]:
+def marker_geometry(scene: Scene) -> dict[int, tuple[float, float, float]]:
     """Every marker's position (x, y, z) in the scene's world frame, m, by id."""
     return {int(m.id): tuple(float(c) for c in m.position_m) for m in scene.markers}
 

@@ -72,7 +72,9 @@ def candidate_markers(scene: Scene, model) -> tuple[list[Marker], list[str]]:
     return out, nodes
 
 
-def candidate_rows(scene: Scene, markers: list[Marker], modes: int):
+def candidate_rows(
+    scene: Scene, markers: list[Marker], modes: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The noise-weighted rows (2 per marker: lateral, vertical), the marker each belongs
     to, each marker's optical feasibility (its image in the ROI, its blur within the
     permissible) and the ``modes`` global modes' frequencies."""
