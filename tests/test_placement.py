@@ -88,3 +88,21 @@ def test_modes_one_line_of_markers_cannot_tell_apart_are_named(cli):
     assert json.loads(res.out)["chosen"]["max_off_automac"] > 0.9
     text = " ".join(cli("plan", "field_girder", "--place", "5", "--modes", "4").out.split())
     assert "look alike at these markers" in text and "more lines of markers" in text
+
+
+def test_modes_named_by_kind(cli):
+    """``--modes vertical:2,torsional:1``: the first two vertical and the first torsional
+    FE modes are the targets (the kinds checked in the JSON's frequencies against
+    ``twin modes``); a malformed or impossible request is one line."""
+    res = cli("plan", "dual_side_truss", "--place", "6", "--modes", "vertical:2,torsional:1",
+              "--json")  # fmt: skip
+    assert res.code == 0, res.err
+    chosen = json.loads(res.out)["modes_hz"]
+    fe = json.loads(cli("modes", "dual_side_truss", "--count", "30", "--json").out)
+    want = sorted([m["frequency_hz"] for m in fe if m["kind"] == "vertical"][:2]
+                  + [m["frequency_hz"] for m in fe if m["kind"] == "torsional"][:1])  # fmt: skip
+    assert chosen == pytest.approx(want, rel=1e-9)
+    bad = cli("plan", "dual_side_truss", "--place", "6", "--modes", "vertical:x")
+    assert bad.code == 2 and "is not KIND:COUNT" in bad.err
+    many = cli("plan", "dual_side_truss", "--place", "6", "--modes", "torsional:99")
+    assert many.code == 2 and "torsional modes, not 99" in many.err

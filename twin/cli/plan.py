@@ -56,7 +56,12 @@ PlaceOption = Annotated[
     ),
 ]
 ModesOption = Annotated[
-    int, typer.Option("--modes", min=1, help="--place: the global FE modes to identify.")
+    str,
+    typer.Option(
+        "--modes",
+        help="--place: the first K global FE modes to identify, or kinds and counts "
+        "(vertical:3,torsional:1).",
+    ),
 ]
 DamageOption = Annotated[
     str | None,
@@ -75,7 +80,7 @@ def plan_command(
     as_json: JsonOption = False,
     damage: DamageOption = None,
     place: PlaceOption = None,
-    modes: ModesOption = 6,
+    modes: ModesOption = "6",
 ) -> None:
     """Focus distance and F-number that keep every marker within the permissible blur, the
     capacity of the sensor line, and per-marker predictions (diameter, blur, scaling
@@ -121,14 +126,16 @@ def plan_command(
 
     Says which constraint fails when nothing works
 
-    `--place N`: where to put N markers for the first K global FE modes (`--modes`,
-    default 6): every node along the lines the scene's markers hang on is a candidate (a
-    copy of that line's marker: kind, size, side, mirror path), kept where its image is in
-    the ROI and the depth of field; each axis's mode-shape row is divided by its planned
-    resolution and Effective Independence (Kammer 1991) keeps N, a kept set the planner
-    refuses losing its weakest named marker; the chosen, a uniform and the scene's own
-    layout compared by the Fisher information's determinant and condition and the largest
-    off-diagonal AutoMAC; `--write` saves the scene with the chosen markers
+    `--place N`: where to put N markers for the first K global FE modes (`--modes K`,
+    default 6; or kinds and counts, `--modes vertical:3,torsional:1`): every node along
+    the lines the scene's markers hang on is a candidate (a copy of that line's marker:
+    kind, size, side, mirror path), kept where its image is in the ROI and the depth of
+    field, clear of the fiducials and moving; each axis's mode-shape row is divided by its
+    planned resolution and Effective Independence (Kammer 1991) keeps N, a kept set the
+    planner refuses losing its weakest named marker; the chosen, a uniform and the scene's
+    own layout compared by the Fisher information's determinant and condition and the
+    largest off-diagonal AutoMAC (modes the chosen markers cannot tell apart named);
+    `--write` saves the scene with the chosen markers
     """
     import contextlib
 
@@ -162,15 +169,16 @@ def plan_command(
     _exit_on_problems(found)
 
 
-def _place(sc, path: Path, n: int, modes: int, write: Path | None, as_json: bool) -> None:
+def _place(sc, path: Path, n: int, modes: str, write: Path | None, as_json: bool) -> None:
     """``twin plan --place``: the chosen layout against a uniform one and the scene's own."""
     from dataclasses import asdict
 
-    from twin.plan.place import place_markers
+    from twin.plan.place import parse_modes, place_markers
     from twin.scene.io import save_scene
 
+    targets = parse_modes(modes)
     with about_scene(path):
-        found = place_markers(sc, n, modes)
+        found = place_markers(sc, n, targets)
     if write is not None:
         save_scene(sc.model_copy(update={"markers": found.markers}), write)
     layouts = {"chosen": found.chosen, "uniform": found.uniform, "own": found.own}

@@ -72,8 +72,43 @@ def candidate_markers(scene: Scene, model) -> tuple[list[Marker], list[str]]:
     return out, nodes
 
 
+def target_modes(kinds: tuple[str, ...], modes: int | dict[str, int]) -> list[int]:
+    """Indices of the modes a campaign must identify: the first ``modes`` global ones, or
+    per kind the first ``count`` of it ({"vertical": 3, "torsional": 1}); a one-line
+    error naming what the FE model lacks."""
+    if isinstance(modes, int):
+        pick = [i for i, k in enumerate(kinds) if k in GLOBAL_KINDS][:modes]
+        if len(pick) < modes:
+            raise TwinError(f"--modes: the FE model has {len(pick)} global modes, not {modes}")
+        return pick
+    pick = []
+    for kind, count in modes.items():
+        have = [i for i, k in enumerate(kinds) if k == kind][:count]
+        if len(have) < count:
+            raise TwinError(f"--modes: the FE model has {len(have)} {kind} modes, not {count}")
+        pick += have
+    return sorted(pick)
+
+
+def parse_modes(text: str) -> int | dict[str, int]:
+    """``--modes``: a count ("6") or kinds and counts ("vertical:3,torsional:1")."""
+    text = text.strip()
+    if text.isdigit():
+        return int(text)
+    out: dict[str, int] = {}
+    for part in text.split(","):
+        kind, _, count = part.strip().partition(":")
+        if kind not in GLOBAL_KINDS or not count.strip().isdigit() or int(count) < 1:
+            raise TwinError(
+                f"--modes: {part.strip()!r} is not KIND:COUNT with KIND one of "
+                f"{', '.join(GLOBAL_KINDS)} (or give a count alone)"
+            )
+        out[kind] = int(count)
+    return out
+
+
 def candidate_rows(
-    scene: Scene, markers: list[Marker], modes: int
+    scene: Scene, markers: list[Marker], modes: int | dict[str, int]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The noise-weighted rows (2 per marker: lateral, vertical), the marker each belongs
     to, each marker's optical feasibility (its image in the ROI, its blur within the
@@ -89,9 +124,7 @@ def candidate_rows(
     sc = scene.model_copy(update={"markers": tuple(markers) + tuple(fids)})
     model = build_model(sc)
     basis = scene_modes(sc, model)
-    pick = [i for i, k in enumerate(basis.kinds) if k in GLOBAL_KINDS][:modes]
-    if len(pick) < modes:
-        raise TwinError(f"--modes: the FE model has {len(pick)} global modes, not {modes}")
+    pick = target_modes(basis.kinds, modes)
     shapes = marker_shapes(model, basis.shapes[:, pick], sc.markers)  # (M, 3, K), m
     lay = scene_layout(sc)
     pred = predictions(sc)
@@ -167,13 +200,16 @@ def _mentioned(problems: list[str]) -> set[int]:
     return ids
 
 
-def place_markers(scene: Scene, n: int, modes: int, *, max_rounds: int = 30) -> Placement:
-    """Choose ``n`` marker positions for the first ``modes`` global FE modes (module
-    description); the chosen, the uniform and the scene's own layout compared."""
+def place_markers(
+    scene: Scene, n: int, modes: int | dict[str, int], *, max_rounds: int = 30
+) -> Placement:
+    """Choose ``n`` marker positions for the first ``modes`` global FE modes, or the
+    modes named by kind (:func:`target_modes`; module description); the chosen, the
+    uniform and the scene's own layout compared."""
     from twin.plan.checks import measurability_problems
     from twin.structure.build import build_model
 
-    if n < 1 or modes < 1:
+    if n < 1 or (isinstance(modes, int) and modes < 1):
         raise TwinError(f"--place / --modes: must be >= 1 (got {n}, {modes})")
     candidates, nodes = candidate_markers(scene, build_model(scene))
     fiducials = [m for m in scene.markers if m.fiducial]
