@@ -29,7 +29,8 @@ def _modes() -> list[IdentifiedMode]:
 def test_modes_round_trip_to_the_files_precision(tmp_path):
     """Two modes and three markers' positions: pyuff reads back the SI units (164), the
     nodes (2411) exactly and each 55's frequency, damping ratio and shape to its six
-    significant digits (the format's E13.5), lateral as X and vertical as Y."""
+    significant digits (the format's E13.5), lateral as X and vertical as Y; a mode seen
+    only in a dual-side layout's twist channels (no translation shape) is left out."""
     import pyuff
 
     modes = _modes()
@@ -48,6 +49,8 @@ def test_modes_round_trip_to_the_files_precision(tmp_path):
             assert back.shapes[i, 0, j] == pytest.approx(want["lateral"], rel=5e-6, abs=1e-6)
             assert back.shapes[i, 1, j] == pytest.approx(want["vertical"], rel=5e-6, abs=1e-6)
             assert back.shapes[i, 2, j] == 0.0
+    twist = IdentifiedMode(5.0, 0.01, "torsion", 10, {"1": {"torsion": 1.0}})
+    assert [d["type"] for d in mode_datasets([twist, *modes], None)] == [164, 55, 55]
     alone = write_uff(tmp_path / "no_geometry.uff", mode_datasets(modes, None))
     with pytest.raises(TwinError, match="no node dataset"):
         read_modal_file(alone)  # no scene: the modes alone, not a structure

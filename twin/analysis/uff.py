@@ -81,10 +81,14 @@ def _nodes(geometry: dict[int, tuple[float, float, float]]) -> dict:
 
 def mode_datasets(modes, geometry: dict[int, tuple[float, float, float]] | None) -> list[dict]:
     """The 164, 2411 (where ``geometry`` is given: marker id → (x, y, z) m) and one 55 per
-    mode of ``modes`` (:class:`twin.analysis.identify.IdentifiedMode`), in that order."""
+    mode of ``modes`` (:class:`twin.analysis.identify.IdentifiedMode`), in that order; a
+    mode with no lateral or vertical component (found only in a dual-side layout's twist
+    channels) is left out: a 55 here holds translations."""
     import pyuff
 
     out = [_units()] + ([_nodes(geometry)] if geometry else [])
+    # a mode seen only in a dual-side layout's twist channels has no translation shape
+    modes = [m for m in modes if any(set(a) & set(AXIS_DIRECTION) for a in m.shape.values())]
     for n, m in enumerate(modes, 1):
         ids = sorted(int(k) for k in m.shape)
         comp = np.zeros((len(ids), 3))

@@ -118,10 +118,14 @@ def _write_modes_uff(path: Path, modes: list, scene: Scene | None, *, quiet: boo
     from twin.analysis.uff import marker_geometry, mode_datasets, write_uff
 
     geometry = marker_geometry(scene) if scene is not None else None
-    write_uff(path, mode_datasets(modes, geometry))
+    sets = mode_datasets(modes, geometry)
+    write_uff(path, sets)
     if not quiet:
         where = "with the markers' positions" if geometry else "no geometry (give --scene)"
-        console.print(f"wrote {len(modes)} credible modes to {path} ({where})")
+        written = sum(d["type"] == 55 for d in sets)
+        twist = len(modes) - written  # seen in the twist channels only: no translation
+        more = f"; {twist} torsion-only modes left out" if twist else ""
+        console.print(f"wrote {written} credible modes to {path} ({where}{more})")
 
 
 def _write_plots(
