@@ -67,6 +67,10 @@ def test_plan_place_on_the_dual_side_truss(cli, tmp_path):
     assert len(found["modes_hz"]) == 6
     again = cli("plan", str(out))
     assert again.code == 0, again.err
+    from twin.scene import load_scene
+
+    ids = sorted(m.id for m in load_scene(out).markers)  # fiducials 0, 8, 9, 17 kept
+    assert ids == [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 17]
     many = cli("plan", "dual_side_truss", "--place", "8", "--modes", "500")
     assert many.code == 2 and "--modes: the FE model has" in many.err
     crowd = cli("plan", "dual_side_truss", "--place", "30")

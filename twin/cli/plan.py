@@ -179,8 +179,12 @@ def _place(sc, path: Path, n: int, modes: str, write: Path | None, as_json: bool
     targets = parse_modes(modes)
     with about_scene(path):
         found = place_markers(sc, n, targets)
-    if write is not None:
-        save_scene(sc.model_copy(update={"markers": found.markers}), write)
+    if write is not None:  # the chosen markers numbered 1, 2, … around the fiducials' ids
+        taken = {m.id for m in found.markers if m.fiducial}
+        free = (i for i in range(1, 10**6) if i not in taken)
+        markers = [m if m.fiducial else m.model_copy(update={"id": next(free)})
+                   for m in found.markers]  # fmt: skip
+        save_scene(sc.model_copy(update={"markers": tuple(markers)}), write)
     layouts = {"chosen": found.chosen, "uniform": found.uniform, "own": found.own}
     if as_json:
         print_json({
