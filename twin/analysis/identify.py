@@ -235,42 +235,54 @@ def identify_modes(
     verdicts = assess_modes(modes, fs_hz, _strength(y / scale, fs_hz, modes), amplitude_px=peaks)
     verdicts = [_forced(v, m, y / scale, fs_hz) for v, m in zip(verdicts, modes, strict=True)]
     chans = [channels[j] for j in keep]
-    out = []
-    # peaks beside a credible mode or a labelled artefact are judged there already
+    _add_spectral_harmonics(modes, verdicts, y / scale, fs_hz)
+    out = [_identified(m, v, chans, scale) for m, v in zip(modes, verdicts, strict=True)]
+    return Identification(sorted(out, key=lambda m: m.frequency_hz), poles, notes)
+
+
+def _add_spectral_harmonics(
+    modes: list[Mode], verdicts: list[Verdict], y: np.ndarray, fs_hz: float
+) -> None:
+    """Append the steady sinusoids SSI gave no stable pole
+    (:func:`twin.analysis.harmonics.spectral_harmonics`) as harmonic excitations; peaks
+    beside a credible mode or a labelled artefact are judged there already."""
     known = [
         m.frequency_hz for m, v in zip(modes, verdicts, strict=True) if v.credible or v.artefact
     ]
-    for f, kurt, v in spectral_harmonics(y / scale, fs_hz, known):
+    for f, kurt, v in spectral_harmonics(y, fs_hz, known):
         reason = (
             f"harmonic excitation: a spectral peak whose coordinate is a steady sinusoid "
             f"(kurtosis {kurt:.2f}; a random response gives 3), no stable SSI pole"
         )
         modes.append(Mode(f, 0.0, v, 0))
         verdicts.append(Verdict(False, reason, artefact=True))
-    for m, verdict in zip(modes, verdicts, strict=True):
-        shape = m.shape * scale
-        energy = {
-            axis: float(sum(shape[i] ** 2 for i, c in enumerate(chans) if c[1] == axis))
-            for axis in ("lateral", "vertical")
-        }
-        per_marker: dict[str, dict[str, float]] = {}
-        for (marker, axis), v in zip(chans, shape / np.abs(shape).max(), strict=True):
-            per_marker.setdefault(str(marker), {})[axis] = float(v)
-        out.append(
-            IdentifiedMode(
-                frequency_hz=m.frequency_hz,
-                damping_ratio=m.damping_ratio,
-                direction=max(energy, key=energy.get),
-                stable_poles=m.poles,
-                shape=per_marker,
-                credible=verdict.credible,
-                reason=verdict.reason,
-                frequency_std_hz=m.frequency_std_hz,
-                damping_std=m.damping_std,
-                mpc=m.mpc,
-            )
-        )
-    return Identification(sorted(out, key=lambda m: m.frequency_hz), poles, notes)
+
+
+def _identified(
+    m: Mode, verdict: Verdict, chans: list[tuple[int, str]], scale: np.ndarray
+) -> IdentifiedMode:
+    """One SSI mode as reported: its shape in the channels' own units per marker and
+    axis (largest 1), its direction (the axis with most of the shape's energy)."""
+    shape = m.shape * scale
+    energy = {
+        axis: float(sum(shape[i] ** 2 for i, c in enumerate(chans) if c[1] == axis))
+        for axis in ("lateral", "vertical")
+    }
+    per_marker: dict[str, dict[str, float]] = {}
+    for (marker, axis), v in zip(chans, shape / np.abs(shape).max(), strict=True):
+        per_marker.setdefault(str(marker), {})[axis] = float(v)
+    return IdentifiedMode(
+        frequency_hz=m.frequency_hz,
+        damping_ratio=m.damping_ratio,
+        direction=max(energy, key=energy.get),
+        stable_poles=m.poles,
+        shape=per_marker,
+        credible=verdict.credible,
+        reason=verdict.reason,
+        frequency_std_hz=m.frequency_std_hz,
+        damping_std=m.damping_std,
+        mpc=m.mpc,
+    )
 
 
 def _forced(verdict: Verdict, mode: Mode, y: np.ndarray, fs_hz: float) -> Verdict:

@@ -135,7 +135,6 @@ def track_datasets(
     count in its ID line 3 (and the note), one with too few valid samples
     (:data:`twin.analysis.channels.MIN_VALID_FRACTION`) is left out; torsion or other
     channels that are not an image axis are left out."""
-    import pyuff
 
     from twin.analysis.channels import MIN_VALID_FRACTION
 
@@ -159,53 +158,61 @@ def track_datasets(
                 f"marker {marker} {axis}: {lost.sum()} of {n} samples lost, filled linearly"
             )
         id3 = f"{lost.sum()} of {n} samples lost, filled linearly" if lost.any() else "complete"
-        out.append(
-            pyuff.prepare_58(
-                id1=f"twin: marker {marker} {axis} displacement",
-                id2="time response",
-                id3=id3,
-                id4="NONE",
-                id5="NONE",
-                func_type=1,
-                ver_num=0,
-                load_case_id=0,
-                rsp_ent_name="marker",
-                rsp_node=int(marker),
-                rsp_dir=AXIS_DIRECTION[axis],
-                ref_ent_name="NONE",
-                ref_node=0,
-                ref_dir=0,
-                ord_data_type=4,
-                num_pts=n,
-                abscissa_spacing=1,
-                abscissa_min=float(start_s),
-                abscissa_inc=1.0 / frame_rate_hz,
-                abscissa_spec_data_type=_TIME,
-                abscissa_len_unit_exp=0,
-                abscissa_force_unit_exp=0,
-                abscissa_temp_unit_exp=0,
-                abscissa_axis_units_lab="s",
-                ordinate_spec_data_type=_DISPLACEMENT,
-                ordinate_len_unit_exp=1 if unit == "m" else 0,
-                ordinate_force_unit_exp=0,
-                ordinate_temp_unit_exp=0,
-                ordinate_axis_units_lab=unit,
-                orddenom_spec_data_type=0,
-                orddenom_len_unit_exp=0,
-                orddenom_force_unit_exp=0,
-                orddenom_temp_unit_exp=0,
-                orddenom_axis_units_lab="NONE",
-                z_axis_spec_data_type=0,
-                z_axis_len_unit_exp=0,
-                z_axis_force_unit_exp=0,
-                z_axis_temp_unit_exp=0,
-                z_axis_axis_units_lab="NONE",
-                z_axis_value=0.0,
-                data=y,
-                x=float(start_s) + np.arange(n) / frame_rate_hz,
-            )
-        )
+        out.append(_time_response(marker, axis, y, frame_rate_hz, unit, start_s, id3))
     return out, notes
+
+
+#: The 58's fields a displacement time response leaves unused (no denominator, no z axis;
+#: no force or temperature in its units).
+_UNUSED_58 = {
+    **{f"{ax}_{k}_unit_exp": 0 for ax in ("abscissa", "ordinate") for k in ("force", "temp")},
+    **{f"orddenom_{k}": 0 for k in ("spec_data_type", "len_unit_exp", "force_unit_exp")},
+    "orddenom_temp_unit_exp": 0,
+    "orddenom_axis_units_lab": "NONE",
+    **{f"z_axis_{k}": 0 for k in ("spec_data_type", "len_unit_exp", "force_unit_exp")},
+    "z_axis_temp_unit_exp": 0,
+    "z_axis_axis_units_lab": "NONE",
+    "z_axis_value": 0.0,
+}
+
+
+def _time_response(
+    marker: int, axis: str, y: np.ndarray, frame_rate_hz: float, unit: str, start_s: float, id3: str
+) -> dict:
+    """One channel's dataset 58 (time response, double precision, even abscissa)."""
+    import pyuff
+
+    n = len(y)
+    return pyuff.prepare_58(
+        id1=f"twin: marker {marker} {axis} displacement",
+        id2="time response",
+        id3=id3,
+        id4="NONE",
+        id5="NONE",
+        func_type=1,
+        ver_num=0,
+        load_case_id=0,
+        rsp_ent_name="marker",
+        rsp_node=int(marker),
+        rsp_dir=AXIS_DIRECTION[axis],
+        ref_ent_name="NONE",
+        ref_node=0,
+        ref_dir=0,
+        ord_data_type=4,
+        num_pts=n,
+        abscissa_spacing=1,
+        abscissa_min=float(start_s),
+        abscissa_inc=1.0 / frame_rate_hz,
+        abscissa_spec_data_type=_TIME,
+        abscissa_len_unit_exp=0,
+        abscissa_axis_units_lab="s",
+        ordinate_spec_data_type=_DISPLACEMENT,
+        ordinate_len_unit_exp=1 if unit == "m" else 0,
+        ordinate_axis_units_lab=unit,
+        data=y,
+        x=float(start_s) + np.arange(n) / frame_rate_hz,
+        **_UNUSED_58,
+    )
 
 
 def marker_geometry(scene: Scene) -> dict[int, tuple[float, float, float]]:

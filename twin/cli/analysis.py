@@ -16,39 +16,52 @@ if TYPE_CHECKING:
     from twin.scene.models import Scene
 
 
+TracksArgument = Annotated[
+    Path, typer.Argument(help="Tracks table (CSV or Parquet) from twin track.")
+]
+FsOption = Annotated[float, typer.Option("--fs", help="Sample (frame) rate, Hz.")]
+StartOption = Annotated[
+    float | None,
+    typer.Option(
+        "--start",
+        help="Skip this many seconds first (default: just after the scene's tap, else 0).",
+    ),
+]
+BlockRowsOption = Annotated[int, typer.Option("--block-rows", help="SSI block rows.")]
+MaxOrderOption = Annotated[int, typer.Option("--max-order", help="Largest model order.")]
+SceneOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--scene",
+        help="Scene of the tracks: adds FE frequencies and MAC, and "
+        "torsion channels for dual-side layouts.",
+    ),
+]
+PlotsOption = Annotated[
+    Path | None,
+    typer.Option("--plots", help="Write spectra, stabilisation and shape PNGs here."),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print a JSON list.")]
+UffOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--uff",
+        help="Write the credible modes here as Universal File Format (164, 2411 nodes "
+        "with --scene, 55 per mode).",
+    ),
+]
+
+
 def analyze_command(
-    tracks: Annotated[Path, typer.Argument(help="Tracks table (CSV or Parquet) from twin track.")],
-    fs_hz: Annotated[float, typer.Option("--fs", help="Sample (frame) rate, Hz.")],
-    start: Annotated[
-        float | None,
-        typer.Option(
-            "--start",
-            help="Skip this many seconds first (default: just after the scene's tap, else 0).",
-        ),
-    ] = None,
-    block_rows: Annotated[int, typer.Option("--block-rows", help="SSI block rows.")] = 40,
-    max_order: Annotated[int, typer.Option("--max-order", help="Largest model order.")] = 60,
-    scene: Annotated[
-        Path | None,
-        typer.Option(
-            "--scene",
-            help="Scene of the tracks: adds FE frequencies and MAC, and "
-            "torsion channels for dual-side layouts.",
-        ),
-    ] = None,
-    plots: Annotated[
-        Path | None,
-        typer.Option("--plots", help="Write spectra, stabilisation and shape PNGs here."),
-    ] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
-    uff: Annotated[
-        Path | None,
-        typer.Option(
-            "--uff",
-            help="Write the credible modes here as Universal File Format (164, 2411 nodes "
-            "with --scene, 55 per mode).",
-        ),
-    ] = None,
+    tracks: TracksArgument,
+    fs_hz: FsOption,
+    start: StartOption = None,
+    block_rows: BlockRowsOption = 40,
+    max_order: MaxOrderOption = 60,
+    scene: SceneOption = None,
+    plots: PlotsOption = None,
+    as_json: JsonOption = False,
+    uff: UffOption = None,
 ) -> None:
     """Natural frequencies, damping, direction and shapes by SSI-cov (stable poles).
 
@@ -102,12 +115,19 @@ def analyze_command(
         _write_plots(plots, data, chans, fs_hz, begin, found, sc, quiet=as_json)
     if as_json:
         print_json([m.to_dict() for m in found.modes])
-        return
-    for note in found.notes:  # every channel left out, every gap filled
+    else:
+        _print_identification(found, f"{tracks}", len(chans), unit)
+
+
+def _print_identification(found: Identification, source: str, n_chans: int, unit: str) -> None:
+    """The notes (every channel left out, every gap filled), the credible modes and the
+    other poles (or why there is no mode at all)."""
+    for note in found.notes:
         console.print(note)
-    used = len(chans) - sum("not analysed" in n for n in found.notes)
-    title = f"{tracks}: {used} of {len(chans)} channels ({unit}), SSI-cov: identified"
-    _print_modes(found.credible, title)
+    used = n_chans - sum("not analysed" in n for n in found.notes)
+    _print_modes(
+        found.credible, f"{source}: {used} of {n_chans} channels ({unit}), SSI-cov: identified"
+    )
     if found.other:
         _print_others(found.other)
     elif why := found.none_reason():

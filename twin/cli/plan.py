@@ -93,49 +93,31 @@ def plan_command(
 
     Synopsis: twin plan SCENE --place N [--modes K] [--write SCENE_OUT] [--json]
 
-    Layout planner (`--damage diagonal=0.9`: the first 10 FE modes before and after that
-    member group's stiffness × FACTOR at the layout's markers — Δf and MAC — each called
-    visible when it moves beyond 3 × 0.1 % in frequency or 1 − MAC ≥ 0.06, what an
-    identification resolves; which of those modes a run actually identifies is `twin run`'s
-    answer): the focus distance (equal blur at the nearest and furthest marker) and the
-    brightest F-number that keeps every marker within the permissible blur and below the
-    sensor's saturation level (the full well or the full scale, whichever comes first:
-    `sensor.saturation_dn`, the one level the sensor model, the planner, `twin render` and
-    the tracker share), the depth of field, how many markers fit along the sensor, and per
-    marker the apparent diameter (Eq. 3.5) and the diameter the binarisation at θ = 10 DN
-    will see (φ(θ)), blur, scaling factors, peak brightness (DN, `sat` when it saturates; a
-    corner cube's by its kind — solid N-BK7 or hollow aluminium — and its `mount_tilt_deg`:
-    facing exactly, a solid cube also returns its front face's reflections, ~8 % more light,
-    docs/rendering.md), expected displacement resolution (the tracking's scatter and, where
-    the scene has an `[atmosphere]`, the heat haze's image motion in quadrature: `haze mm`,
-    `-` with the reason when it has none — no haze is simulated, which is not the same as
-    still air) and the calibrated gain's 1σ uncertainty (`gain ±%`, from the scene's
-    `[calibration]` budget — the accuracy a calibrated reading has beside its noise; `twin
-    run`'s verdict and `summary.json` optics markers carry it too as
-    `gain_uncertainty_percent`)
+    The focus distance (equal blur at the nearest and furthest marker) and the brightest
+    F-number within the permissible blur and below `sensor.saturation_dn`, the depth of
+    field, how many markers fit along the sensor, and per marker the apparent diameter
+    (Eq. 3.5) and the binarised one at θ = 10 DN, blur, scaling factors, peak brightness
+    (`sat` when it saturates), the expected resolution (tracking scatter and, with an
+    `[atmosphere]`, the heat haze: `haze mm`, `-` with the reason without one) and the
+    calibrated gain's 1σ (`gain ±%`, the `[calibration]` budget); docs/planning.md
 
-    Exit status 1 while a problem remains (saturation named with the stop, exposure and
-    light level that fix it)
+    Exit status 1 while a problem remains, with the fix named (the stop, exposure and light
+    for saturation; says which constraint fails when nothing works)
 
-    With candidate focal lengths and/or camera positions (look-at kept) it tries each and
-    picks the finest mean resolution among the set-ups that measure every marker (in the
-    ROI, in the depth of field, ≥ 30 DN), proposing lateral jig offsets where images overlap
-    (Eq. 3.6)
+    With candidate focal lengths and/or camera positions (look-at kept): the finest mean
+    resolution among the set-ups that measure every marker (ROI, depth of field, ≥ 30 DN),
+    with lateral jig offsets where images overlap (Eq. 3.6); `--write` saves it
 
-    `--write` saves the chosen set-up as a scene
-
-    Says which constraint fails when nothing works
+    `--damage GROUP=FACTOR`: the first 10 FE modes before and after that member group's
+    stiffness × FACTOR at the markers (Δf, MAC), each called visible beyond 3 × 0.1 % in
+    frequency or 1 − MAC ≥ 0.06 (what a run resolves is `twin run`'s answer)
 
     `--place N`: where to put N markers for the first K global FE modes (`--modes K`,
-    default 6; or kinds and counts, `--modes vertical:3,torsional:1`): every node along
-    the lines the scene's markers hang on is a candidate (a copy of that line's marker:
-    kind, size, side, mirror path), kept where its image is in the ROI and the depth of
-    field, clear of the fiducials and moving; each axis's mode-shape row is divided by its
-    planned resolution and Effective Independence (Kammer 1991) keeps N, a kept set the
-    planner refuses losing its weakest named marker; the chosen, a uniform and the scene's
-    own layout compared by the Fisher information's determinant and condition and the
-    largest off-diagonal AutoMAC (modes the chosen markers cannot tell apart named);
-    `--write` saves the scene with the chosen markers
+    default 6, or `vertical:3,torsional:1`): candidates along the lines of the scene's
+    markers, weighted by their planned resolution, chosen by Effective Independence
+    (Kammer 1991) among those the planner accepts; the chosen, a uniform and the scene's
+    own layout compared (Fisher determinant and condition, largest AutoMAC; look-alike
+    modes named); `--write` saves the scene with them; docs/planning.md
     """
     import contextlib
 

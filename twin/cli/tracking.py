@@ -180,38 +180,24 @@ def track_command(
     `.cine` at its depth (saturation at 2^bits − 1; `--bit-depth N` for data stored deeper)
 
     ROIs from a JSON list of `{marker_id, x0, y0, width, height}` with optional per-ROI
-    `subset_px`, `search_px` and `step_px`, and `group` (a name: ROIs declared to move
-    together, as targets on one girder or floor — DIC flags a member more than 2 px from
-    its group's median displacement `ambiguous`) (unknown keys refused; overlaps reported)
+    `subset_px`, `search_px`, `step_px` and `group` (ROIs declared to move together: DIC
+    flags a member > 2 px from its group's median `ambiguous`); unknown keys refused
 
-    `--step P` puts a grid of subsets P px apart in every ROI (point ids ROI·1000 + k, row-
-    major), measured reliability-guided: the best-correlated accepted subset's answer
-    starts its neighbours' searches (Pan 2009), so a grid follows a jump its first subset
-    finds
+    `dic`: a subset centred on each ROI (`--subset-px`, default the ROI's shorter side),
+    an integer ZNCC search of ±`--search-px` around the last displacement, IC-GN on a cubic
+    B-spline after a Gaussian pre-filter (`--prefilter-px`, default 1 px), against the first
+    frame or an incremental reference; `--shape quadratic` adds second derivatives to the
+    warp (a 60 px-wavelength sine in 31 px subsets: gain 0.98, affine 0.63); `--step P` a
+    grid P px apart (ids ROI·1000 + k), measured reliability-guided (Pan 2009)
 
-    `dic` registers a subset centred on each ROI (`--subset-px`, odd, default the ROI's
-    shorter side) by an integer ZNCC search of ±`--search-px` around the previous
-    displacement and IC-GN on a cubic B-spline after a Gaussian pre-filter of σ =
-    `--prefilter-px` (default 1; it removes the interpolation bias of sharp edges) (first-
-    order shape function; unbiased to ±0.006 px against sub-pixel shift,
-    `experiments/dic_bias.py`), against the first frame or an incremental reference;
-    `--shape quadratic` adds the displacement's second derivatives to the subset's warp (a
-    60 px-wavelength sine read by 31 px subsets at gain 0.98 where the affine subset reads
-    0.63)
+    Every sample that cannot be believed is flagged (`low_correlation`, `search_edge`,
+    `ill_conditioned` — the axis along an edge NaN —, `ambiguous`, `inconsistent` — a grid
+    subset its neighbours contradict, or a failed `--forward-backward` round trip —,
+    `saturated`, `lost`), each counted in the summary line; docs/tracking.md
 
-    Every sample is flagged when it cannot be believed (`low_correlation`, `search_edge`,
-    `ill_conditioned` — an edge: the axis along it NaN —, `ambiguous` — periodic texture, a
-    jump a look-alike could have made —, `inconsistent` — a grid subset its neighbours
-    contradict, or with `--forward-backward` a match that does not survive the round trip
-    back into its reference —, `saturated`, `lost`) and the summary line counts each flag
-
-    `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); pixels only, TRACKS
-    ending in `.parquet` written as Parquet, else CSV
-
-    `--uff FILE`: the displacements also as Universal File Format time responses (SI
-    units 164, one 58 per marker axis, evenly sampled from the first frame, metres for a
-    run and pixels for footage; a lost sample filled linearly and counted in its ID line,
-    a channel under 90 % valid left out, each said)
+    `time_s` from the `.cih`/`.cine` or the video (`--fps` otherwise); `.parquet` TRACKS as
+    Parquet, else CSV; `--uff FILE` also as UFF 58 time responses (m for a run, px for
+    footage; lost samples filled and counted, channels under 90 % valid left out, said)
 
     `--camera FILE` (from `twin camera calibrate`, at the frames' full resolution): every
     position undistorted before its displacement (and, for a run, before pixels → mm)

@@ -223,14 +223,7 @@ def dic_displacements(
     opt.check()
     ref = np.asarray(reference)
     full_scale = 255 if ref.dtype == np.uint8 else 65535
-    states = [
-        SubsetState(f, *subset_reference(ref, f, *f.centre, opt.prefilter_sigma_px), image=ref)
-        for f in facets
-    ]
-    for st in states:  # its look-alikes in this frame, measured when first needed
-        if st.subset is not None and st.patch is not None:
-            radius = st.facet.search_px or opt.search_px
-            st.look_alike = LookAlike(ref, st.patch, st.subset, radius, opt)
+    states = _initial_states(ref, facets, opt)
     d_rows, s_rows, f_rows = [], [], []
     guided = groups is not None and opt.guided
     near = grid_neighbours(facets, groups, min_members=2) if guided else []
@@ -247,6 +240,12 @@ def dic_displacements(
         d_rows.append([(r[0], r[1]) for r in row])
         f_rows.append([r[2] for r in row])
         s_rows.append([r[3] for r in row])
+    return _assembled(d_rows, s_rows, f_rows, facets, groups)
+
+
+def _assembled(d_rows, s_rows, f_rows, facets: list[Facet], groups: list[int] | None) -> tuple:
+    """The per-frame rows as (T, F, 2), (T, F) and (T, F) arrays, a grid subset its
+    neighbours contradict (the normalised median test) flagged inconsistent."""
     shape = (len(d_rows), len(facets))
     d, flags = np.array(d_rows, float).reshape(*shape, 2), np.array(f_rows, int).reshape(shape)
     if groups is not None:  # a grid subset its neighbours contradict: a false match
@@ -254,6 +253,19 @@ def dic_displacements(
         flags[odd] |= INCONSISTENT
         d[odd] = np.nan
     return d, np.array(s_rows, float).reshape(shape), flags
+
+
+def _initial_states(ref: np.ndarray, facets: list[Facet], opt: DicOptions) -> list[SubsetState]:
+    """Every facet's state on the reference frame, with its look-alikes there."""
+    states = [
+        SubsetState(f, *subset_reference(ref, f, *f.centre, opt.prefilter_sigma_px), image=ref)
+        for f in facets
+    ]
+    for st in states:  # its look-alikes in this frame, measured when first needed
+        if st.subset is not None and st.patch is not None:
+            radius = st.facet.search_px or opt.search_px
+            st.look_alike = LookAlike(ref, st.patch, st.subset, radius, opt)
+    return states
 
 
 def track_dic(
