@@ -85,6 +85,10 @@ def test_tracks_round_trip_exactly_and_name_what_they_fill(tmp_path):
 
     ids = [s["id3"].strip() for s in pyuff.UFF(str(path)).read_sets() if s["type"] == 58]
     assert ids == ["complete", "3 of 600 samples lost, filled linearly"]
+    dead = np.full((10, 1), np.nan)  # a channel lost in every frame: said, not a crash
+    assert track_datasets(dead, [(4, "lateral")], 240.0, "m")[1] == [
+        "marker 4 lateral: 10 of 10 samples lost: not written"
+    ]
 
 
 def test_bad_uff_files_are_one_line(tmp_path):

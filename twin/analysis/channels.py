@@ -17,6 +17,20 @@ def valid_channels(data: np.ndarray) -> list[int]:
     return [j for j in range(y.shape[1]) if np.isfinite(y[:, j]).mean() > MIN_VALID_FRACTION]
 
 
+def filled_linearly(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A channel with its lost (non-finite) samples filled linearly between the valid
+    ones (the ends held), and the mask of those lost; the channel itself where none is
+    lost, or all are."""
+    y = np.asarray(y, float)
+    lost = ~np.isfinite(y)
+    if not lost.any() or lost.all():
+        return y, lost
+    t = np.arange(len(y))
+    out = y.copy()
+    out[lost] = np.interp(t[lost], t[~lost], y[~lost])
+    return out, lost
+
+
 def _gaps(bad: np.ndarray) -> int:
     """Runs of consecutive lost samples."""
     return int(np.count_nonzero(np.diff(np.concatenate([[0], bad.astype(int)])) == 1))
@@ -44,11 +58,9 @@ def prepared_channels(
     if not keep:
         raise TwinError("no channel has enough valid samples to analyse")
     y = y[:, keep].copy()
-    t = np.arange(len(y))
     for i, j in enumerate(keep):
-        bad = ~np.isfinite(y[:, i])
+        y[:, i], bad = filled_linearly(y[:, i])
         if bad.any():
-            y[bad, i] = np.interp(t[bad], t[~bad], y[~bad, i])
             marker, axis = channels[j]
             notes.append(
                 f"marker {marker} {axis}: {bad.sum()} lost samples in {_gaps(bad)} gaps "

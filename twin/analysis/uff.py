@@ -136,7 +136,7 @@ def track_datasets(
     (:data:`twin.analysis.channels.MIN_VALID_FRACTION`) is left out; torsion or other
     channels that are not an image axis are left out."""
 
-    from twin.analysis.channels import MIN_VALID_FRACTION
+    from twin.analysis.channels import MIN_VALID_FRACTION, filled_linearly
 
     if unit not in ("m", "px"):
         raise TwinError(f"UFF tracks: unit {unit!r} is not m or px")
@@ -145,15 +145,11 @@ def track_datasets(
     for j, (marker, axis) in enumerate(channels):
         if axis not in AXIS_DIRECTION:
             continue
-        y = np.asarray(data[:, j], float)
-        lost = ~np.isfinite(y)
+        y, lost = filled_linearly(data[:, j])
         if lost.mean() >= 1 - MIN_VALID_FRACTION:
             notes.append(f"marker {marker} {axis}: {lost.sum()} of {n} samples lost: not written")
             continue
         if lost.any():
-            t = np.arange(n)
-            y = y.copy()
-            y[lost] = np.interp(t[lost], t[~lost], y[~lost])
             notes.append(
                 f"marker {marker} {axis}: {lost.sum()} of {n} samples lost, filled linearly"
             )
