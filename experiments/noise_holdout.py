@@ -65,8 +65,11 @@ def measure(seed: int, scene, work: Path, spp: int) -> list[dict]:
         if m.get("role") == "reference" or kinds[m["marker"]].fiducial:
             continue
         p = pred[m["marker"]]
-        noise = p.noise_lateral_mm if m["axis"] == "lateral" else p.noise_vertical_mm
+        lateral = m["axis"] == "lateral"
+        noise = p.noise_lateral_mm if lateral else p.noise_vertical_mm
         predicted = float(np.hypot(noise, p.haze_mm or 0.0))
+        field_noise = p.field_lateral_mm if lateral else p.field_vertical_mm
+        field = float(np.hypot(field_noise, p.haze_mm or 0.0))
         got = m["rmse_mm"]
         rows.append(
             {
@@ -80,8 +83,10 @@ def measure(seed: int, scene, work: Path, spp: int) -> list[dict]:
                 "distance_m": round(p.optical_path_m, 2),
                 "blur_px": round(p.blur_px, 2),
                 "predicted_mm": predicted,
+                "field_mm": field,
                 "measured_mm": got,
                 "ratio": None if got is None else got / predicted,
+                "field_ratio": None if got is None else got / field,
                 "reason": m.get("reason"),
             }
         )
@@ -134,12 +139,37 @@ def main() -> None:
     inside = float(np.mean((ratios >= BAND[0]) & (ratios <= BAND[1])))
     plot(scored, len(scenes), args.out / "noise_holdout.png")
     q = np.percentile(ratios, [0, 5, 25, 50, 75, 95, 100])
+    field = np.array([r["field_ratio"] for r in scored])
     console.print(
         f"{len(scenes)} scenes ({refused} draws refused by the planner), {ratios.size} marker "
         f"axes scored, {len(rows) - ratios.size} without a figure; measured/predicted within "
-        f"0.67–1.5×: {100 * inside:.1f} %; ratio percentiles 0/5/25/50/75/95/100: "
+        f"0.67–1.5×: {100 * inside:.1f} % (0.5–2×: {100 * _within(ratios, 0.5, 2):.1f} %); "
+        "ratio percentiles 0/5/25/50/75/95/100: "
         + " / ".join(f"{v:.2f}" for v in q)
+        + f"; against the field figure (placement unknown): {100 * _within(field, *BAND):.1f} %"
     )
+    for label, keep in _groups(scored):
+        r = np.array([x["ratio"] for x in scored if keep(x)])
+        console.print(
+            f"  {label}: {r.size} axes, {100 * _within(r, *BAND):.1f} % within 0.67–1.5×, "
+            f"{100 * _within(r, 0.5, 2):.1f} % within 0.5–2×"
+        )
+
+
+def _within(r: np.ndarray, lo: float, hi: float) -> float:
+    return float(np.mean((r >= lo) & (r <= hi))) if r.size else float("nan")
+
+
+def _groups(rows: list[dict]) -> list[tuple[str, object]]:
+    """The table's rows in docs/planning.md: by tracker, blur and load."""
+    centroid = lambda r: r["kind"] != "printed"  # noqa: E731
+    return [
+        ("DIC (printed targets)", lambda r: r["kind"] == "printed"),
+        ("binarised centroid, blur ≥ 3 px", lambda r: centroid(r) and r["blur_px"] >= 3),
+        ("binarised centroid, blur < 3 px", lambda r: centroid(r) and r["blur_px"] < 3),
+        ("tap", lambda r: r["load"] == "tap"),
+        ("traffic", lambda r: r["load"] == "traffic"),
+    ]
 
 
 if __name__ == "__main__":

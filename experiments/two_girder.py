@@ -179,7 +179,7 @@ def main() -> None:
 
     planned = load_scene(planned_path)
     run = out / "run"
-    r = _twin("run", str(planned_path), "--out", str(run), "--spp", "256", "--force")
+    r = _twin("run", str(planned_path), "--out", str(run), "--spp", "1024", "--force")
     if r.returncode != 0:
         raise SystemExit(f"twin run failed: {r.stderr[-600:]}")
     console.print(r.stdout.strip().splitlines()[-1])

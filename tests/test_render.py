@@ -514,3 +514,48 @@ def test_a_hollow_corner_cube_returns_three_aluminium_reflections(mi):
     # tilt is neglected there)
     ratio = got[3.0][0] / got[0.0][0]
     assert ratio == pytest.approx(cube_corner_effective_area(np.radians(3.0), 1.0), abs=0.025)
+
+
+def _fitted_disk(img: np.ndarray) -> tuple[float, float]:
+    """Radius and blur radius (px) of the pillbox-blurred disk that best fits ``img``."""
+    from scipy.optimize import least_squares
+
+    from twin.plan.noise import disk_image
+
+    h, w = img.shape
+    cx = img.sum(0) @ np.arange(w) / img.sum()
+    cy = img.sum(1) @ np.arange(h) / img.sum()
+    r0 = np.sqrt((img > 0.5 * img.max()).sum() / np.pi)
+
+    def misfit(p):
+        level, r, b, x, y = p
+        model = level * disk_image(r, max(b, 0.01), (x, y), img.shape, subsamples=8)
+        return (model - img).ravel()
+
+    fit = least_squares(misfit, [img.max(), r0, 1.0, cx, cy], x_scale=[img.max(), 1, 1, 1, 1])
+    return float(fit.x[1]), float(fit.x[2])
+
+
+@pytest.mark.parametrize("kind", ["corner_cube", "hollow_corner_cube"])
+def test_a_cubes_image_is_its_rim_seen_further_away(mi, kind):
+    """A cube corner returns a ray along the point reflection of its line through the apex,
+    so the camera's diverging rays near the rim leave it outside and are stopped: the
+    rendered image's radius is the aperture's over 1 + 2a/(nZ) (twin.optics.retro.
+    retro_rim_scale), which the planner's image now holds: a 15 mm cube 9 m away renders
+    0.012 (solid) and 0.017 px (hollow) inside it — the rendered rim is a 96-gon, whose
+    area is a circle's 0.036 % smaller in radius, 0.022 px here — where the bare aperture
+    is 0.11 and 0.17 px too large (a 0.1 px error decides a sharp binarised image's pixel
+    locking)."""
+    from twin.plan.brightness import image_terms
+
+    sc = _dimmed(kind)
+    sc = sc.model_copy(update={"markers": (sc.markers[0].model_copy(update={"diameter_m": 0.015}),)})
+    mk = sc.markers[0]
+    lay = scene_layout(sc)
+    crop = crop_around(camera_model(sc).project(mk.position_m), 150)
+    img = render_crop(mi, sc, mk, mk.position_m, crop, spp=256, seed=3).astype(float)
+    radius, _ = _fitted_disk(img)
+    planned = image_terms(sc, lay)[0][1]
+    bare = (lay.markers[0].apparent_diameter_px - lay.markers[0].blur_px) / 2
+    assert radius == pytest.approx(planned, abs=0.025), (radius, planned, bare)
+    assert bare - radius > 0.09

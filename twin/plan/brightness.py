@@ -23,9 +23,10 @@ from twin.optics.retro import (
     cube_corner_effective_area,
     cube_corner_plateau,
     hollow_cube_plateau,
+    retro_rim_scale,
 )
 from twin.render.appearance import photometric_factor
-from twin.render.geometry import N_BK7
+from twin.render.geometry import N_BK7, cube_apex_depth_m
 from twin.render.mitsuba_scene import AIR_IOR
 from twin.render.sensor_model import SensorResponse
 from twin.scene.models import Scene
@@ -105,12 +106,16 @@ def image_terms(scene: Scene, layout: SceneLayout) -> list[tuple[float, float, f
     """Per marker: the radiance of its in-focus image (the source's, through the splitters
     and mirrors, times a corner cube's plateau at its tilt), and the radii (px) of its
     in-focus disk and of its blur circle — a tilted cube retroreflects on part of its
-    aperture only: a disk of that area."""
+    aperture only: a disk of that area; and its rim stops the returning light a little
+    inside the aperture (:func:`twin.optics.retro.retro_rim_scale`)."""
     out = []
     for m, mk in zip(layout.markers, scene.markers, strict=True):
         plateau, area = _cube_terms(mk)
         radiance = scene.illumination.radiance * photometric_factor(scene, mk) * plateau
         disk_r = max(m.apparent_diameter_px - m.blur_px, 1e-9) / 2 * float(np.sqrt(area))
+        if mk.kind in ("corner_cube", "hollow_corner_cube"):
+            n = N_BK7 / AIR_IOR if mk.kind == "corner_cube" else 1.0
+            disk_r *= retro_rim_scale(cube_apex_depth_m(mk.diameter_m), m.optical_path_m, n)
         out.append((float(radiance), float(disk_r), m.blur_px / 2))
     return out
 

@@ -183,18 +183,26 @@ def dic_sigma_px(mean_e: np.ndarray, sensor: SensorResponse) -> tuple[float, flo
 class TrackingNoise:
     """A marker's expected displacement error along (lateral, vertical), px: the random
     scatter (this frame's and the rest position's) and the pixel locking over the
-    record's motion; ``total_px`` adds them in quadrature. ``range_px`` is the smallest and
-    largest total over the image's sub-pixel placements (None where not evaluated): what
-    one marker may read, as where its image falls on the grid is not known."""
+    record's motion, with its image where the scene puts it on the pixel grid;
+    ``total_px`` adds them in quadrature. ``expected_px`` is the total's root mean square
+    over the image's sub-pixel placements and ``range_px`` its smallest and largest
+    there (None where not placement-bound: DIC): what the same set-up reads when where its
+    image falls on the grid is not known to a pixel (in the field)."""
 
     random_px: tuple[float, float]
     locking_px: tuple[float, float]
     range_px: tuple[tuple[float, float], tuple[float, float]] | None = None
+    expected_px: tuple[float, float] | None = None
 
     @property
     def total_px(self) -> tuple[float, float]:
         r, k = self.random_px, self.locking_px
         return float(np.hypot(r[0], k[0])), float(np.hypot(r[1], k[1]))
+
+    @property
+    def field_px(self) -> tuple[float, float]:
+        """``expected_px`` where placement-bound, else ``total_px``."""
+        return self.total_px if self.expected_px is None else self.expected_px
 
 
 @dataclass(frozen=True)
@@ -217,11 +225,15 @@ class MarkerImage:
         return self.background_e + (self.peak_e - self.background_e) * prof
 
 
-#: Sub-pixel placements averaged over (a 3 × 3 grid of the pixel): where an image sits
-#: on the grid is not known before the field, and it decides which edge pixels lie near θ.
-PLACEMENTS = np.linspace(-1 / 3, 1 / 3, 3)
+#: Sub-pixel placements of the image that the field expectation averages over (a 3 × 3
+#: grid of the pixel, its centre the scene's own placement): where an image sits on the
+#: grid is not known before the field, and it decides which edge pixels lie near θ.
+PLACEMENTS = np.array([-1 / 3, 0.0, 1 / 3])
 #: Instants of the record whose image motion agrees to this (px) are evaluated once.
 SAME_PLACE_PX = 0.005
+#: Instants (evenly taken from those given) for each of the other placements: the field
+#: figure is a mean over placements, smoother than the scene's own placement's.
+FIELD_INSTANTS = 24
 
 
 def centroid_noise(
@@ -239,7 +251,7 @@ def centroid_noise(
     Parameters
     ----------
     image : MarkerImage
-        The marker's expected image at rest in its window.
+        The marker's expected image at rest in its window, where the scene puts it.
     sensor : SensorResponse
         Shot and read noise, gain, dark level.
     motion_px : (S, 2) ndarray
@@ -251,13 +263,15 @@ def centroid_noise(
     rest_frames : int
         Frames averaged for the rest position (their mean's scatter adds to every frame's).
     placements : (P,) ndarray
-        Sub-pixel offsets of the rest image along each axis, averaged over (P² placements).
+        Sub-pixel offsets of the rest image along each axis for the field expectation and
+        range (P² placements; an offset 0 is the scene's own placement).
 
     Returns
     -------
     TrackingNoise
-        Per axis, mean squares over the placements and the motion's instants: random
-        σ² + σ_rest²/n, and the locking (expected centroid − its rest value − the motion)².
+        Per axis, mean squares over the motion's instants: random σ² + σ_rest²/n, and the
+        locking (expected centroid − its rest value − the motion)², at the scene's own
+        placement; the total's root mean square and extremes over the placements.
     """
 
     def stats(dx: float, dy: float) -> CentroidStats:
@@ -266,24 +280,39 @@ def centroid_noise(
             return binary_centroid_stats(e, sensor, threshold_dn)
         return weighted_centroid_stats(e, sensor, threshold_dn)
 
-    # instants at the same place (the quiet part of a record) counted once
-    motion = np.asarray(motion_px, float).reshape(-1, 2)
-    if SAME_PLACE_PX > 0:
-        motion = np.round(motion / SAME_PLACE_PX) * SAME_PLACE_PX
-    motion, count = np.unique(motion, axis=0, return_counts=True)
-    var, lock, each = np.zeros(2), np.zeros(2), []
-    for ox in placements:
-        for oy in placements:
-            rest = stats(ox, oy)
-            own = np.array([rest.sigma_x_px, rest.sigma_y_px]) ** 2 / max(rest_frames, 1)
-            here = np.zeros(2)
-            for (du, dv), c in zip(motion, count, strict=True):
-                st = rest if du == dv == 0 else stats(ox + du, oy + dv)
-                v = np.array([st.sigma_x_px, st.sigma_y_px]) ** 2 + own
-                err = np.array([st.x_px - rest.x_px - du, st.y_px - rest.y_px - dv])
-                var, lock, here = var + c * v, lock + c * err**2, here + c * (v + err**2)
-            each.append(np.sqrt(here / count.sum()))
-    n = len(placements) ** 2 * count.sum()
-    r, k, e = np.sqrt(var / n), np.sqrt(lock / n), np.array(each)
-    spread = tuple((float(e[:, a].min()), float(e[:, a].max())) for a in (0, 1))
-    return TrackingNoise((float(r[0]), float(r[1])), (float(k[0]), float(k[1])), spread)
+    def instants(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The distinct places of ``m`` and their weights (the quiet part of a record, at
+        one place, counted once)."""
+        if SAME_PLACE_PX > 0:
+            m = np.round(m / SAME_PLACE_PX) * SAME_PLACE_PX
+        m, count = np.unique(m, axis=0, return_counts=True)
+        return m, count / count.sum()
+
+    given = np.asarray(motion_px, float).reshape(-1, 2)
+    pick = np.linspace(0, len(given) - 1, min(FIELD_INSTANTS, len(given))).round().astype(int)
+    whole, fewer = instants(given), instants(given[pick])
+
+    def at(ox: float, oy: float) -> tuple[np.ndarray, np.ndarray]:
+        """(random², locking²) per axis, mean over the record, rest image at (ox, oy)."""
+        rest = stats(ox, oy)
+        own = np.array([rest.sigma_x_px, rest.sigma_y_px]) ** 2 / max(rest_frames, 1)
+        var, lock = np.zeros(2), np.zeros(2)
+        motion, weights = whole if ox == oy == 0 else fewer
+        for (du, dv), w in zip(motion, weights, strict=True):
+            st = rest if du == dv == 0 else stats(ox + du, oy + dv)
+            var += w * (np.array([st.sigma_x_px, st.sigma_y_px]) ** 2 + own)
+            lock += w * np.array([st.x_px - rest.x_px - du, st.y_px - rest.y_px - dv]) ** 2
+        return var, lock
+
+    grid = [(float(ox), float(oy)) for ox in placements for oy in placements]
+    each = {g: at(*g) for g in grid}
+    var, lock = each[(0.0, 0.0)] if (0.0, 0.0) in each else at(0.0, 0.0)
+    totals = np.sqrt(np.array([v + k for v, k in each.values()]))
+    spread = tuple((float(totals[:, a].min()), float(totals[:, a].max())) for a in (0, 1))
+    field = np.sqrt(np.mean(totals**2, axis=0))
+    return TrackingNoise(
+        (float(np.sqrt(var[0])), float(np.sqrt(var[1]))),
+        (float(np.sqrt(lock[0])), float(np.sqrt(lock[1]))),
+        spread,
+        (float(field[0]), float(field[1])),
+    )

@@ -141,7 +141,7 @@ def candidate_rows(
         blurred += inside and not sharp
         ok.append(bool(inside and sharp and not m.fiducial))
         haze = p.haze_mm or 0.0
-        for axis, sigma in ((0, p.noise_lateral_mm), (1, p.noise_vertical_mm)):
+        for axis, sigma in ((0, p.field_lateral_mm), (1, p.field_vertical_mm)):
             total = float(np.hypot(sigma, haze))
             weight = 1.0 / total if np.isfinite(total) and total > 0 else 0.0
             rows.append(shapes[j, axis] * 1e3 * weight)  # mm of shape per mm of noise

@@ -83,15 +83,19 @@ class MarkerPrediction:
     """What the planner predicts for one marker of a set-up.
 
     ``noise_lateral_mm`` and ``noise_vertical_mm`` are the tracking's expected RMSE along
-    each axis (:func:`twin.plan.accuracy.tracking_noise` times the axis's scaling factor),
-    ``noise_resolution_mm`` the larger; ``noise_*_range_mm`` the least and most a centroid
-    marker may read over its image's sub-pixel placements (None for DIC: not placement-
-    bound). ``resolution_mm`` is that and, where the
-    scene has an ``[atmosphere]``, the heat haze's image motion (``haze_mm``) in
-    quadrature; without one ``haze_mm`` and ``haze_without_fiducial_mm`` are None and
-    ``haze_note`` says why. ``gain_uncertainty_percent`` is the calibrated gain's 1σ from
-    the scene's ``[calibration]`` budget: the accuracy a calibrated reading has beside its
-    noise.
+    each axis (:func:`twin.plan.accuracy.tracking_noise` times the axis's scaling factor)
+    in the run of the scene as written — its images where its geometry puts them on the
+    pixel grid — and ``noise_resolution_mm`` the larger; ``noise_*_range_mm`` the least and
+    most a centroid marker may read over its image's sub-pixel placements and
+    ``field_*_mm`` their root mean square: what the same set-up reads in the field, where
+    the image's placement is not known to a pixel (for DIC, not placement-bound: the
+    ranges None, the field figures the scene's). ``resolution_mm`` (``field_resolution_mm``)
+    is the larger axis and, where the scene has an ``[atmosphere]``, the heat haze's image
+    motion (``haze_mm``) in quadrature; without one ``haze_mm`` and
+    ``haze_without_fiducial_mm`` are None and ``haze_note`` says why. The planner's choices
+    (lenses, stops, marker positions) rank by the field figures.
+    ``gain_uncertainty_percent`` is the calibrated gain's 1σ from the scene's
+    ``[calibration]`` budget: the accuracy a calibrated reading has beside its noise.
     """
 
     id: int
@@ -108,10 +112,13 @@ class MarkerPrediction:
     noise_vertical_mm: float
     noise_lateral_range_mm: tuple[float, float] | None
     noise_vertical_range_mm: tuple[float, float] | None
+    field_lateral_mm: float
+    field_vertical_mm: float
     haze_mm: float | None
     haze_without_fiducial_mm: float | None
     haze_note: str | None
     resolution_mm: float
+    field_resolution_mm: float
     gain_uncertainty_percent: float
 
     def as_dict(self) -> dict:
@@ -225,6 +232,8 @@ def predictions(
         lateral = m.sf_lateral_mm_per_px * err.total_px[0]
         vertical = m.sf_vertical_mm_per_px * err.total_px[1]
         noise = max(lateral, vertical)
+        fx, fy = err.field_px
+        field = (m.sf_lateral_mm_per_px * fx, m.sf_vertical_mm_per_px * fy)
         spread = [None, None]
         for a, sf in ((0, m.sf_lateral_mm_per_px), (1, m.sf_vertical_mm_per_px)):
             if err.range_px is not None:
@@ -247,10 +256,13 @@ def predictions(
                 noise_vertical_mm=vertical,
                 noise_lateral_range_mm=spread[0],
                 noise_vertical_range_mm=spread[1],
+                field_lateral_mm=field[0],
+                field_vertical_mm=field[1],
                 haze_mm=float(h) if simulated else None,
                 haze_without_fiducial_mm=float(a) if simulated else None,
                 haze_note=None if simulated else NO_ATMOSPHERE,
                 resolution_mm=float(np.hypot(noise, h)),
+                field_resolution_mm=float(np.hypot(max(field), h)),
                 # the calibrated gain's 1σ ([calibration] budget): accuracy beside noise
                 gain_uncertainty_percent=100 * float(g),
             )

@@ -222,7 +222,7 @@ def search_layout(
                     "more light (illumination), a longer exposure or a shorter lens"
                 )
             # no mean where a marker has no figure (its image leaves its window: lost)
-            res = float(np.mean([m.resolution_mm for m in p.markers]))
+            res = float(np.mean([m.field_resolution_mm for m in p.markers]))
             res = res if np.isfinite(res) else None
             aim = tuple(float(v) for v in planned.camera.look_at_m)
             tried.append((Candidate(f, tuple(cam), p, rows, problems, res, aim), planned))

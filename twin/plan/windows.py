@@ -48,8 +48,9 @@ def _peak(gt: GroundTruth) -> np.ndarray:
 
 
 #: Frames of the record's motion kept per marker, evenly spaced in time (what the pixel
-#: locking samples).
-MOTION_SAMPLES = 24
+#: locking samples at the scene's own placement: 24 left a two-girder traffic record's
+#: locking 0.64–1.74× its run's, 96 0.58–1.77× with 3 more of 28 axes within 0.67–1.5×).
+MOTION_SAMPLES = 96
 #: Peaks and quantiles of the displacements already simulated, by the scene parts that
 #: decide them.
 _MOTIONS: dict[str, tuple[np.ndarray, np.ndarray]] = {}

@@ -23,6 +23,17 @@ def _axis_frame() -> np.ndarray:
     return np.stack([x, y, d])  # rows: new axes
 
 
+#: A cube's height along its body diagonal over its aperture radius: √6·1.02 lets the
+#: circular front face fit inside the front triangle (:func:`corner_cube_solid`).
+CUBE_HEIGHT_PER_RADIUS = np.sqrt(6) * 1.02
+
+
+def cube_apex_depth_m(aperture_m: float) -> float:
+    """Depth of a corner cube's apex behind its front face (the cubes rendered here):
+    h/√3 with h = √6·1.02·R, i.e. √2·1.02·R for the aperture radius R."""
+    return float(CUBE_HEIGHT_PER_RADIUS * aperture_m / 2 / np.sqrt(3))
+
+
 def corner_cube_solid(aperture_m: float, *, segments: int = 96) -> trimesh.Trimesh:
     """A solid corner-cube prism with a circular front face (e.g. Ø 8 mm N-BK7).
 
@@ -33,7 +44,7 @@ def corner_cube_solid(aperture_m: float, *, segments: int = 96) -> trimesh.Trime
     triangle. Faces carry face normals (flat facets), as Mitsuba needs for specular faces.
     """
     r = aperture_m / 2
-    h = np.sqrt(6) * r * 1.02
+    h = CUBE_HEIGHT_PER_RADIUS * r
     d = np.ones(3) / np.sqrt(3)
     rot = _axis_frame()
     ex, ey = rot[0], rot[1]
