@@ -102,8 +102,8 @@ HELD_OUT = (1005, 1003, 1013, 1010)
 def test_planned_resolution_against_twin_run_on_random_scenes(cli, tmp_path):
     """Four random scenes the model was never fitted to, each run by `twin run` (256 spp):
     every moving marker axis's measured RMSE within 0.5–2× the planned per-axis resolution
-    and ≥ 80 % of them within 0.67–1.5× (experiments/noise_holdout.py runs 30 such scenes:
-    83 % within 0.67–1.5×, docs/planning.md)."""
+    and ≥ 90 % of them within 0.67–1.5× (43 of 44 when written; experiments/noise_holdout.py
+    runs 30 such scenes at 1,024 spp: 96.5 % within 0.67–1.5×, docs/planning.md)."""
     from twin.plan.planner import plan, predictions
     from twin.scene import save_scene
     from twin.validate.random_scenes import random_scene
@@ -125,4 +125,4 @@ def test_planned_resolution_against_twin_run_on_random_scenes(cli, tmp_path):
     ratios = np.array(ratios)
     assert len(ratios) == 44
     assert ((ratios >= 0.5) & (ratios <= 2.0)).all(), ratios.round(2)
-    assert np.mean((ratios >= 1 / 1.5) & (ratios <= 1.5)) >= 0.8, ratios.round(2)
+    assert np.mean((ratios >= 1 / 1.5) & (ratios <= 1.5)) >= 0.9, ratios.round(2)

@@ -549,8 +549,8 @@ def test_a_cubes_image_is_its_rim_seen_further_away(mi, kind):
     from twin.plan.brightness import image_terms
 
     sc = _dimmed(kind)
-    sc = sc.model_copy(update={"markers": (sc.markers[0].model_copy(update={"diameter_m": 0.015}),)})
-    mk = sc.markers[0]
+    mk = sc.markers[0].model_copy(update={"diameter_m": 0.015})
+    sc = sc.model_copy(update={"markers": (mk,)})
     lay = scene_layout(sc)
     crop = crop_around(camera_model(sc).project(mk.position_m), 150)
     img = render_crop(mi, sc, mk, mk.position_m, crop, spp=256, seed=3).astype(float)

@@ -283,7 +283,7 @@ def _print_candidates(rows: list[dict]) -> None:
 def _print_predictions(name: str, p: Plan) -> None:
     table = Table(title=f"{name}: predictions")
     cols = ("id", "path m", "blur px", "φ px", "φ(θ) px", "SF lat", "SF vert", "peak DN")
-    for col in (*cols, "resolution mm", "haze mm", "gain ±%"):
+    for col in (*cols, "resolution mm", "field mm", "haze mm", "gain ±%"):
         table.add_column(col, justify="right")
     for r in p.markers:
         phi_theta = r.binarised_diameter_px
@@ -297,10 +297,16 @@ def _print_predictions(name: str, p: Plan) -> None:
             f"{r.sf_vertical_mm_per_px:.4f}",
             f"{r.peak_dn:.0f}" + (" sat" if r.saturated else ""),
             f"{r.resolution_mm:.4f}",
+            f"{r.field_resolution_mm:.4f}",
             "-" if r.haze_mm is None else f"{r.haze_mm:.4f}",
             f"{r.gain_uncertainty_percent:.2f}",
         )
     console.print(table)
+    console.print(
+        "resolution mm: what a run of this scene reads, its images where its geometry puts "
+        "them on the pixel grid; field mm: the mean over the images' sub-pixel placements — "
+        "what the same set-up reads in the field, where that is not known to a pixel"
+    )
     if p.markers and p.markers[0].haze_mm is None:
         console.print(f"haze mm -: {escape(p.markers[0].haze_note)}")
     hazy_rows = [r for r in p.markers if r.haze_mm is not None]
