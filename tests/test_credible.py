@@ -136,7 +136,8 @@ def test_a_forcing_sinusoid_is_a_harmonic_and_a_light_mode_stays_credible():
     labelled "harmonic excitation" in 10 of 10 seeds — by SSI's cluster or, where SSI
     found no stable pole, the spectral peak — and never credible (before: credible in 2 of
     10 and silent in the rest), while the light mode stays credible in 10 of 10; spurious
-    credible modes 3 in the 10 runs (0 without the forcing)."""
+    credible modes 2 in the 10 runs (0 without the forcing; 3 with the fixed 1 % / 5 %
+    stability criteria before Au's uncertainty law set them)."""
     from twin.validate.oma import ambient_record
 
     labelled = light = spurious = 0
@@ -154,18 +155,25 @@ def test_a_forcing_sinusoid_is_a_harmonic_and_a_light_mode_stays_credible():
 
 
 def test_a_record_without_modes_says_why_nothing_was_found(low_snr_runs):
-    """White noise in every channel: SSI-cov gives no mode at all, and the answer says why
-    (the stabilisation diagram's best effort), where a record with modes gives no reason."""
+    """White noise in every channel: no credible mode, each cluster SSI-cov's stability
+    leaves there saying why (its shape's phases scattered: MPC 0.41–0.54 at seed 0); a
+    diagram with no cluster says why nothing was found (its best effort), where a record
+    with modes gives no reason."""
     from twin.analysis.identify import Identification
     from twin.analysis.ssi import Pole
 
     y = np.random.default_rng(0).normal(size=(2400, 6))
     found = identify_modes(y, [(i, "vertical") for i in range(6)], 240.0)
-    assert found.modes == []
-    why = found.none_reason()
-    assert why.startswith("SSI-cov found no mode: no frequency holds a stable pole at 5 or more")
+    assert found.credible == []
+    assert all(m.reason.startswith("complex shape: MPC") for m in found.modes), found.modes
     assert low_snr_runs[0][1].none_reason() is None
     shape = np.ones(3, complex)
+    thin = [[Pole(o, 2.0 + 0.001 * o, 0.02, shape, stable=o < 5)] for o in range(1, 31)]
+    assert (
+        Identification([], thin)
+        .none_reason()
+        .startswith("SSI-cov found no mode: no frequency holds a stable pole at 5 or more")
+    )
     few = [[Pole(o, 2.0 + 0.001 * o, 0.02, shape, stable=o < 3)] for o in range(1, 31)]
     assert "the most: 2 at 2 Hz, of 2 stable poles in all" in Identification([], few).none_reason()
     none = [[Pole(o, 2.0, 0.02, shape)] for o in range(1, 31)]

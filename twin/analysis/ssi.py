@@ -257,7 +257,12 @@ def _pole_arrays(poles: list[Pole]) -> tuple[np.ndarray, ...]:
 
 
 def stabilise(
-    poles_by_order: list[list[Pole]], *, df: float = 0.01, dz: float = 0.05, dmac: float = 0.02
+    poles_by_order: list[list[Pole]],
+    *,
+    df: float = 0.01,
+    dz: float = 0.05,
+    dmac: float = 0.02,
+    duration_s: float | None = None,
 ) -> list[list[Pole]]:
     """Mark poles stable when the previous order has a pole close in frequency, damping and
     shape.
@@ -267,9 +272,13 @@ def stabilise(
     poles_by_order : list of list of Pole
         Poles at increasing model orders.
     df, dz : float
-        Largest relative change of frequency and of damping ratio.
+        Largest relative change of frequency and of damping ratio (where ``duration_s``
+        is not given).
     dmac : float
         Largest 1 − MAC between the two poles' shapes.
+    duration_s : float, optional
+        The record's length: the changes allowed are then each pole's own
+        (:func:`au_tolerances`, from its frequency and damping).
 
     Returns
     -------
@@ -290,12 +299,55 @@ def stabilise(
             out.append(list(cur))
             continue
         macs = np.abs(a.conj() @ b.T) ** 2 / np.maximum(np.outer(na, nb), 1e-300)
-        close = (np.abs(f1[:, None] - f0) <= df * f1[:, None]) & (
-            np.abs(z1[:, None] - z0) <= dz * z1[:, None]
+        if duration_s is None:
+            tol_f, tol_z = np.full(len(f1), df), np.full(len(f1), dz)
+        else:
+            tol_f, tol_z = au_tolerances(f1, z1, duration_s)
+        close = (np.abs(f1[:, None] - f0) <= tol_f[:, None] * f1[:, None]) & (
+            np.abs(z1[:, None] - z0) <= tol_z[:, None] * z1[:, None]
         )
         ok = (close & (macs >= 1 - dmac)).any(axis=1)
         out.append([Pole(p[0], p[1], p[2], p[3], k) for p, k in zip(cur, ok.tolist(), strict=True)])
     return out
+
+
+#: Consecutive orders' poles of one mode may differ by this many standard deviations of
+#: the record's own uncertainty (Au's uncertainty law, :func:`au_tolerances`) ... (1, 1.25,
+#: 1.5 and 2 were tried on experiments/oma_hard_cases.py's seeds 0–9: 1 lost a 4 %-damped
+#: mode of a 10 s record, 2 let a forced record's noise stabilise — 7 spurious modes in
+#: 10 runs against 2; seeds 10–29 then checked the choice, docs/analysis.md)
+STABILITY_SIGMAS = 1.5
+#: ... within these bounds on the relative change of frequency and of damping ratio (the
+#: upper frequency bound and the lower damping bound are the fixed criteria of old).
+FREQUENCY_TOLERANCE = (0.002, 0.01)
+DAMPING_TOLERANCE = (0.05, 0.2)
+
+
+def au_tolerances(
+    frequency_hz: np.ndarray, damping: np.ndarray, duration_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Relative changes of frequency and damping that consecutive model orders' poles of
+    one mode may show: :data:`STABILITY_SIGMAS` × the coefficients of variation that Au's
+    uncertainty law gives an ambient record of ``duration_s`` (high signal-to-noise,
+    well-separated modes): σ_f/f = (ζ / (2π f T))^½ and σ_ζ/ζ = (1 / (2π ζ f T))^½,
+    bounded by :data:`FREQUENCY_TOLERANCE` and :data:`DAMPING_TOLERANCE`.
+
+    A short record's poles wander with its own uncertainty (10 s of a 2 %-damped 9.8 Hz
+    mode: σ_ζ/ζ ≈ 0.9, where a fixed 5 % left it stable at 7 of 30 orders); a long
+    record's spurious poles wander more than its real modes may (60 s: σ_f/f ≈ 0.1 % at
+    46 Hz, where spurious clusters spread 0.4–0.8 %).
+
+    References
+    ----------
+    .. [1] S.-K. Au, "Uncertainty law in ambient modal identification — Part I: Theory",
+       Mech. Syst. Signal Process. 48, 15–33, 2014.
+    """
+    f = np.maximum(np.asarray(frequency_hz, float), 1e-9)
+    z = np.clip(np.asarray(damping, float), 1e-4, 0.5)
+    cycles = 2 * np.pi * f * duration_s
+    tol_f = np.clip(STABILITY_SIGMAS * np.sqrt(z / cycles), *FREQUENCY_TOLERANCE)
+    tol_z = np.clip(STABILITY_SIGMAS * np.sqrt(1 / (z * cycles)), *DAMPING_TOLERANCE)
+    return tol_f, tol_z
 
 
 def cluster_modes(
@@ -439,7 +491,10 @@ def ssi_cov(
     .. [2] E. Reynders, "System identification methods for (operational) modal analysis:
        review and comparison", Arch. Comput. Methods Eng. 19, 51–124, 2012.
     """
-    poles = stabilise(ssi_poles(y, fs_hz, block_rows=block_rows, max_order=max_order))
+    poles = stabilise(
+        ssi_poles(y, fs_hz, block_rows=block_rows, max_order=max_order),
+        duration_s=len(y) / fs_hz,
+    )
     return cluster_modes(poles, min_poles=min_poles), poles
 
 

@@ -41,6 +41,7 @@ def ambient_record(
     fs_hz: float = 240.0,
     oversample: int = 4,
     damping: tuple[float, float, float] = KNOWN_DAMPING,
+    frequencies_hz: tuple[float, float, float] = KNOWN_FREQUENCIES_HZ,
     forcing_hz: float | None = None,
     forcing_ratio: float = 10.0,
 ) -> AmbientRecord:
@@ -61,6 +62,8 @@ def ambient_record(
         Fine steps per sample for the integration.
     damping : (3,) tuple of float
         The modes' damping ratios.
+    frequencies_hz : (3,) tuple of float
+        The modes' natural frequencies.
     forcing_hz : float, optional
         A harmonic force (a machine, a periodic load) at this frequency on top of the
         white noise, ``forcing_ratio`` times the white force's spread in amplitude, on each
@@ -72,7 +75,7 @@ def ambient_record(
     """
     rng = np.random.default_rng(seed)
     n = round(duration_s * fs_hz)
-    f = np.array(KNOWN_FREQUENCIES_HZ)
+    f = np.array(frequencies_hz, float)
     z = np.array(damping, float)
     force = rng.standard_normal((n * oversample, len(f)))
     if forcing_hz is not None:
