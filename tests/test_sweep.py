@@ -219,8 +219,9 @@ def test_scheduler_address_and_unreachable(tmp_path, base, cli):
 def test_heat_haze_sweep_has_a_cn2_column_and_the_haze_in_its_error(tmp_path, base):
     """sweeps/heat_haze.toml: Cn² 0 and 1e-14 at 30 and 100 m, 200 frames. At 100 m the
     haze (0.21 mm per axis, Kolmogorov) is far above the 0.1 mm without it; the planner's
-    predicted resolution carries it too, and without haze it is the RMSE measured (0.87×:
-    the binarised centroid's noise and locking over the case's 0.5 mm sinusoid)."""
+    predicted resolution carries it too, and without haze it is the RMSE measured (0.89×:
+    the binarised centroid's noise and locking over the case's 0.5 mm sinusoid, the mean over
+    the image's sub-pixel placements — 0.048–0.111 mm over them, measured 0.084 mm)."""
     spec, _ = load_sweep(SWEEPS / "heat_haze.toml")
     res = run_sweep(spec, base, tmp_path / "out", workers=0)
     assert res["failed"] == 0 and res["cases"] == 4

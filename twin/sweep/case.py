@@ -119,7 +119,9 @@ def optics_scores(scene: Scene, motion_m: np.ndarray | None = None) -> dict:
         "sf_mm_per_px": p.sf_vertical_mm_per_px,
         "in_dof": float(near <= p.optical_path_m <= far),
         "predicted_peak_dn": p.peak_dn,
-        "predicted_resolution_mm": p.resolution_mm,
+        # a sweep maps set-ups: the field figure, not where one case's image happens to
+        # fall on the pixel grid (on the optical axis: a pixel corner, a special place)
+        "predicted_resolution_mm": p.field_resolution_mm,
         "focus_distance_m": lens.focus_distance_m,
     }
 

@@ -69,7 +69,7 @@ SCORES = {
     "sf_mm_per_px": "vertical scaling factor at the marker",
     "in_dof": "marker inside the depth of field of the scene's permissible blur",
     "predicted_peak_dn": "predicted plateau brightness",
-    "predicted_resolution_mm": "planner's expected displacement resolution",
+    "predicted_resolution_mm": "planner's resolution, mean over sub-pixel placements",
     "focus_distance_m": "focus distance used",
     "diameter_px": "measured binarised diameter, Eq. (3.8)",
     "peak_dn": "brightest pixel read out",
