@@ -187,3 +187,28 @@ def test_a_record_without_modes_says_why_nothing_was_found(low_snr_runs):
         "SSI-cov found no mode: its 3 stable poles agree at no frequency over the 30 model "
         "orders — too short or too noisy a record for this analysis"
     )
+
+
+def test_short_records_keep_their_damped_modes_and_close_modes_stay_apart():
+    """Issue 31's hard cases (experiments/oma_hard_cases.py), 10 seeds each, 18 channels:
+    10 s of 9.8 / 15.6 / 41.8 Hz modes damped 2 / 4 / 1.5 % (1 % noise) — with the fixed
+    Δζ ≤ 5 % the damped modes' poles, which wander with the record's own uncertainty
+    (σ_ζ/ζ ≈ 0.9), were stable at too few orders: 23 of 30 found; with the stability from
+    Au's uncertainty law 30 of 30 — and 60 s of 9.85 / 10.05 Hz close modes: 30 of 30, no
+    spurious mode in either (one allowed)."""
+
+    def score(seed, **case):
+        rec = ambient_record(seed, noise_ratio=0.01, **case)
+        found = identify_modes(rec.y, [(j, "vertical") for j in range(18)], rec.fs_hz)
+        modes = found.credible
+        s = score_identification(
+            [m.frequency_hz for m in modes], [_shape(m, 18) for m in modes], rec
+        )
+        return s.found, s.spurious
+
+    anchor = [score(s, frequencies_hz=(9.8, 15.6, 41.8), damping=(0.02, 0.04, 0.015),
+                    duration_s=10.0) for s in range(10)]  # fmt: skip
+    close = [score(s, frequencies_hz=(9.85, 10.05, 31.0), damping=(0.01, 0.01, 0.015),
+                   duration_s=60.0) for s in range(10)]  # fmt: skip
+    assert sum(f for f, _ in anchor) == 30 and sum(s for _, s in anchor) <= 1, anchor
+    assert sum(f for f, _ in close) >= 29 and sum(s for _, s in close) <= 1, close
