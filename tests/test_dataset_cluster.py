@@ -240,3 +240,50 @@ def test_a_failing_batch_is_one_line(tmp_path):
             )  # fmt: skip
     finally:
         close_client(client, cluster)
+
+
+class _Future:
+    """What collect reads of a Dask future."""
+
+    def __init__(self, status: str, result=None):
+        self.status, self._result, self.cancelled = status, result, False
+
+    def result(self):
+        return self._result
+
+    def exception(self):
+        return None
+
+    def cancel(self):
+        self.cancelled = True
+
+
+def test_a_lost_scheduler_or_task_is_one_line():
+    """Datasets and sets collect their tasks alike: a scheduler that goes away mid-run is
+    one line saying what is kept for the rerun (a set raised Dask's comm error before); a
+    task that did not finish cancels the rest and names itself."""
+    from twin.dataset.batches import collect
+
+    done = []
+    a, b = _Future("finished", "row 0"), _Future("finished", "row 1")
+
+    def dying(futures):
+        yield a
+        raise OSError("Timed out trying to connect to tcp://10.0.0.9:8786 after 30 s")
+
+    kept = "the finished samples are kept"
+    with pytest.raises(TwinError) as exc:
+        collect({a: 0, b: 1}, "sample {}".format, lambda *kr: done.append(kr), kept,
+                completed=dying)  # fmt: skip
+    assert str(exc.value) == (
+        "lost the Dask cluster (OSError: Timed out trying to connect to tcp://10.0.0.9:8786 "
+        "after 30 s); the finished samples are kept: rerun to resume"
+    )
+    assert done == [(0, "row 0")]
+    c, d = _Future("cancelled"), _Future("pending")
+    with pytest.raises(TwinError) as exc:
+        collect({c: 3, d: 4}, "sample {}".format, lambda *kr: None, kept, completed=iter)
+    assert (
+        str(exc.value) == "sample 3 failed on the cluster: the task was cancelled; rerun to resume"
+    )
+    assert d.cancelled

@@ -106,8 +106,6 @@ def render_on_dask(
 ) -> None:
     """Render the pending batches as tasks on ``client``'s cluster; ``settle(entries, n)``
     journals each batch as its task finishes (in any order)."""
-    from dask.distributed import as_completed
-
     # a fresh key per generation: content-hashed keys could meet an earlier one's release
     tag = uuid.uuid4().hex[:8]
     r_f, gt_f = client.scatter([renderer, gt], broadcast=True, hash=False)
@@ -129,20 +127,40 @@ def render_on_dask(
             priority=-i,
         )
         futures[fut] = b
+    collect(
+        futures,
+        lambda b: f"batch {b} (frames {batches[b].start}–{batches[b].stop - 1})",
+        lambda b, entries: settle(entries, len(batches[b])),
+        "the finished batches are journalled",
+    )
+
+
+def collect(
+    futures: dict,
+    describe: Callable[[object], str],
+    on_done: Callable[[object, object], None],
+    kept: str,
+    *,
+    completed: Callable | None = None,
+) -> None:
+    """Hand each Dask task's result to ``on_done(key, result)`` as the tasks finish
+    (``futures`` maps each future to its key). A task that did not finish cancels the rest
+    and raises its one-line error (:func:`task_error`, ``describe(key)`` naming it); a
+    scheduler that goes away raises one line saying what is ``kept`` for a rerun.
+    ``completed`` stands for :func:`dask.distributed.as_completed` (tests)."""
+    if completed is None:
+        from dask.distributed import as_completed as completed
     try:
-        for fut in as_completed(futures):
-            b = futures[fut]
+        for fut in completed(futures):
+            key = futures[fut]
             if fut.status != "finished":
                 for other in futures:
                     other.cancel()
-                raise task_error(
-                    fut, f"batch {b} (frames {batches[b].start}–{batches[b].stop - 1})"
-                )
-            settle(fut.result(), len(batches[b]))
+                raise task_error(fut, describe(key))
+            on_done(key, fut.result())
     except (OSError, TimeoutError, CancelledError) as exc:  # the scheduler went away
         raise TwinError(
-            f"lost the Dask cluster ({type(exc).__name__}: {exc}); the finished batches are "
-            "journalled: rerun to resume"
+            f"lost the Dask cluster ({type(exc).__name__}: {exc}); {kept}: rerun to resume"
         ) from None
 
 

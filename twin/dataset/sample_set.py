@@ -149,21 +149,19 @@ def _run_samples(base, spec, n, out, fmt, cluster, on_row) -> None:
         for i in range(n):
             on_row(make_sample(base, spec, i, os.fspath(out), fmt))
         return
-    from dask.distributed import as_completed
-
-    from twin.dataset.batches import task_error
+    from twin.dataset.batches import collect
     from twin.jobs.cluster import cluster_client
 
     with cluster_client(cluster.scheduler, min(cluster.workers or 1, n), "dataset sets") as client:
         base_f = client.scatter(base, broadcast=True, hash=False)
-        futs = [
-            client.submit(_sample_task, base_f, spec, i, os.fspath(out.resolve()), fmt, pure=False)
+        futs = {
+            client.submit(
+                _sample_task, base_f, spec, i, os.fspath(out.resolve()), fmt, pure=False
+            ): i
             for i in range(n)
-        ]
-        for fut in as_completed(futs):
-            if fut.status != "finished":
-                raise task_error(fut, "a sample")
-            on_row(fut.result())
+        }
+        kept = "the finished samples are kept"
+        collect(futs, lambda i: f"sample {i}", lambda _i, row: on_row(row), kept)
 
 
 def generate_set(
