@@ -39,6 +39,37 @@ def save_figure(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def identified_hz(
+    scene, work: Path, name: str, spp: int, targets, *, seed: int | None = None
+) -> list[float | None]:
+    """Run ``twin run`` on ``scene`` (frames not kept) and give, per target frequency, the
+    nearest credible mode it identifies within 1 % with MAC ≥ 0.9 against the FE mode, or
+    None."""
+    import json
+    import subprocess
+    import sys
+
+    from twin.scene import save_scene
+
+    path = save_scene(scene, work / f"{name}.toml")
+    run = work / name
+    cmd = [sys.executable, "-m", "twin", "run", str(path), "--out", str(run), "--spp", str(spp),
+           "--sample-every", "100000"]  # fmt: skip
+    if seed is not None:
+        cmd += ["--seed", str(seed)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"twin run failed on {name}: {proc.stderr[-400:]}")
+    modes = json.loads((run / "summary.json").read_text())["modes"]
+    out = []
+    for f in targets:
+        hit = [m for m in modes if abs(m["frequency_hz"] / f - 1) < 0.01 and (m["mac"] or 0) >= 0.9]
+        out.append(
+            min(hit, key=lambda m: abs(m["frequency_hz"] - f))["frequency_hz"] if hit else None
+        )
+    return out
+
+
 def print_table(title: str, rows: Sequence[dict]) -> None:
     """Print rows (thesis value beside the twin's) as a table."""
     table = Table(title=title)

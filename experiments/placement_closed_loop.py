@@ -17,36 +17,22 @@ DIR]`` (~11 s per 10 s run on the dual-side truss)
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from _common import console, write_csv
+from _common import console, identified_hz, write_csv
 
 from twin.plan.checks import measurability_problems
 from twin.plan.place import candidate_markers, candidate_rows, place_markers, uniform_layout
 from twin.plan.placement import metrics
-from twin.scene import load_scene, save_scene
+from twin.scene import load_scene
 from twin.structure.build import build_model
 
 
 def identified(scene, work: Path, name: str, spp: int, targets: np.ndarray) -> int:
     """How many target FE modes ``twin run`` of ``scene`` identifies (1 %, MAC ≥ 0.9)."""
-    path = save_scene(scene, work / f"{name}.toml")
-    run = work / name
-    cmd = [sys.executable, "-m", "twin", "run", str(path), "--out", str(run), "--spp", str(spp),
-           "--sample-every", "100000"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"twin run failed on {name}: {proc.stderr[-400:]}")
-    modes = json.loads((run / "summary.json").read_text())["modes"]
-    return sum(
-        any(abs(m["frequency_hz"] / f - 1) < 0.01 and (m["mac"] or 0) >= 0.9 for m in modes)
-        for f in targets
-    )
+    return sum(h is not None for h in identified_hz(scene, work, name, spp, targets))
 
 
 def main() -> None:

@@ -16,36 +16,14 @@ runs identifying it).
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from _common import console, write_csv
+from _common import console, identified_hz, write_csv
 
 from twin.plan.place import place_markers
-from twin.scene import load_scene, save_scene
-
-
-def identified_hz(scene, work: Path, seed: int, spp: int, targets) -> list[float | None]:
-    """The credible frequency ``twin run`` finds for each target (1 %, MAC ≥ 0.9)."""
-    path = save_scene(scene, work / f"seed_{seed}.toml")
-    run = work / f"run_{seed}"
-    cmd = [sys.executable, "-m", "twin", "run", str(path), "--out", str(run), "--spp", str(spp),
-           "--seed", str(seed), "--sample-every", "100000"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"twin run failed on seed {seed}: {proc.stderr[-400:]}")
-    modes = json.loads((run / "summary.json").read_text())["modes"]
-    out = []
-    for f in targets:
-        hit = [m for m in modes if abs(m["frequency_hz"] / f - 1) < 0.01 and (m["mac"] or 0) >= 0.9]
-        out.append(
-            min(hit, key=lambda m: abs(m["frequency_hz"] - f))["frequency_hz"] if hit else None
-        )
-    return out
+from twin.scene import load_scene
 
 
 def main() -> None:
@@ -68,8 +46,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(args.seeds):
             load = chosen.load.model_copy(update={"seed": seed})
-            hz = identified_hz(chosen.model_copy(update={"load": load}), Path(tmp), seed,
-                               args.spp, found.modes_hz)  # fmt: skip
+            hz = identified_hz(chosen.model_copy(update={"load": load}), Path(tmp),
+                               f"seed_{seed}", args.spp, found.modes_hz, seed=seed)  # fmt: skip
             seen.append(hz)
             console.print(
                 f"seed {seed}: " + ", ".join("-" if h is None else f"{h:.4f}" for h in hz)
