@@ -175,6 +175,21 @@ def test_peak_brightness_direct_and_through_the_mirrors(mi):
     assert photometric_factor(sc, sc.markers[9]) == pytest.approx(0.25 * 0.95**2)
 
 
+
+def test_daylight_through_an_unnamed_splitter():
+    """A daylight scene with the dual-side optics names no splitter (there is no light to
+    fold), yet its direct targets are seen through the 50/50 plate in front of the lens:
+    half the light (T), and the mirror side R · R_plate."""
+    sc = load_scene("field_girder_dual")
+    assert sc.illumination.kind == "daylight" and sc.illumination.beam_splitter is None
+    direct = next(m for m in sc.markers if not m.view)
+    folded = next(m for m in sc.markers if m.view)
+    assert photometric_factor(sc, direct) == pytest.approx(0.5)
+    assert photometric_factor(sc, folded) == pytest.approx(0.5 * 0.95)
+    # without the mirrors, the same target takes all the light
+    bare = load_scene("field_girder")
+    assert photometric_factor(bare, bare.markers[1]) == pytest.approx(1.0)
+
 def test_sensor_model():
     s = SensorResponse(1.21e7, 13500, 13, 2)
     dist = s.level_distribution(0.0)

@@ -15,7 +15,7 @@ from twin.optics.mirrors import unfold_points
 from twin.optics.view import mirror_chain
 from twin.render.mitsuba_scene import CropSpec, marker_scene_dict
 from twin.render.seeds import APPEARANCE, derived_seed
-from twin.scene.models import Marker, Scene
+from twin.scene.models import Marker, Mirror, Scene
 
 #: Default room (pixels) around a marker's image in its crop for its motion.
 CROP_MARGIN_PX = 16
@@ -54,6 +54,20 @@ def bin_pixels(fine: np.ndarray, n: int) -> np.ndarray:
     return fine[: h * n, : w * n].reshape(h, n, w, n).mean(axis=(1, 3), dtype=np.float32)
 
 
+def front_splitter(scene: Scene) -> Mirror | None:
+    """The plate beam splitter in front of the lens: the one ``illumination.beam_splitter``
+    names, else a beam splitter that some marker is seen through first (a daylight or LED
+    scene with the dual-side optics names none, yet its direct markers are seen through
+    it), else None."""
+    ill = scene.illumination
+    if ill.beam_splitter:
+        return scene.mirror(ill.beam_splitter)
+    for mk in scene.markers:
+        if mk.view and scene.mirror(mk.view[0]).kind == "beam_splitter":
+            return scene.mirror(mk.view[0])
+    return None
+
+
 def photometric_factor(scene: Scene, marker: Marker) -> float:
     """Fraction of the source radiance that reaches the camera through splitters/mirrors.
 
@@ -64,7 +78,7 @@ def photometric_factor(scene: Scene, marker: Marker) -> float:
     and the splitter in front of the lens in transmission (T).
     """
     ill = scene.illumination
-    splitter = scene.mirror(ill.beam_splitter) if ill.beam_splitter else None
+    splitter = front_splitter(scene)
     others = [scene.mirror(n) for n in marker.view if splitter is None or n != splitter.name]
     if ill.kind == "coaxial":
         f = splitter.reflectance * splitter.transmittance if splitter else 1.0
