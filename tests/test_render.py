@@ -175,7 +175,6 @@ def test_peak_brightness_direct_and_through_the_mirrors(mi):
     assert photometric_factor(sc, sc.markers[9]) == pytest.approx(0.25 * 0.95**2)
 
 
-
 def test_daylight_through_an_unnamed_splitter():
     """A daylight scene with the dual-side optics names no splitter (there is no light to
     fold), yet its direct targets are seen through the 50/50 plate in front of the lens:
@@ -189,6 +188,7 @@ def test_daylight_through_an_unnamed_splitter():
     # without the mirrors, the same target takes all the light
     bare = load_scene("field_girder")
     assert photometric_factor(bare, bare.markers[1]) == pytest.approx(1.0)
+
 
 def test_sensor_model():
     s = SensorResponse(1.21e7, 13500, 13, 2)
