@@ -27,6 +27,48 @@ def output_dir(description: str, default: str) -> Path:
     return out
 
 
+def placement_parser(description: str, *, modes: int, ambient_s: float | None, out: str):
+    """The options the placement experiments share: ``--scene``, ``--n``, ``--modes``,
+    ``--spp``, ``--out`` and the ambient load (``--ambient-s``, ``--ambient-prefix``,
+    ``--ambient-rms-n``)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--scene", default="dual_side_truss")
+    parser.add_argument("--n", type=int, default=8)
+    parser.add_argument("--modes", type=int, default=modes)
+    parser.add_argument("--spp", type=int, default=64)
+    parser.add_argument("--out", type=Path, default=Path("out") / out)
+    parser.add_argument(
+        "--ambient-s",
+        type=float,
+        default=ambient_s,
+        help="replace the scene's load by ambient forces on its nodes for this many seconds "
+        "(the scene's own tap may not excite every target mode)",
+    )
+    parser.add_argument(
+        "--ambient-prefix",
+        default=None,
+        help="with --ambient-s: the nodes the ambient forces act on (name prefix; e.g. edge_ "
+        "on the field girder, whose nodes have no lower_)",
+    )
+    parser.add_argument(
+        "--ambient-rms-n", type=float, default=None, help="with --ambient-s: the force RMS per node"
+    )
+    return parser
+
+
+def ambient_scene(scene, args):
+    """``scene`` with its load replaced by the ambient forces ``args`` ask for (unchanged
+    without ``--ambient-s``)."""
+    if args.ambient_s is None:
+        return scene
+    update = {"kind": "ambient", "duration_s": args.ambient_s}
+    if args.ambient_prefix:
+        update["ambient_nodes_prefix"] = args.ambient_prefix
+    if args.ambient_rms_n is not None:
+        update["ambient_rms_n"] = args.ambient_rms_n
+    return scene.model_copy(update={"load": scene.load.model_copy(update=update)})
+
+
 def write_csv(path: Path, rows: Sequence[dict]) -> Path:
     """Write dict rows as CSV (atomically: no half-written file on interruption)."""
     return write_csv_rows(path, list(rows))

@@ -16,12 +16,11 @@ DIR]`` (~11 s per 10 s run on the dual-side truss)
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from _common import console, identified_hz, write_csv
+from _common import ambient_scene, console, identified_hz, placement_parser, write_csv
 
 from twin.plan.checks import measurability_problems
 from twin.plan.place import candidate_markers, candidate_rows, place_markers, uniform_layout
@@ -36,38 +35,10 @@ def identified(scene, work: Path, name: str, spp: int, targets: np.ndarray) -> i
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scene", default="dual_side_truss")
-    parser.add_argument("--n", type=int, default=8)
-    parser.add_argument("--modes", type=int, default=6)
+    parser = placement_parser(__doc__.splitlines()[0], modes=6, ambient_s=None, out="placement")
     parser.add_argument("--random", type=int, default=20)
-    parser.add_argument("--spp", type=int, default=64)
-    parser.add_argument("--out", type=Path, default=Path("out") / "placement")
-    parser.add_argument(
-        "--ambient-s",
-        type=float,
-        default=None,
-        help="replace the scene's load by ambient forces on its nodes for this many seconds "
-        "(the scene's own tap may not excite every target mode)",
-    )
-    parser.add_argument(
-        "--ambient-prefix",
-        default=None,
-        help="with --ambient-s: the nodes the ambient forces act on (name prefix; e.g. edge_ "
-        "on the field girder, whose nodes have no lower_)",
-    )
-    parser.add_argument(
-        "--ambient-rms-n", type=float, default=None, help="with --ambient-s: the force RMS per node"
-    )
     args = parser.parse_args()
-    sc = load_scene(args.scene)
-    if args.ambient_s is not None:
-        update = {"kind": "ambient", "duration_s": args.ambient_s}
-        if args.ambient_prefix:
-            update["ambient_nodes_prefix"] = args.ambient_prefix
-        if args.ambient_rms_n is not None:
-            update["ambient_rms_n"] = args.ambient_rms_n
-        sc = sc.model_copy(update={"load": sc.load.model_copy(update=update)})
+    sc = ambient_scene(load_scene(args.scene), args)
     found = place_markers(sc, args.n, args.modes)
     cands, nodes = candidate_markers(sc, build_model(sc))
     rows, owner, allowed, freqs = candidate_rows(sc, cands, args.modes)

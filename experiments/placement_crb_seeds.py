@@ -8,37 +8,28 @@ run through the whole twin (render, track, SSI) ``--seeds`` times with an ambien
 frequency (credible, within 1 % of the FE frequency, MAC ≥ 0.9) against the bound.
 
 Usage: ``python experiments/placement_crb_seeds.py [--scene S] [--n 8] [--modes 6]
-[--seeds 10] [--ambient-s 30] [--spp 64] [--out DIR]`` (~35 s per run of 30 s on the
-dual-side truss) → ``placement_crb.csv`` (mode, FE Hz, predicted σ, measured σ, ratio,
-runs identifying it).
+[--seeds 10] [--ambient-s 30 [--ambient-prefix P] [--ambient-rms-n F]] [--spp 64] [--out
+DIR]`` (~35 s per run of 30 s on the dual-side truss) → ``placement_crb.csv`` (mode, FE
+Hz, predicted σ, measured σ, ratio, runs identifying it).
 """
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from _common import console, identified_hz, write_csv
+from _common import ambient_scene, console, identified_hz, placement_parser, write_csv
 
 from twin.plan.place import place_markers
 from twin.scene import load_scene
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scene", default="dual_side_truss")
-    parser.add_argument("--n", type=int, default=8)
-    parser.add_argument("--modes", type=int, default=6)
+    parser = placement_parser(__doc__.splitlines()[0], modes=6, ambient_s=30.0, out="placement_crb")
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--ambient-s", type=float, default=30.0)
-    parser.add_argument("--spp", type=int, default=64)
-    parser.add_argument("--out", type=Path, default=Path("out") / "placement_crb")
     args = parser.parse_args()
-    sc = load_scene(args.scene)
-    update = {"kind": "ambient", "duration_s": args.ambient_s}
-    sc = sc.model_copy(update={"load": sc.load.model_copy(update=update)})
+    sc = ambient_scene(load_scene(args.scene), args)
     found = place_markers(sc, args.n, args.modes)
     bound = found.bounds["chosen"].frequency_std_hz
     chosen = sc.model_copy(update={"markers": found.markers})
