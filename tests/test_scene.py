@@ -15,9 +15,16 @@ SHIPPED = sorted(p.stem for p in SCENES_DIR.glob("*.toml"))
 
 
 def test_the_thesis_setups_are_shipped():
-    assert SHIPPED == ["cc_truss", "dual_side_truss", "field_girder", "led_truss"]
+    assert SHIPPED == [
+        "cc_truss",
+        "dual_side_truss",
+        "field_girder",
+        "field_girder_dual",
+        "led_truss",
+    ]
     counts = {name: len(load_scene(name).markers) for name in SHIPPED}
-    assert counts == {"cc_truss": 9, "dual_side_truss": 18, "field_girder": 8, "led_truss": 16}
+    assert counts == {"cc_truss": 9, "dual_side_truss": 18, "field_girder": 8,
+                      "field_girder_dual": 15, "led_truss": 16}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -108,7 +115,7 @@ def test_no_traceback_in_a_real_process(scene_copy):
 
 def test_scene_check_and_dump(cli, tmp_path):
     res = cli("scene", "check", *(str(SCENES_DIR / f"{n}.toml") for n in SHIPPED))
-    assert res.code == 0 and res.out.count(": ok") == 4
+    assert res.code == 0 and res.out.count(": ok") == len(SHIPPED) == 5
     out = tmp_path / "filled.toml"
     assert cli("scene", "dump", "led_truss", "--out", str(out)).code == 0
     assert load_scene(out) == load_scene("led_truss")
