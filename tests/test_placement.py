@@ -85,13 +85,23 @@ def test_place_needs_a_positive_count(cli, bad):
 
 def test_modes_one_line_of_markers_cannot_tell_apart_are_named(cli):
     """The field girder's markers sit on one guardrail line: at one edge a bending and a
-    torsion mode can move alike (16.21 / 16.34 Hz: AutoMAC 0.98 at the chosen 5), which
-    no choice of positions on that line separates: said, with the fix."""
+    torsion mode move alike (4.05 / 4.31 Hz: AutoMAC 0.96, 16.21 / 16.34 Hz: 0.98 at the
+    chosen 5), which no choice of positions on that line separates: both pairs said, with
+    the fix. The same span seen on both guardrails (field_girder_dual: a splitter and a
+    plate mirror) tells them apart: no pair alike, AutoMAC ≤ 0.3 at the chosen 8."""
     res = cli("plan", "field_girder", "--place", "5", "--modes", "4", "--json")
     assert res.code == 0, res.err
-    assert json.loads(res.out)["chosen"]["max_off_automac"] > 0.9
+    chosen = json.loads(res.out)["chosen"]
+    assert chosen["max_off_automac"] > 0.9
+    assert [pair[:2] for pair in chosen["alike"]] == [[0, 1], [2, 3]]
     text = " ".join(cli("plan", "field_girder", "--place", "5", "--modes", "4").out.split())
-    assert "look alike at these markers" in text and "more lines of markers" in text
+    assert "look alike at these markers: 4.05 and 4.31 Hz" in text
+    assert "16.21 and 16.34 Hz" in text and "more lines of markers" in text
+    res = cli("plan", "field_girder_dual", "--place", "8", "--modes", "4", "--json")
+    assert res.code == 0, res.err
+    dual = json.loads(res.out)
+    assert dual["chosen"]["alike"] == [] and dual["chosen"]["max_off_automac"] <= 0.3
+    assert {n.rsplit("_", 1)[0] for n in dual["nodes"]} == {"edge_left", "edge_right"}
 
 
 def test_modes_named_by_kind(cli):

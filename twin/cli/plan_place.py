@@ -81,13 +81,15 @@ def _print(sc, found, n: int, layouts: dict, write, tradeoff) -> None:
     _print_bounds(sc, found)
     where = f"{found.usable} usable of {found.candidates} positions"
     console.print(f"chosen among {where}: " + ", ".join(found.nodes))
-    worst = found.chosen
-    if worst.max_off_automac > 0.9:  # said: these markers cannot tell the two apart
-        a, b = (found.modes_hz[k] for k in worst.worst_pair)
+    if found.chosen.alike:  # said: these markers cannot tell the pairs apart
+        pairs = "; ".join(
+            f"{found.modes_hz[a]:.2f} and {found.modes_hz[b]:.2f} Hz (AutoMAC {mac:.2f})"
+            for a, b, mac in found.chosen.alike
+        )
         console.print(
-            f"the {a:.2f} and {b:.2f} Hz modes look alike at these markers (AutoMAC "
-            f"{worst.max_off_automac:.2f}): more lines of markers (the other side, another "
-            "height) would tell them apart"
+            f"modes that look alike at these markers: {pairs} — more lines of markers (the "
+            "other side, through a mirror or a second camera; another height) would tell "
+            "them apart"
         )
     for p in found.problems:
         console.print(f"problem: {escape(p)}")

@@ -37,6 +37,14 @@ class LayoutMetrics:
     condition: float  # of Q (inf where singular)
     max_off_automac: float  # largest off-diagonal AutoMAC
     worst_pair: tuple[int, int] = (0, 0)  # the two modes (indices) it is between
+    #: every pair of modes (indices) that look alike at the layout: AutoMAC above
+    #: :data:`ALIKE_AUTOMAC`, with its value
+    alike: tuple[tuple[int, int, float], ...] = ()
+
+
+#: Two modes whose shapes at a layout correlate above this (AutoMAC) look alike there: an
+#: identification cannot be sure which one it found.
+ALIKE_AUTOMAC = 0.9
 
 
 def fisher(rows: np.ndarray) -> np.ndarray:
@@ -61,11 +69,14 @@ def metrics(rows: np.ndarray) -> LayoutMetrics:
     cond = float(vals[-1] / vals[0]) if vals[0] > 0 else float("inf")
     mac = auto_mac(rows) - np.eye(q.shape[0]) * 2  # the diagonal out of the search
     i, j = np.unravel_index(int(np.argmax(mac)), mac.shape)
+    upper = zip(*np.triu_indices(q.shape[0], 1), strict=True)
+    alike = tuple((int(a), int(b), float(mac[a, b])) for a, b in upper if mac[a, b] > ALIKE_AUTOMAC)
     return LayoutMetrics(
         float(logdet / np.log(10)) if sign > 0 else float("-inf"),
         cond,
         float(max(mac[i, j], 0.0)) if q.shape[0] > 1 else 0.0,
         (int(min(i, j)), int(max(i, j))),
+        alike,
     )
 
 
