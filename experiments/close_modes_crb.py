@@ -15,10 +15,14 @@ channels (the layout's rows, noise of unit variance per frame) have the spectral
 with b_r the mode's shape scaled so that its coordinate's variance is the FE record's
 (modal forces uncorrelated between modes), and the Whittle Fisher information
 I_ij = T ∫ tr(S⁻¹ ∂_iS S⁻¹ ∂_jS) df over (f_r, ζ_r, b_r) of all target modes (Whittle
-1953; the one-sided convention of :mod:`twin.plan.crb`). For one mode, or for modes
-apart in frequency or in shape, it equals the single-mode bound (tested); for two modes
-closer than their half-power bandwidth with alike shapes it grows without limit as the
-shapes become parallel.
+1953; the one-sided convention of :mod:`twin.plan.crb`). Where the planner's modal
+filter separates the modes it gives the single-mode bound (measured: one mode of 6 channels
+at 4 Hz, 120 s, 0.01031 Hz, Au's law 0.01030; two orthogonal shapes at 4.0 and 4.02, 4.1 or
+8 Hz within 0.03 % of the single-mode bounds; the dual-side truss's six modes within
+0.1 %, printed below); with parallel shapes two modes 0.1 Hz apart (0.6 half-power
+bandwidths) get 6.6× the bound of one. It is lower than the single-mode bound where the
+modal filter's noise is correlated between alike modes (the single-mode bound treats it
+as independent): on one guardrail line 0.77 % against 1.13 % for the 16.21 Hz mode.
 
 References
 ----------
