@@ -78,7 +78,10 @@ def photometric_factor(scene: Scene, marker: Marker) -> float:
     and the splitter in front of the lens in transmission (T).
     """
     ill = scene.illumination
-    splitter = front_splitter(scene)
+    if ill.kind == "coaxial":  # the splitter that folds the light is the one named
+        splitter = scene.mirror(ill.beam_splitter) if ill.beam_splitter else None
+    else:
+        splitter = front_splitter(scene)
     others = [scene.mirror(n) for n in marker.view if splitter is None or n != splitter.name]
     if ill.kind == "coaxial":
         f = splitter.reflectance * splitter.transmittance if splitter else 1.0
