@@ -46,8 +46,10 @@ nearest credible frequency at 40 and 80 block rows).
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
-from _common import console, output_dir, print_table, write_csv
+from _common import ambient_scene, console, output_dir, print_table, write_csv
 
 from twin.analysis.identify import identify_modes
 from twin.plan.place import candidate_rows, place_markers
@@ -153,11 +155,10 @@ def joint_whittle_frequency_std_hz(
 
 def _case(name: str, n: int, modes: int, duration_s: float, prefix: str | None) -> list[dict]:
     """The bounds and the noise-free SSI of one scene's chosen layout."""
-    sc = load_scene(name)
-    update = {"kind": "ambient", "duration_s": duration_s, "seed": 0}
-    if prefix:
-        update.update(ambient_nodes_prefix=prefix, ambient_rms_n=2000.0)
-    sc = sc.model_copy(update={"load": sc.load.model_copy(update=update)})
+    args = argparse.Namespace(
+        ambient_s=duration_s, ambient_prefix=prefix, ambient_rms_n=2000.0 if prefix else None
+    )
+    sc = ambient_scene(load_scene(name), args)
     found = place_markers(sc, n, modes)
     own = [m for m in found.markers if not m.fiducial]
     rows, _, _, _ = candidate_rows(sc, own, modes)

@@ -62,6 +62,8 @@ def front_splitter(scene: Scene) -> Mirror | None:
     ill = scene.illumination
     if ill.beam_splitter:
         return scene.mirror(ill.beam_splitter)
+    if not any(m.kind == "beam_splitter" for m in scene.mirrors):
+        return None  # the usual case: no marker loop
     for mk in scene.markers:
         if mk.view and scene.mirror(mk.view[0]).kind == "beam_splitter":
             return scene.mirror(mk.view[0])
