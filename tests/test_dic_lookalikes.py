@@ -205,3 +205,51 @@ def test_a_member_that_leaves_its_declared_rigid_group_is_flagged(tmp_path):
     path.write_text(json.dumps([{**rows[0], "group": 7}]))
     with pytest.raises(TwinError, match=r"\[0\]\.group: 7 is not a name"):
         load_rois(path)
+
+
+PANEL_PX = 8.0
+
+
+def _parapet(tx: float, ty: float, amp: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """A parapet seen from the side, moved by (tx, ty): bright posts every PANEL_PX along x
+    (each its own brightness and width, as weathered panels), a handrail and a curb; each
+    pixel the mean of SS × SS samples."""
+    h, w = 120, 360
+    yy, xx = (np.mgrid[0 : h * SS, 0 : w * SS] + 0.5) / SS
+    x, y = xx - tx, yy - ty
+    k = np.floor(x / PANEL_PX).astype(int) % len(amp)
+    img = np.full(x.shape, 60.0)
+    post = ((x / PANEL_PX) % 1.0 < width[k]) & (y > 40) & (y < 80)
+    img[post] = (170.0 * amp[k])[post]
+    img[(y > 48) & (y < 51)] = 200.0
+    img[(y >= 80) & (y < 86)] = 140.0
+    return img.reshape(h, SS, w, SS).mean(axis=(1, 3)).round().clip(0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("reference", ["first", "incremental"])
+def test_a_parapet_is_followed_across_and_along_its_panels(reference):
+    """Six subsets on a parapet whose panels repeat every 8 px (look-alikes at 6–8 px, frame-0
+    ZNCC 0.83–0.97), moved 5 px along it (more than half a panel, 3 frames each way) and
+    6 px across it (10 frames, the Tacoma film's roll per real step): a jump is ambiguous
+    only where a look-alike would explain it as the smaller motion and that place was not
+    searched, or where the look-alike, registered too, matches nearly as well. Measured:
+    the five subsets with distinct neighbours valid in 83 (first reference) / 85
+    (incremental) of 85 samples (was 15 of 85: every jump beyond half the look-alike
+    distance flagged), none off by more than 0.27 px; the one whose neighbour panel
+    correlates 0.97 ambiguous in 13 of 17 frames (was 17), the other 4 right."""
+    rng = np.random.default_rng(11)
+    amp, width = 1 + 0.25 * rng.standard_normal(200), rng.uniform(0.25, 0.5, 200)
+    steps = [(0.0, 0.0)] + [(5.0, rng.uniform(-1, 1)) for _ in range(3)]
+    steps += [(-5.0, rng.uniform(-1, 1)) for _ in range(3)]
+    steps += [(rng.uniform(-1.5, 1.5), -6.0) for _ in range(5)]
+    steps += [(rng.uniform(-1.5, 1.5), 6.0) for _ in range(5)]
+    pos = np.cumsum(steps, axis=0)
+    frames = [(k, _parapet(*p, amp, width)) for k, p in enumerate(pos)]
+    rois = [Roi(i, 50 + 45 * i, 45, 21, 21) for i in range(6)]
+    tr = track_dic(iter(frames), rois, options=DicOptions(reference=reference))
+    err = np.hypot(tr.x_px - tr.x_px[0] - pos[:, :1], tr.y_px - tr.y_px[0] - pos[:, 1:])
+    valid = np.isfinite(err)
+    assert not (valid & (err > 1.0)).any()  # none on a neighbouring panel
+    assert np.nanmax(err) < 0.3
+    assert valid[:, :5].mean() >= 0.95
+    assert (tr.flags[:, 5] & AMBIGUOUS).astype(bool).sum() >= 12

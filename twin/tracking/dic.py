@@ -14,7 +14,11 @@ Per subset and frame:
    it is not found there (a plain window three times as wide picked up false matches
    12–29 px off on the Tacoma film as "valid" before);
 2. a second correlation peak (outside the main peak's basin) nearly as high as the first
-   (≥ ``ambiguity`` of it) flags ``ambiguous`` (periodic texture: stripes, railings);
+   (≥ ``ambiguity`` of it) flags ``ambiguous`` (periodic texture: stripes, railings) unless,
+   registered by IC-GN as the match is, it converges to the match or to a clearly worse
+   ZNCC; a jump from the last accepted sample that a look-alike of the subset's first
+   reference (:class:`~twin.tracking.zncc_search.LookAlike`) explains as the smaller
+   motion, where that place was not searched, flags it too;
 3. IC-GN from the integer peak gives the sub-pixel displacement (both images smoothed by
    a Gaussian of ``prefilter_sigma_px`` first); a ZNCC below ``min_zncc``, or a solution
    further from the integer peak than a quarter of the subset (at least 3 px), flags
@@ -34,7 +38,9 @@ reference subset until its ZNCC drops below ``update_below`` or its warp's gradi
 new reference — centred on a whole pixel, the point's sub-pixel offset from it carried as
 the anchor, so the same material point is followed (drift only from the registration
 error at those updates); a frame that stops matching is tried once more against the last
-frame that matched.
+frame that matched. Once renewed, each frame is first measured against the first
+reference, which is taken back wherever it matches with a ZNCC ≥ ``update_below`` (no
+drift, and no occluder followed).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ that measurement changes (the next search's start, an incremental reference's re
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -27,9 +27,9 @@ from twin.tracking.round_trip import returns_to_start
 from twin.tracking.zncc_search import (
     LookAlike,
     pyramid_search,
+    rival_peak,
     search,
     search_template,
-    second_peak,
 )
 
 #: A subset with more than this fraction of its pixels at the saturation level is flagged
@@ -74,6 +74,9 @@ class SubsetState:
     valid: tuple[float, float] = (0.0, 0.0)
     #: The current reference frame (for the round trip, :mod:`twin.tracking.round_trip`)
     image: np.ndarray | None = None
+    #: The first reference (subset, patch, frame), kept once an incremental reference
+    #: replaced it: tried first in every frame, and taken back wherever it matches
+    first: tuple | None = None
 
 
 def subset_reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
@@ -129,12 +132,41 @@ def sample(
     an incremental reference, a frame that does not match is tried once more against the
     last frame that did (which then becomes the reference). The only function here that
     changes the subset's state (through :func:`advance` and :func:`_rebase_at`)."""
-    out = measure(st, image, opt, full_scale)
-    if opt.reference == "incremental" and out.flags & RETRY_FLAGS and st.good is not None:
-        if _rebase_at(st, *st.good, opt.min_conditioning):
-            out = measure(st, image, opt, full_scale)
+    incremental = opt.reference == "incremental"
+    out = _from_first(st, image, opt, full_scale) if incremental and st.first else None
+    if out is None:
+        out = measure(st, image, opt, full_scale)
+        if incremental and out.flags & RETRY_FLAGS and st.good is not None:
+            if _rebase_at(st, *st.good, opt.min_conditioning):
+                out = measure(st, image, opt, full_scale)
     advance(st, out, image, opt.min_conditioning)
     return out.sample
+
+
+def _from_first(
+    st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
+) -> _Outcome | None:
+    """The frame measured against the first reference, from the last accepted
+    displacement, and — where that is accepted with a ZNCC of at least ``update_below`` —
+    the first reference taken back (None: the current one is kept). An incremental
+    reference carries the registration error of every renewal, and one renewed while
+    something passed in front of the subset follows the occluder (on the Tacoma film the
+    tower-base point (175, 95), covered by the far deck's roll, came back 8 px off where
+    its first reference matched again at ZNCC 0.98–1.00); the first reference has
+    neither."""
+    sub, patch, img0 = st.first
+    zero = (0.0, 0.0)
+    trial = replace(
+        st, subset=sub, patch=patch, image=img0, offset=zero, anchor=zero, last=st.valid,
+        gradients=(0.0, 0.0, 0.0, 0.0), good=None, first=None,
+    )  # fmt: skip
+    out = measure(trial, image, opt, full_scale)
+    if out.flags or out.zncc < opt.update_below:
+        return None
+    st.subset, st.patch, st.image, st.first = sub, patch, img0, None
+    st.offset = st.anchor = zero
+    st.last, st.gradients, st.good = st.valid, (0.0, 0.0, 0.0, 0.0), None
+    return out
 
 
 def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning: float) -> None:
@@ -162,7 +194,7 @@ def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
     found = _integer_peak(st, image, opt, (cx + gx, cy + gy), observable)
     if found is None:
         return _NOTHING
-    ix, iy, flags = found
+    ix, iy, flags, window, rival_at = found
     # along an edge the search's integer offset is arbitrary: stay where the subset was
     guess = (gx if observable == "y" else gx + ix, gy if observable == "x" else gy + iy)
     if abs(guess[0] - st.last[0]) <= 1 and abs(guess[1] - st.last[1]) <= 1:
@@ -172,6 +204,8 @@ def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
         return _NOTHING
     if not (np.isfinite(reg.u) and np.isfinite(reg.v)):
         return _Outcome(np.nan, np.nan, flags | LOW_CORRELATION, 0.0)
+    if rival_at is not None and not _rival_holds(image, sub, st, opt, reg, (gx, gy), rival_at):
+        flags &= ~AMBIGUOUS  # the rival, registered too, is clearly the worse match
     if reg.zncc < opt.min_zncc or _left_peak(reg, (gx + ix, gy + iy), observable, sub.size):
         flags |= LOW_CORRELATION
     if _saturated(image, sub.half, cx + reg.u, cy + reg.v, opt, full_scale):
@@ -180,7 +214,7 @@ def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
     u = st.offset[0] + st.anchor[0] + pu
     v = st.offset[1] + st.anchor[1] + pv
     if st.look_alike is not None and st.look_alike.makes_ambiguous(
-        float(np.hypot(u - st.valid[0], v - st.valid[1]))
+        (u - st.valid[0], v - st.valid[1]), window
     ):
         flags |= AMBIGUOUS  # a look-alike could as well have made this jump
     if sub.conditioning < opt.min_conditioning:
@@ -211,26 +245,33 @@ def _integer_peak(
     opt: DicOptions,
     at: tuple[int, int],
     observable: str | None,
-) -> tuple[int, int, int] | None:
-    """The integer ZNCC peak (offset from ``at``) of the subset's deformed template and
-    the search's flags (search_edge, ambiguous), coarse-to-fine where the window's edge
-    holds the peak; None where the window leaves the frame."""
+) -> tuple[int, int, int, tuple | None, tuple[int, int] | None] | None:
+    """The integer ZNCC peak (offset from ``at``) of the subset's deformed template, the
+    search's flags (search_edge, ambiguous), its window (the correlation surface's shape
+    and the peak's place in it; None where the peak was found coarse-to-fine, as where
+    the window's edge holds it, or along one axis only) and the offset from ``at`` of the
+    rival peak that made the search ambiguous (None: none in the window did); None where
+    the window leaves the frame."""
     sub = st.subset
     tpl = search_template(*st.patch, sub.half, st.gradients)
     radius = st.facet.search_px or opt.search_px
     found = search(image, tpl, *at, radius)
     if found is None:
         return None
-    coarse_second = 0.0
+    coarse_second, coarse = 0.0, False
     if found[3] and opt.pyramid_levels and sub.conditioning >= opt.min_conditioning:
         far = pyramid_search(image, tpl, *at, radius, opt.pyramid_levels)
         if far is not None:
-            found, coarse_second = far
+            (found, coarse_second), coarse = far, True
     ix, iy, best, at_edge, corr, peak = found
-    flags = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
+    flags, rival = _search_flags(sub, opt, observable, best, at_edge, corr, peak)
     if coarse_second >= opt.ambiguity:
         flags |= AMBIGUOUS
-    return ix, iy, flags
+        rival = None
+    window = None if coarse or observable is not None else (corr.shape, peak)
+    # the rival's offset from ``at``, as (ix, iy) is the peak's
+    rival_at = None if rival is None else (ix + rival[0] - peak[0], iy + rival[1] - peak[1])
+    return ix, iy, flags, window, rival_at
 
 
 def _saturated(
@@ -287,19 +328,49 @@ def _search_flags(
     at_edge: bool,
     corr: np.ndarray,
     peak: tuple[int, int],
-) -> int:
+) -> tuple[int, tuple[int, int] | None]:
     """search_edge and ambiguous from the integer correlation surface (along the
-    observable axis only for an edge)."""
+    observable axis only for an edge), and the (column, row) of the rival peak that made
+    it ambiguous (None: none did)."""
     if observable == "x":  # only the observable axis can sit on the window's edge
         at_edge = peak[0] in (0, corr.shape[1] - 1)
     elif observable == "y":
         at_edge = peak[1] in (0, corr.shape[0] - 1)
     flags = SEARCH_EDGE if at_edge else 0
+    rival = None
     if sub.conditioning >= opt.min_conditioning or observable is not None:
-        second = second_peak(corr, peak, observable)
+        second, where = rival_peak(corr, peak, observable)
         if best > 0 and second >= opt.ambiguity * best:
             flags |= AMBIGUOUS
-    return flags
+            rival = where
+    return flags, rival
+
+
+def _rival_holds(
+    image: np.ndarray,
+    sub: ReferenceSubset,
+    st: SubsetState,
+    opt: DicOptions,
+    reg,
+    start: tuple[int, int],
+    rival_at: tuple[int, int],
+) -> bool:
+    """Whether the integer search's rival peak stays a rival once registered as the match
+    was: IC-GN from it (the same warp start and shape function) converges elsewhere than
+    the match (more than 1 px away) with a ZNCC at least ``ambiguity`` of the match's.
+    The integer search correlates the undeformed (or last-deformed) template at whole
+    pixels, so a rotating or stretching subset reads its true peak low and a look-alike
+    nearly as high (on the Tacoma film's parapet 0.893 against 0.873, where IC-GN
+    reaches 0.979 at the match); the registered ZNCCs tell them apart, or the sample stays
+    ``ambiguous``."""
+    observable = _observable_axis(sub, opt.min_conditioning)
+    guess = (start[0] + rival_at[0], start[1] + rival_at[1])
+    other = _register_robustly(image, sub, guess, observable, st.gradients, opt.shape)
+    if not (other.inside and other.converged and np.isfinite(other.u) and np.isfinite(other.v)):
+        return False
+    if np.hypot(other.u - reg.u, other.v - reg.v) <= 1.0:
+        return False  # the rival's basin leads to the match: one peak
+    return other.zncc >= opt.ambiguity * reg.zncc
 
 
 def _left_peak(reg, peak_uv: tuple[int, int], observable: str | None, size: int) -> bool:
@@ -363,6 +434,8 @@ def _rebase_at(
     keep = st.subset.conditioning >= min_conditioning
     if sub is None or (sub.conditioning < min_conditioning and keep):
         return False
+    if st.first is None:  # the reference being replaced is the first
+        st.first = (st.subset, st.patch, st.image)
     st.offset = (st.offset[0] + x - cx, st.offset[1] + y - cy)
     st.anchor = (px - x, py - y)
     st.last = (0.0, 0.0)  # the new reference's centre, in the frame it was taken from

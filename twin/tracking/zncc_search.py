@@ -53,22 +53,29 @@ def basin_width(line: np.ndarray, i: int) -> int:
     return max(r, 1)
 
 
-def second_peak(corr: np.ndarray, peak: tuple[int, int], axis: str | None) -> float:
-    """The highest correlation outside the main peak's basin: anywhere, or (for a subset
-    textured in one direction only) along the observable axis only ("x" or "y")."""
+def rival_peak(
+    corr: np.ndarray, peak: tuple[int, int], axis: str | None
+) -> tuple[float, tuple[int, int]]:
+    """The highest correlation outside the main peak's basin and its (column, row):
+    anywhere, or (for a subset textured in one direction only) along the observable axis
+    only ("x" or "y"); (-1, peak) where nothing lies outside."""
     ix, iy = peak
     rx, ry = basin_width(corr[iy], ix), basin_width(corr[:, ix], iy)
-    if axis == "x":
-        line = corr[iy].copy()
-        line[max(ix - rx, 0) : ix + rx + 1] = -1.0
-        return float(line.max())
-    if axis == "y":
-        line = corr[:, ix].copy()
-        line[max(iy - ry, 0) : iy + ry + 1] = -1.0
-        return float(line.max())
+    if axis in ("x", "y"):
+        line = (corr[iy] if axis == "x" else corr[:, ix]).copy()
+        i, r = (ix, rx) if axis == "x" else (iy, ry)
+        line[max(i - r, 0) : i + r + 1] = -1.0
+        j = int(np.argmax(line))
+        return float(line[j]), ((j, iy) if axis == "x" else (ix, j))
     masked = corr.copy()
     masked[max(iy - ry, 0) : iy + ry + 1, max(ix - rx, 0) : ix + rx + 1] = -1.0
-    return float(masked.max())
+    jy, jx = np.unravel_index(int(np.argmax(masked)), masked.shape)
+    return float(masked[jy, jx]), (int(jx), int(jy))
+
+
+def second_peak(corr: np.ndarray, peak: tuple[int, int], axis: str | None) -> float:
+    """The highest correlation outside the main peak's basin (:func:`rival_peak`)."""
+    return rival_peak(corr, peak, axis)[0]
 
 
 def search_template(
@@ -146,36 +153,45 @@ def pyramid_search(
     return None
 
 
-def rival_distance(
+def rival_offsets(
     image: np.ndarray, template: np.ndarray, cx: int, cy: int, reach_px: int, min_zncc: float
-) -> float:
-    """How far (px) from its own place (cx, cy) a subset's template finds a look-alike in
-    its own reference frame: the nearest position, outside the region around its own peak
-    where the correlation stays at or above ``min_zncc``, where it again reaches
-    ``min_zncc`` — one target spacing of identical printed dots, a railing's period;
-    ``inf`` when nothing within ±``reach_px`` looks alike (speckle). A measured jump of half
-    this distance or more could as well be the neighbour's (:mod:`twin.tracking.dic`)."""
+) -> np.ndarray:
+    """Where, from its own place (cx, cy), a subset's template finds look-alikes in its own
+    reference frame: the (dx, dy) of every position within ±``reach_px``, outside the
+    region around its own peak where the correlation stays at or above ``min_zncc``, where
+    it again reaches ``min_zncc`` — identical printed dots one spacing away, a railing's
+    panels, a parapet's edge beyond its own ridge. Empty (0, 2) where nothing looks alike
+    (speckle)."""
+    none = np.zeros((0, 2))
     found = search(image, template, cx, cy, reach_px)
     if found is None:
-        return float("inf")
+        return none
     dx, dy, _, _, corr, (ix, iy) = found
     own = (iy - dy, ix - dx)  # the template's own place in the correlation surface
     alike = (corr >= min_zncc).astype(np.uint8)
     if not alike[own]:
-        return float("inf")
+        return none
     _, labels = cv2.connectedComponents(alike, connectivity=8)
     ys, xs = np.nonzero((labels != labels[own]) & (alike > 0))
-    if not len(xs):
-        return float("inf")
-    return float(np.min(np.hypot(xs - own[1], ys - own[0])))
+    return np.column_stack([xs - own[1], ys - own[0]]).astype(float)
+
+
+def rival_distance(
+    image: np.ndarray, template: np.ndarray, cx: int, cy: int, reach_px: int, min_zncc: float
+) -> float:
+    """How far (px) the nearest of a subset's :func:`rival_offsets` lies — one target
+    spacing of identical printed dots, a railing's period; ``inf`` when nothing within
+    ±``reach_px`` looks alike."""
+    offsets = rival_offsets(image, template, cx, cy, reach_px, min_zncc)
+    return float(np.hypot(*offsets.T).min()) if len(offsets) else float("inf")
 
 
 #: The farthest a subset's reference frame is searched for a look-alike (px).
 MAX_RIVAL_REACH_PX = 512
 
 
-def subset_rival_px(image: np.ndarray, patch: tuple, subset, radius: int, options) -> float:
-    """:func:`rival_distance` of a DIC subset in its reference frame, searched as far as
+def subset_rivals(image: np.ndarray, patch: tuple, subset, radius: int, options) -> np.ndarray:
+    """:func:`rival_offsets` of a DIC subset in its reference frame, searched as far as
     the tracker can move in one frame (twice its pyramid's reach) and 2.5 subsets.
 
     Parameters
@@ -193,12 +209,13 @@ def subset_rival_px(image: np.ndarray, patch: tuple, subset, radius: int, option
 
     Returns
     -------
-    float
+    (N, 2) ndarray
+        The look-alikes' (dx, dy) from the subset's centre, px.
     """
     levels = 2**options.pyramid_levels
     reach = min(max(4 * radius * levels, 5 * subset.half), MAX_RIVAL_REACH_PX)
     tpl = search_template(*patch, subset.half, (0.0, 0.0, 0.0, 0.0))
-    return rival_distance(image, tpl, *subset.centre, reach, options.min_zncc)
+    return rival_offsets(image, tpl, *subset.centre, reach, options.min_zncc)
 
 
 #: The farthest a group of subsets is searched for, as one template, once its subsets'
@@ -238,9 +255,9 @@ def group_shift(
 
 @dataclass
 class LookAlike:
-    """Where a subset's nearest look-alike lies in its first reference frame, measured
-    the first time it is asked (:func:`~twin.tracking.zncc_search.subset_rival_px`: one
-    wide correlation, so a subset that never jumps costs nothing)."""
+    """Where a subset's look-alikes lie in its first reference frame, measured the first
+    time it is asked (:func:`~twin.tracking.zncc_search.subset_rivals`: one wide
+    correlation, so a subset that never jumps costs nothing)."""
 
     image: np.ndarray
     patch: tuple[np.ndarray, tuple[int, int]]
@@ -249,14 +266,41 @@ class LookAlike:
     options: DicOptions
 
     @cached_property
-    def distance_px(self) -> float:
-        return subset_rival_px(self.image, self.patch, self.subset, self.radius, self.options)
+    def offsets_px(self) -> np.ndarray:
+        return subset_rivals(self.image, self.patch, self.subset, self.radius, self.options)
 
-    def makes_ambiguous(self, jump_px: float) -> bool:
-        """Whether a jump of ``jump_px`` from the last accepted sample could as well be the
-        look-alike's: beyond the search range, or half its distance. A look-alike lies at
-        least 2 px away (outside the 8-connected region of its own peak), so a jump of 1 px
-        or less never asks."""
-        if jump_px <= 1.0 or not np.isfinite(self.distance_px):
+    @property
+    def distance_px(self) -> float:
+        """The nearest look-alike's distance (``inf``: none)."""
+        d = np.hypot(*self.offsets_px.T)
+        return float(d.min()) if len(d) else float("inf")
+
+    def makes_ambiguous(
+        self, jump_px: tuple[float, float], window: tuple[tuple[int, int], tuple[int, int]] | None
+    ) -> bool:
+        """Whether a jump ``jump_px`` = (du, dv) from the last accepted sample could as well
+        be a look-alike's: longer than the search range (found by the coarse-to-fine
+        search), or — for a look-alike at offset p nearer to the jump than no motion is
+        (p · jump ≥ |p|² / 2: the other explanation, the subset moved by jump − p, is the
+        smaller motion) — where that other place was not searched: outside the integer
+        search's ``window`` ((rows, columns) of its correlation surface, and the peak's
+        (column, row) in it; None: not searched at full resolution). Inside it, the
+        correlation there was measured, and a rival peak nearly as high as the match flags
+        ``ambiguous`` by itself (:func:`second_peak`). So a parapet whose panels repeat
+        along x is not made ambiguous by a vertical jump, nor by a horizontal one its
+        correlation tells from the panel beside. A look-alike lies at least 2 px away
+        (outside the 8-connected region of its own peak), so a jump of 1 px or less never
+        asks."""
+        jump = np.asarray(jump_px, float)
+        size = float(np.hypot(*jump))
+        if size <= 1.0 or not np.isfinite(self.distance_px):
             return False
-        return jump_px > min(self.distance_px / 2, self.radius)
+        if size > self.radius:
+            return True
+        p = self.offsets_px
+        p = p[p @ jump >= 0.5 * (p * p).sum(axis=1)]
+        if not len(p) or window is None:
+            return bool(len(p))
+        (rows, cols), (ix, iy) = window
+        ax, ay = np.rint(ix - p[:, 0]), np.rint(iy - p[:, 1])
+        return bool(((ax < 0) | (ax >= cols) | (ay < 0) | (ay >= rows)).any())
