@@ -589,3 +589,24 @@ def test_ellipse_fit_finds_the_centre_of_a_tilted_ellipse():
     assert np.isnan(fit_ellipse_centre(np.stack([x, y], axis=1)[:5])[0])
     line = np.stack([np.arange(20.0), 2 * np.arange(20.0)], axis=1)
     assert np.isnan(fit_ellipse_centre(line)[0])
+
+
+def test_the_summary_names_the_markers_that_are_mostly_flagged():
+    """`twin track`'s second line: each marker measured on both axes in < 90 % of the
+    frames, the worst first, with its most frequent flag; nothing where all are kept."""
+    from twin.cli.tracking import _weak_markers
+    from twin.tracking.centroid import ILL_CONDITIONED, LOW_CORRELATION
+    from twin.tracking.tracks import Tracks
+
+    x = np.ones((20, 3))
+    flags = np.zeros((20, 3), int)
+    x[:15, 1], flags[:15, 1] = np.nan, ILL_CONDITIONED  # 25 % valid
+    x[:3, 2], flags[:3, 2] = np.nan, LOW_CORRELATION  # 85 % valid
+    tracks = Tracks(np.arange(20), np.array([7, 8, 9]), x, np.ones((20, 3)), x, flags)
+    assert _weak_markers(tracks) == (
+        "valid in < 90 % of the frames: marker 8 25 % (ill_conditioned), "
+        "marker 9 85 % (low_correlation)"
+    )
+    assert _weak_markers(tracks, shown=1).endswith("marker 8 25 % (ill_conditioned) and 1 more")
+    x[:] = 1.0
+    assert _weak_markers(Tracks(np.arange(20), np.array([7, 8, 9]), x, x, x, flags)) == ""

@@ -215,6 +215,9 @@ def track_command(
         tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, uff)
     n, t = len(tracks.marker_ids), len(tracks.frame_index)
     console.print(f"tracked {n} markers in {t} frames ({_flag_counts(tracks.flags)}) → {dest}")
+    weak = _weak_markers(tracks)
+    if weak:
+        console.print(weak)
 
 
 def _checked(
@@ -393,6 +396,27 @@ def _track_external(
     return track(
         source_frames, roi_list, threshold_dn=theta, method=method, saturation_dn=saturation_dn
     )
+
+
+def _weak_markers(tracks, shown: int = 5) -> str:
+    """'valid in < 90 % of the frames: marker 2 0 % (ill_conditioned), …' for the markers
+    (at most ``shown``, the worst first) whose position is measured on both axes in fewer
+    than 90 % of the frames, with each one's most frequent flag; '' where none is."""
+    from collections import Counter
+
+    from twin.tracking.centroid import FLAG_NAMES
+
+    valid = (np.isfinite(tracks.x_px) & np.isfinite(tracks.y_px)).mean(axis=0)
+    weak = [j for j in np.argsort(valid, kind="stable") if valid[j] < 0.9]
+    parts = []
+    for j in weak[:shown]:
+        common = Counter(int(f) for f in tracks.flags[:, j] if f).most_common(1)
+        why = "+".join(n for b, n in FLAG_NAMES.items() if common and common[0][0] & b)
+        parts.append(f"marker {tracks.marker_ids[j]} {100 * valid[j]:.0f} %" + (f" ({why})" if why else ""))
+    if not parts:
+        return ""
+    more = f" and {len(weak) - shown} more" if len(weak) > shown else ""
+    return "valid in < 90 % of the frames: " + ", ".join(parts) + more
 
 
 def _flag_counts(flags: np.ndarray) -> str:
