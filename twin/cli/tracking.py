@@ -412,7 +412,8 @@ def _weak_markers(tracks, shown: int = 5) -> str:
     for j in weak[:shown]:
         common = Counter(int(f) for f in tracks.flags[:, j] if f).most_common(1)
         why = "+".join(n for b, n in FLAG_NAMES.items() if common and common[0][0] & b)
-        parts.append(f"marker {tracks.marker_ids[j]} {100 * valid[j]:.0f} %" + (f" ({why})" if why else ""))
+        share = f"marker {tracks.marker_ids[j]} {100 * valid[j]:.0f} %"
+        parts.append(share + (f" ({why})" if why else ""))
     if not parts:
         return ""
     more = f" and {len(weak) - shown} more" if len(weak) > shown else ""
