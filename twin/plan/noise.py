@@ -31,6 +31,7 @@ Units: pixels of the image, electrons and DN of the scene's sensor.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.special import ndtr
@@ -273,6 +274,29 @@ def centroid_noise(
         locking (expected centroid − its rest value − the motion)², at the scene's own
         placement; the total's root mean square and extremes over the placements.
     """
+    motion = np.ascontiguousarray(motion_px, float).reshape(-1, 2)
+    offsets = np.ascontiguousarray(placements, float)
+    return _centroid_noise(
+        image, sensor, motion.tobytes(), method, float(threshold_dn), int(rest_frames),
+        offsets.tobytes(),
+    )  # fmt: skip
+
+
+@lru_cache(maxsize=4096)
+def _centroid_noise(
+    image: MarkerImage,
+    sensor: SensorResponse,
+    motion_bytes: bytes,
+    method: str,
+    threshold_dn: float,
+    rest_frames: int,
+    placement_bytes: bytes,
+) -> TrackingNoise:
+    """:func:`centroid_noise`, remembered: the planner asks for the same marker's figures
+    again and again (``twin plan --place`` for each layout it compares and each search it
+    makes; a ``TrackingNoise`` is immutable, so sharing it is safe)."""
+    motion_px = np.frombuffer(motion_bytes).reshape(-1, 2)
+    placements = np.frombuffer(placement_bytes)
 
     def stats(dx: float, dy: float) -> CentroidStats:
         e = image.at(dx, dy)
