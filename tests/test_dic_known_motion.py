@@ -57,3 +57,8 @@ def test_the_known_motion_is_checked():
     assert np.allclose(pos[1], [[169.0, 239.0], [169.0, 339.0]])
     with pytest.raises(TwinError, match="3 rolls but 2 shifts"):
         roll_and_pan(np.zeros((40, 40), np.uint8), np.zeros(3), np.zeros((2, 2)), CENTRE)
+    with pytest.raises(TwinError, match=r"grey \(H, W\) picture"):
+        roll_and_pan(np.zeros((40, 40, 3), np.uint8), np.zeros(1), np.zeros((1, 2)), CENTRE)
+    with pytest.raises(TwinError, match=r"grey \(H, W\) picture"):
+        textured_points(np.zeros((40, 40, 3)))
+    assert textured_points(np.full((40, 40), 7.0)) == []  # a blank picture has no texture

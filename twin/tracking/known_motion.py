@@ -52,6 +52,11 @@ def roll_and_pan(
     if len(roll) != len(shift):
         raise TwinError(f"roll_and_pan: {len(roll)} rolls but {len(shift)} shifts")
     img = np.asarray(image, np.float32)
+    if img.ndim != 2 or upsample < 1:
+        raise TwinError(
+            f"roll_and_pan: a grey (H, W) picture and upsample >= 1 are needed "
+            f"(got shape {img.shape}, upsample {upsample})"
+        )
     h, w = img.shape
     big = cv2.resize(img, (w * upsample, h * upsample), interpolation=cv2.INTER_LANCZOS4)
     half = (upsample - 1) / 2  # pixel x sits at upsample·x + half on the enlarged grid

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
+from twin.errors import TwinError
+
 
 def patch_conditioning(grad_x: np.ndarray, grad_y: np.ndarray, x: int, y: int, half: int) -> float:
     """Smaller over larger eigenvalue of the gradient structure tensor of the
@@ -39,6 +41,8 @@ def textured_points(
     list of (x, y, conditioning)
     """
     img = np.asarray(image, float)
+    if img.ndim != 2:
+        raise TwinError(f"textured_points: a grey (H, W) picture is needed (got shape {img.shape})")
     gy, gx = np.gradient(gaussian_filter(img, 1.0))
     h, w = img.shape
     points = []
