@@ -23,7 +23,7 @@ HALF, CENTRE = 10, (167.0, 240.0)
 
 def test_the_film_rolled_and_panned_is_tracked_without_a_silent_error():
     """60 frames (12 pictures) of ±5° roll and ±12 / ±8 px pan. Measured: 79 of the 83
-    points keep their subset inside the picture; of those, 74 are valid in ≥ 90 % of the
+    points keep their subset inside the picture; of those, 73 are valid in ≥ 90 % of the
     frames and no valid sample is off by more than 1 px (the others RMS 0.043 px; the
     points that leave the picture can still be matched 9 px off as they go). Before the
     look-alike test looked at the jump's direction, the search's rival peak was registered

@@ -362,12 +362,13 @@ def _rival_holds(
     pixels, so a rotating or stretching subset reads its true peak low and a look-alike
     nearly as high (on the Tacoma film's parapet 0.893 against 0.873, where IC-GN
     reaches 0.979 at the match); the registered ZNCCs tell them apart, or the sample stays
-    ``ambiguous``."""
+    ``ambiguous`` — as it does where the rival cannot be registered (IC-GN leaves the frame
+    or does not converge)."""
     observable = _observable_axis(sub, opt.min_conditioning)
     guess = (start[0] + rival_at[0], start[1] + rival_at[1])
     other = _register_robustly(image, sub, guess, observable, st.gradients, opt.shape)
     if not (other.inside and other.converged and np.isfinite(other.u) and np.isfinite(other.v)):
-        return False
+        return True  # it cannot be registered there: it stays a rival
     if np.hypot(other.u - reg.u, other.v - reg.v) <= 1.0:
         return False  # the rival's basin leads to the match: one peak
     return other.zncc >= opt.ambiguity * reg.zncc

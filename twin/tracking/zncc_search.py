@@ -269,7 +269,7 @@ class LookAlike:
     def offsets_px(self) -> np.ndarray:
         return subset_rivals(self.image, self.patch, self.subset, self.radius, self.options)
 
-    @property
+    @cached_property
     def distance_px(self) -> float:
         """The nearest look-alike's distance (``inf``: none)."""
         d = np.hypot(*self.offsets_px.T)
