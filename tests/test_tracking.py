@@ -379,11 +379,17 @@ def test_dic_on_the_beam_edges_against_an_edge_fit_and_lucas_kanade(cli, tmp_pat
 
 
 def test_dic_follows_the_tacoma_deck():
-    """The 1940 film: camera moving, deck rolling, 16–28 px of motion. Three textured
-    points on the deck with 21 px subsets and an incremental reference stay valid in ≥ 90 %
-    of the frames, and no valid sample jumps by a search window (nothing pinned at the
-    window's edge: such samples are flagged search_edge, NaN)."""
-    from twin.tracking.dic import DicOptions, track_dic
+    """The 1940 film: camera moving, deck rolling, 16–28 px of motion, 21 px subsets and an
+    incremental reference. Two textured deck points stay valid in every frame; the third,
+    at the tower base (139, 95), which the far deck's roll covers in frames 113–173, in
+    46 % (measured; it was 100 %, and 17 of its samples lay up to 16 px from where its first
+    reference matched frame 0 again at ZNCC ≥ 0.95 — the incremental reference had
+    followed the occluder). Every valid sample lies within 2 px of the drift-free
+    first-reference match wherever that matches with ZNCC ≥ 0.95 (measured within 1.8 px;
+    was up to 16 px), and none jumps by a search window (nothing pinned at the window's
+    edge)."""
+    from twin.tracking.dic import DicOptions, dic_displacements, track_dic
+    from twin.tracking.facets import Facet
 
     frames = list(iter_frames(REALDATA / "tacoma_bridge.mp4"))
     pts = [(159, 105), (139, 95), (183, 66)]
@@ -391,7 +397,15 @@ def test_dic_follows_the_tacoma_deck():
     opts = DicOptions(subset_px=21, reference="incremental", min_zncc=0.7, search_px=10)
     tr = track_dic(frames, rois, options=opts)
     valid = np.isfinite(tr.x_px) & np.isfinite(tr.y_px)
-    assert (valid.mean(axis=0) >= 0.9).all(), valid.mean(axis=0)
+    assert (valid.mean(axis=0)[[0, 2]] == 1.0).all() and valid.mean(axis=0)[1] >= 0.4
+    facets = [Facet(i, x - 10, y - 10, 21) for i, (x, y) in enumerate(pts)]
+    first = DicOptions(subset_px=21, min_zncc=0.7)
+    d, zncc, _ = dic_displacements(frames[0][1], [f for _, f in frames], facets, options=first)
+    anchor = valid & (zncc >= 0.95) & np.isfinite(d[..., 0])
+    off = np.hypot(
+        tr.x_px - np.array(pts)[:, 0] - d[..., 0], tr.y_px - np.array(pts)[:, 1] - d[..., 1]
+    )
+    assert anchor.sum() > 250 and (off[anchor] < 2.0).all()
     jumps = np.hypot(np.diff(tr.x_px, axis=0), np.diff(tr.y_px, axis=0))
     assert np.nanmax(jumps) < opts.search_px
     moved = np.nanmax(tr.y_px, axis=0) - np.nanmin(tr.y_px, axis=0)

@@ -47,6 +47,11 @@ MAX_REFINE_FRACTION = 0.25
 #: Displacement gradients (|u_x|, |u_y|, |v_x|, |v_y|) above which an incremental reference
 #: is renewed (0.1 is ~6° of rotation or 10 % of strain between the reference and the frame).
 REBASE_GRADIENT = 0.1
+#: An incremental reference's answer further than this (px) from where the first
+#: reference matches with ZNCC ≥ ``update_below`` is flagged inconsistent (:func:`sample`).
+#: (Against matches ≥ ``min_zncc`` it left 61 % of the Tacoma grid's samples valid, not
+#: 75 %: flagged against first-reference matches of 0.80–0.95, no better founded.)
+CONTRADICTION_PX = 2.0
 #: cos 20°: an edge this close to an image axis leaves the other axis observable.
 _AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
 
@@ -116,6 +121,9 @@ class _Outcome:
     gradients: tuple[float, float, float, float] | None = None
     point: tuple[float, float] | None = None
     rebase: tuple[float, float] | None = None
+    #: Where the match put the tracked point (from the first reference) though a flag
+    #: rejects it: what another reference's answer is compared with (:func:`sample`)
+    seen: tuple[float, float] | None = None
 
     @property
     def sample(self) -> tuple[float, float, int, float]:
@@ -133,22 +141,35 @@ def sample(
     last frame that did (which then becomes the reference). The only function here that
     changes the subset's state (through :func:`advance` and :func:`_rebase_at`)."""
     incremental = opt.reference == "incremental"
-    out = _from_first(st, image, opt, full_scale) if incremental and st.first else None
+    out, against = (
+        _from_first(st, image, opt, full_scale) if incremental and st.first else (None, None)
+    )
     if out is None:
         out = measure(st, image, opt, full_scale)
         if incremental and out.flags & RETRY_FLAGS and st.good is not None:
             if _rebase_at(st, *st.good, opt.min_conditioning):
                 out = measure(st, image, opt, full_scale)
+        if against is not None and not out.flags:
+            if np.hypot(out.u - against[0], out.v - against[1]) > CONTRADICTION_PX:
+                # the first reference matches well elsewhere: neither answer is believed
+                out = replace(out, u=np.nan, v=np.nan, flags=INCONSISTENT, point=None,
+                              rebase=None, seen=(out.u, out.v))  # fmt: skip
     advance(st, out, image, opt.min_conditioning)
     return out.sample
 
 
 def _from_first(
     st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
-) -> _Outcome | None:
+) -> tuple[_Outcome | None, tuple[float, float] | None]:
     """The frame measured against the first reference, from the last accepted
     displacement, and — where that is accepted with a ZNCC of at least ``update_below`` —
-    the first reference taken back (None: the current one is kept). An incremental
+    the first reference taken back (the outcome; None: the current one is kept). Where it
+    matches that well but only a jump rule makes it ``ambiguous``, where it put the point
+    (second item): the current reference's answer, if more than
+    :data:`CONTRADICTION_PX` from it, is flagged ``inconsistent`` — two references of the
+    same point disagree, and neither is believed (on the Tacoma film a railing-end point
+    went 14 px along the railing in small steps while its first reference still matched
+    frame 0 at ZNCC 0.96 where it started). An incremental
     reference carries the registration error of every renewal, and one renewed while
     something passed in front of the subset follows the occluder (on the Tacoma film the
     tower-base point (175, 95), covered by the far deck's roll, came back 8 px off where
@@ -161,12 +182,14 @@ def _from_first(
         gradients=(0.0, 0.0, 0.0, 0.0), good=None, first=None,
     )  # fmt: skip
     out = measure(trial, image, opt, full_scale)
-    if out.flags or out.zncc < opt.update_below:
-        return None
+    if out.flags & ~AMBIGUOUS or out.zncc < opt.update_below:
+        return None, None  # no match good enough to stand against the current reference's
+    if out.flags:  # a good match the jump rules reject: what the current one must agree with
+        return None, out.seen
     st.subset, st.patch, st.image, st.first = sub, patch, img0, None
     st.offset = st.anchor = zero
     st.last, st.gradients, st.good = st.valid, (0.0, 0.0, 0.0, 0.0), None
-    return out
+    return out, None
 
 
 def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning: float) -> None:
@@ -222,7 +245,8 @@ def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
     if flags:
         follow = flags == LOW_CORRELATION and reg.converged and reg.zncc >= FOLLOW_ZNCC
         # not believed, but the best guess of where to look next
-        return _Outcome(np.nan, np.nan, flags, reg.zncc, follow=(reg.u, reg.v) if follow else None)
+        nxt = (reg.u, reg.v) if follow else None
+        return _Outcome(np.nan, np.nan, flags, reg.zncc, follow=nxt, seen=(u, v))
     if opt.forward_backward and not returns_to_start(st.image, image, sub, reg, observable):
         return _Outcome(np.nan, np.nan, INCONSISTENT, reg.zncc, follow=(reg.u, reg.v))
     strained = max(abs(g) for g in reg.gradients) > REBASE_GRADIENT
