@@ -40,7 +40,8 @@ the anchor, so the same material point is followed (drift only from the registra
 error at those updates); a frame that stops matching is tried once more against the last
 frame that matched. Once renewed, each frame is first measured against the first
 reference, which is taken back wherever it matches with a ZNCC ≥ ``update_below`` (no
-drift, and no occluder followed).
+drift, and no occluder followed); where it matches that well but a jump rule holds it
+back, a current answer more than 2 px from it is flagged ``inconsistent``.
 """
 
 from __future__ import annotations
