@@ -137,9 +137,10 @@ def sample(
     st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
 ) -> tuple[float, float, int, float]:
     """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame; with
-    an incremental reference, a frame that does not match is tried once more against the
-    last frame that did (which then becomes the reference). The only function here that
-    changes the subset's state (through :func:`advance` and :func:`_rebase_at`)."""
+    an incremental reference, the first reference is tried first (:func:`_from_first`), and
+    a frame that does not match is tried once more against the last frame that did (which
+    then becomes the reference). The only function here that changes the subset's state
+    (through :func:`advance` and :func:`_rebase_at`)."""
     incremental = opt.reference == "incremental"
     out, against = (
         _from_first(st, image, opt, full_scale) if incremental and st.first else (None, None)
@@ -163,18 +164,20 @@ def _from_first(
 ) -> tuple[_Outcome | None, tuple[float, float] | None]:
     """The frame measured against the first reference, from the last accepted
     displacement, and — where that is accepted with a ZNCC of at least ``update_below`` —
-    the first reference taken back (the outcome; None: the current one is kept). Where it
-    matches that well but only a jump rule makes it ``ambiguous``, where it put the point
-    (second item): the current reference's answer, if more than
-    :data:`CONTRADICTION_PX` from it, is flagged ``inconsistent`` — two references of the
-    same point disagree, and neither is believed (on the Tacoma film a railing-end point
-    went 14 px along the railing in small steps while its first reference still matched
-    frame 0 at ZNCC 0.96 where it started). An incremental
-    reference carries the registration error of every renewal, and one renewed while
-    something passed in front of the subset follows the occluder (on the Tacoma film the
-    tower-base point (175, 95), covered by the far deck's roll, came back 8 px off where
-    its first reference matched again at ZNCC 0.98–1.00); the first reference has
-    neither."""
+    the first reference taken back (the outcome; None: the current one is kept). An
+    incremental reference carries the registration error of every renewal, and one
+    renewed while something passed in front of the subset follows the occluder (on the
+    Tacoma film the tower-base point (175, 95), covered by the far deck's roll, came back
+    8 px off where its first reference matched again at ZNCC 0.98–1.00); the first
+    reference has neither.
+
+    Where the first reference matches that well but is flagged ``ambiguous`` only (a jump
+    rule or a rival peak holds it back), the second item is where it put the point: an
+    answer of the current reference more than :data:`CONTRADICTION_PX` from it is flagged
+    ``inconsistent`` by :func:`sample` — two references of one point disagree, and neither
+    is believed (on the Tacoma film a railing-end point went 14 px along the railing in
+    steps each under half its look-alike spacing, while its first reference still matched
+    frame 0 at ZNCC 0.96 where it had started)."""
     sub, patch, img0 = st.first
     zero = (0.0, 0.0)
     trial = replace(
