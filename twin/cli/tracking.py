@@ -213,6 +213,12 @@ def track_command(
         dic = _dic_options(*settings, forward_backward, shape) if method == "dic" else None
         reading = (polarity, bit_depth, camera, fps)
         tracks, dest = _external(source, rois, out, method, threshold_dn, dic, reading, uff)
+    _report(tracks, dest)
+
+
+def _report(tracks, dest) -> None:
+    """The summary: markers, frames, flags' counts, where written; the markers valid in
+    fewer than 90 % of the frames (:func:`_weak_markers`)."""
     n, t = len(tracks.marker_ids), len(tracks.frame_index)
     console.print(f"tracked {n} markers in {t} frames ({_flag_counts(tracks.flags)}) → {dest}")
     weak = _weak_markers(tracks)

@@ -182,7 +182,11 @@ def rival_distance(
     """How far (px) the nearest of a subset's :func:`rival_offsets` lies — one target
     spacing of identical printed dots, a railing's period; ``inf`` when nothing within
     ±``reach_px`` looks alike."""
-    offsets = rival_offsets(image, template, cx, cy, reach_px, min_zncc)
+    return nearest_px(rival_offsets(image, template, cx, cy, reach_px, min_zncc))
+
+
+def nearest_px(offsets: np.ndarray) -> float:
+    """The shortest of (N, 2) offsets, px (``inf`` for none)."""
     return float(np.hypot(*offsets.T).min()) if len(offsets) else float("inf")
 
 
@@ -272,8 +276,12 @@ class LookAlike:
     @cached_property
     def distance_px(self) -> float:
         """The nearest look-alike's distance (``inf``: none)."""
-        d = np.hypot(*self.offsets_px.T)
-        return float(d.min()) if len(d) else float("inf")
+        return nearest_px(self.offsets_px)
+
+    @cached_property
+    def _half_square_px2(self) -> np.ndarray:
+        """|p|² / 2 of every look-alike offset p (the test in :meth:`makes_ambiguous`)."""
+        return 0.5 * (self.offsets_px**2).sum(axis=1)
 
     def makes_ambiguous(
         self, jump_px: tuple[float, float], window: tuple[tuple[int, int], tuple[int, int]] | None
@@ -297,8 +305,7 @@ class LookAlike:
             return False
         if size > self.radius:
             return True
-        p = self.offsets_px
-        p = p[p @ jump >= 0.5 * (p * p).sum(axis=1)]
+        p = self.offsets_px[self.offsets_px @ jump >= self._half_square_px2]
         if not len(p) or window is None:
             return bool(len(p))
         (rows, cols), (ix, iy) = window
