@@ -310,3 +310,37 @@ def test_a_step_fills_the_roi_with_a_grid_of_subsets(speckle, tmp_path):
     assert len(tr.marker_ids) == 3 * 2 and (tr.flags == 0).all()
     np.testing.assert_allclose(tr.x_px[1] - tr.x_px[0], 0.4, atol=0.02)
     np.testing.assert_allclose(tr.y_px[1] - tr.y_px[0], -0.7, atol=0.02)
+
+
+def test_whole_frame_splines_give_the_windowed_answer(speckle, monkeypatch):
+    """Many subsets in a small frame sample one B-spline fit of the whole frame
+    (icgn.frame_splines) instead of one window per registration step: the same answers
+    (to 1e-3 px), RMS 0.02 px from the Fourier-shifted truth (1 DN noise); the whole-frame fit is
+    used only for the very frame it was made from."""
+    import twin.tracking.dic as dic
+    import twin.tracking.icgn as icgn
+
+    shifts = [(0.0, 0.0), (0.37, -1.21), (1.6, 0.4), (-2.3, 2.7)]
+    frames = _frames(speckle, shifts)
+    rois = [Roi(1, 60, 60, 130, 130, subset_px=21, step_px=26)]
+    calls = []
+    real = icgn._WholeFrame.coefficients
+    monkeypatch.setattr(icgn._WholeFrame, "coefficients", lambda s: calls.append(1) or real(s))
+    whole = track_dic(frames, rois, options=DicOptions())
+    assert len(whole.marker_ids) == 25 and 0 < len(calls)
+    monkeypatch.setattr(dic, "WHOLE_FRAME_PX_PER_SUBSET", 0)  # every frame by windows
+    n_whole = len(calls)
+    windowed = track_dic(frames, rois, options=DicOptions())
+    assert len(calls) == n_whole and (whole.flags == 0).all() and (windowed.flags == 0).all()
+    np.testing.assert_allclose(whole.x_px, windowed.x_px, atol=1e-3)
+    np.testing.assert_allclose(whole.y_px, windowed.y_px, atol=1e-3)
+    true = np.array(shifts)
+    err = np.hypot(
+        whole.x_px - whole.x_px[0] - true[:, :1], whole.y_px - whole.y_px[0] - true[:, 1:]
+    )
+    assert np.sqrt(np.mean(err**2)) <= 0.02 and err.max() <= 0.05
+    other = frames[1][1].copy()  # a different array inside the block: windows as before
+    sub = icgn.reference_subset(frames[0][1], 128, 128, 10, 1.0)
+    with icgn.frame_splines(frames[1][1], 1.0):
+        inside = icgn.register(other, sub, (0.0, -1.0))
+    assert len(calls) == n_whole and abs(inside.u - 0.37) < 0.02 and abs(inside.v + 1.21) < 0.02

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Iterable, Iterator
+from contextlib import nullcontext
 from dataclasses import replace
 
 import numpy as np
@@ -70,9 +71,16 @@ from twin.tracking.facets import (
     rigid_outliers,
     roi_facets,
 )
+from twin.tracking.icgn import frame_splines
 from twin.tracking.rois import Roi
 from twin.tracking.tracks import Tracks
 from twin.tracking.zncc_search import LookAlike, group_shift
+
+#: Frame pixels per subset below which a frame's B-spline coefficients are computed whole,
+#: once, rather than per registration window (:func:`twin.tracking.icgn.frame_splines`):
+#: a subset costs ~4–9 windows of ~0.26 ms a frame, a whole frame ~3e-5 ms a pixel, so a
+#: subset pays for ~30,000 px (measured on the Tacoma film and a 1080p frame).
+WHOLE_FRAME_PX_PER_SUBSET = 20_000
 
 
 def _group_restart(
@@ -237,17 +245,27 @@ def dic_displacements(
     rank = [st.subset.conditioning if st.subset is not None else -1.0 for st in states]
     for frame in frames:
         img = np.asarray(frame)
+        whole = img.size <= WHOLE_FRAME_PX_PER_SUBSET * len(states)
+        with frame_splines(img, opt.prefilter_sigma_px) if whole else nullcontext():
+            row = _frame_row(states, ref, img, opt, full_scale, guided, near, rank, groups)
         if guided:
-            row = _guided_row(states, img, opt, full_scale, near, rank)
             rank = [r[3] if _accepted(r) else -1.0 for r in row]
-        else:
-            row = [sample(st, img, opt, full_scale) for st in states]
-        if groups is not None and opt.group_start:
-            _group_restart(states, row, groups, ref, img, opt, full_scale)
         d_rows.append([(r[0], r[1]) for r in row])
         f_rows.append([r[2] for r in row])
         s_rows.append([r[3] for r in row])
     return _assembled(d_rows, s_rows, f_rows, facets, groups)
+
+
+def _frame_row(states, ref, img, opt, full_scale, guided, near, rank, groups) -> list[tuple]:
+    """Every subset's sample in one frame (guided or each on its own), the subsets a
+    motion outran measured again from their group's shift."""
+    if guided:
+        row = _guided_row(states, img, opt, full_scale, near, rank)
+    else:
+        row = [sample(st, img, opt, full_scale) for st in states]
+    if groups is not None and opt.group_start:
+        _group_restart(states, row, groups, ref, img, opt, full_scale)
+    return row
 
 
 def _assembled(d_rows, s_rows, f_rows, facets: list[Facet], groups: list[int] | None) -> tuple:

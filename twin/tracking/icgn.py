@@ -12,7 +12,9 @@ not band-limited, so every interpolant reads its sub-pixel motion with a phase-d
 gain (cubic B-spline 0.95–1.06, OpenCV's bilinear Lucas–Kanade 1.10–1.12 at σ = 0.53 px);
 a σ = 1 px pre-filter makes the edge band-limited enough that the spline's gain is
 0.997–1.006 at every phase (tests/test_dic.py). Only windows around the subsets are
-filtered, never whole frames.
+filtered — unless the caller declares, with :func:`frame_splines`, that so many subsets are
+registered in a frame that filtering it whole once is the cheaper way (then every window
+is the whole frame's coefficients).
 The shape function maps a reference point at (Δx, Δy) from the subset centre to
 (x₀ + u + (1 + u_x)Δx + u_yΔy, y₀ + v + v_xΔx + (1 + v_y)Δy); each step composes the
 warp with the inverse of the increment (Baker & Matthews 2004).
@@ -29,6 +31,9 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -179,11 +184,52 @@ def _warp(p: np.ndarray) -> np.ndarray:
     return np.array([[1 + ux, uy, u], [vx, 1 + vy, v], [0.0, 0.0, 1.0]])
 
 
+class _WholeFrame:
+    """One frame's cubic B-spline coefficients (after the pre-filter), computed when
+    first asked for (:func:`frame_splines`)."""
+
+    def __init__(self, image: np.ndarray, sigma_px: float) -> None:
+        self.image, self.sigma_px = image, float(sigma_px)
+        self._coeffs: np.ndarray | None = None
+
+    def coefficients(self) -> np.ndarray:
+        if self._coeffs is None:
+            h, w = self.image.shape
+            whole = smoothed_crop(self.image, 0, 0, w, h, self.sigma_px)
+            self._coeffs = ndimage.spline_filter(whole, order=3, mode="mirror")
+        return self._coeffs
+
+
+_WHOLE_FRAME: ContextVar[_WholeFrame | None] = ContextVar("twin_whole_frame", default=None)
+
+
+@contextmanager
+def frame_splines(image: np.ndarray, sigma_px: float) -> Iterator[None]:
+    """Within the block, every registration in ``image`` (this very array, pre-filtered by
+    ``sigma_px``) samples one set of B-spline coefficients of the whole frame, computed
+    once on first use, instead of fitting a window per registration step: for many
+    subsets in a small frame (the Tacoma film's 83 subsets ask for ~770 windows of
+    34 × 34 px a frame, ~0.26 ms each; its whole 334 × 250 frame takes 2.3 ms). Away from
+    a window's edge the two agree (the spline's mirror boundary decays as 0.27 per pixel;
+    6 px of margin).
+
+    The frame must not change inside the block."""
+    token = _WHOLE_FRAME.set(_WholeFrame(image, sigma_px))
+    try:
+        yield
+    finally:
+        _WHOLE_FRAME.reset(token)
+
+
 def _spline_window(
     img: np.ndarray, x0: int, y0: int, size: int, sigma_px: float = 0.0
 ) -> tuple[np.ndarray, tuple]:
     """Cubic B-spline coefficients of the frame's window at (x0, y0) (smoothed by a
-    Gaussian of ``sigma_px`` first), kept inside the frame, and the window's origin."""
+    Gaussian of ``sigma_px`` first), kept inside the frame, and the window's origin (the
+    whole frame's, origin (0, 0), inside :func:`frame_splines` for this frame)."""
+    whole = _WHOLE_FRAME.get()
+    if whole is not None and whole.image is img and whole.sigma_px == float(sigma_px):
+        return whole.coefficients(), (0, 0)
     h, w = img.shape
     # shifted (not clipped) to stay inside the frame, so it keeps its size (at most the
     # frame's)
