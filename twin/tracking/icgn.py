@@ -34,7 +34,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import cv2
@@ -83,10 +83,23 @@ class ReferenceSubset:
     weak_axis: tuple[float, float]
     #: σ of the Gaussian both images were smoothed by (0: none).
     prefilter_sigma_px: float = 0.0
+    #: Inverse Gauss–Newton Hessians of the parameter subsets solved for so far
+    #: (:meth:`inverse_for`), kept with the subset that fixes them
+    _inverses: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def size(self) -> int:
         return 2 * self.half + 1
+
+    def inverse_for(self, free: tuple[int, ...]) -> np.ndarray:
+        """The inverse Gauss–Newton Hessian of the warp parameters ``free`` (indices into
+        (u, u_x, u_y, v, v_x, v_y)), the others held: computed once per subset."""
+        if len(free) == 6:
+            return self.hessian_inv
+        if free not in self._inverses:
+            sd = self.steepest[:, list(free)]
+            self._inverses[free] = np.linalg.pinv(sd.T @ sd, hermitian=True)
+        return self._inverses[free]
 
 
 def _gradient(a: np.ndarray, axis: int) -> np.ndarray:
@@ -393,7 +406,7 @@ def register(
     else:
         free = {"x": [0, 1, 2], "y": [3, 4, 5]}.get(only or "", list(range(6)))
     sd = subset.steepest[:, free]
-    h_inv = subset.hessian_inv if len(free) == 6 else np.linalg.pinv(sd.T @ sd, hermitian=True)
+    h_inv = subset.inverse_for(tuple(free))
     kernels = _bspline_kernel()
     if kernels is not None:
         full = np.zeros((6, 6))
