@@ -5,6 +5,8 @@ a plain loop of ``cv2.threshold`` + ``cv2.moments`` per ROI. The frames are synt
 blurred disks at the dual-side scene's ROI positions (rendering is not what is timed).
 ``centroid_kernel`` is the compiled moment pass alone (frames already in memory);
 ``track_18_markers`` the whole :func:`twin.tracking.track.track` (stacking, flags, NaN).
+DIC: 8 subsets on 1080p against integer ZNCC and pyramidal Lucas–Kanade; a grid of 80
+subsets on a small frame against the same DIC with a B-spline window per step.
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ def main() -> None:
         f"{k_fps / read_fps:.2f}x; target within 1/2.5)"
     )
     dic_benchmark()
+    dic_grid_benchmark()
 
 
 def _read_rois(stack: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -149,6 +152,36 @@ def dic_benchmark() -> None:
         f"{fps / lk_fps:.2f}x; baseline = cv2.calcOpticalFlowPyrLK on the same 8 points); "
         f"RMS error {err_dic:.4f} px against LK's {err_lk:.4f} px (targets moved by an "
         "exact Fourier shift)"
+    )
+
+
+def dic_grid_benchmark() -> None:
+    """A grid of 80 subsets of 21 px on a 334×250 frame (the Tacoma film's size and
+    density): the frame's B-spline fitted once (:func:`twin.tracking.icgn.frame_splines`)
+    against one window per registration step, the baseline, in the same run."""
+    from unittest import mock
+
+    import twin.tracking.dic as dic
+    from twin.render.frames import fourier_shift
+    from twin.render.geometry import speckle_pattern
+    from twin.tracking.dic import dic_displacements
+    from twin.tracking.facets import Facet
+
+    rng = np.random.default_rng(1)
+    pattern = cv2.resize(speckle_pattern(512, seed=3), (334, 250), interpolation=cv2.INTER_AREA)
+    frames = [
+        np.clip(20 + 200 * fourier_shift(pattern, 0.8 * np.sin(k / 5), 0.6 * np.cos(k / 4))
+                + rng.normal(0, 1.0, pattern.shape), 0, 255).astype(np.uint8)
+        for k in range(40)
+    ]  # fmt: skip
+    facets = [Facet(i, 17 + 30 * (i % 10), 12 + 28 * (i // 10), 21) for i in range(80)]
+    dic_displacements(frames[0], frames[:2], facets)  # warm: Numba's cached kernel
+    whole = len(frames) / best_of(lambda: dic_displacements(frames[0], frames, facets), 2)
+    with mock.patch.object(dic, "WHOLE_FRAME_PX_PER_SUBSET", 0):
+        windows = len(frames) / best_of(lambda: dic_displacements(frames[0], frames, facets), 2)
+    print(
+        f"dic_80_subsets_334x250: {whole:.0f} frames/s (baseline: {windows:.0f}, ratio: "
+        f"{whole / windows:.2f}x; baseline = a B-spline window per registration step)"
     )
 
 
