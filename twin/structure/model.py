@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -12,6 +13,22 @@ from twin.structure.elements import bar_element, frame_element
 from twin.structure.sections import Material, Section
 
 DOF_PER_NODE = 6
+
+
+@lru_cache(maxsize=8192)
+def _element_matrices(
+    kind: str, p1: tuple, p2: tuple, section: Section, material: Material, options: tuple
+) -> tuple[np.ndarray, np.ndarray]:
+    """One member's global stiffness and mass (read-only), remembered: a model rebuilt
+    with a few parameters changed (model updating evaluates hundreds) recomputes only the
+    members those parameters touch. ``options`` are the element function's keywords as
+    sorted (name, value) pairs."""
+    element = frame_element if kind == "frame" else bar_element
+    k, m = element(np.array(p1), np.array(p2), section, material, **dict(options))
+    k.flags.writeable = m.flags.writeable = False
+    return k, m
+
+
 DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
 SUPPORTS = {
     "fixed": (True,) * 6,
@@ -149,8 +166,10 @@ class FEModel:
             if mb.kind == "frame":
                 common["timoshenko"] = self.timoshenko
                 common["polar_inertia_per_m"] = mb.polar_inertia_per_m
-            element = frame_element if mb.kind == "frame" else bar_element
-            k, m = element(c[mb.n1], c[mb.n2], mb.section, mb.material, **common)
+            k, m = _element_matrices(
+                mb.kind, tuple(c[mb.n1].tolist()), tuple(c[mb.n2].tolist()), mb.section,
+                mb.material, tuple(sorted(common.items())),
+            )  # fmt: skip
             if mb.stiffness_factor != 1.0:
                 k = k * mb.stiffness_factor
             idx = np.r_[6 * mb.n1 : 6 * mb.n1 + 6, 6 * mb.n2 : 6 * mb.n2 + 6]
