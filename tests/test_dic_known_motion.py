@@ -62,3 +62,44 @@ def test_the_known_motion_is_checked():
     with pytest.raises(TwinError, match=r"grey \(H, W\) picture"):
         textured_points(np.zeros((40, 40, 3)))
     assert textured_points(np.full((40, 40), 7.0)) == []  # a blank picture has no texture
+
+
+def test_a_textured_occluder_does_not_carry_the_point_away():
+    """A 40 px patch of another speckle slides across a speckle subset at 3 px a frame
+    (the background itself moving by ±1.5 / ±1 px, exact Fourier shifts, 1 DN noise). An
+    incremental reference renewed while the occluder covers the subset follows it; before
+    the first reference was also looked for where it last confirmed the track, 26 of the
+    60 samples were accepted up to 64 px from the truth. Now the first reference, found
+    there again at ZNCC ≥ 0.95 once the occluder has passed, withdraws what the current
+    reference answered since it last agreed: measured 42 valid, all within 0.41 px, the
+    18 frames in between ``inconsistent``, and the point followed again after."""
+    from scipy import ndimage
+
+    from twin.render.frames import fourier_shift
+    from twin.tracking.centroid import INCONSISTENT
+
+    def speckle(seed: int, n: int) -> np.ndarray:
+        b = ndimage.gaussian_filter(np.random.default_rng(seed).standard_normal((n, n)), 2.0)
+        return (b - b.min()) / (b.max() - b.min())
+
+    background, occluder = speckle(1, 160), speckle(2, 40)
+    rng = np.random.default_rng(4)
+    frames, truth = [], []
+    for k in range(60):
+        truth.append((1.5 * np.sin(k / 6), np.cos(k / 8) - 1.0))
+        img = fourier_shift(background, *truth[-1])
+        ox, oy = -40 + 3.0 * k, 62 + 0.3 * k  # the occluder's top-left corner
+        x0, y0 = int(np.floor(ox)), int(np.floor(oy))
+        patch = fourier_shift(np.pad(occluder, 2, mode="edge"), ox - x0, oy - y0)[2:-2, 2:-2]
+        xa, xb = max(x0, 0), min(x0 + 40, 160)
+        if xb > xa:
+            img[y0 : y0 + 40, xa:xb] = patch[:, xa - x0 : xb - x0]
+        noisy = np.rint(20 + 200 * img + rng.standard_normal(img.shape))
+        frames.append((k, np.clip(noisy, 0, 255).astype(np.uint8)))
+    tr = track_dic(frames, [Roi(1, 70, 70, 21, 21)], options=DicOptions(reference="incremental"))
+    truth = np.array(truth)
+    err = np.hypot(tr.x_px[:, 0] - 80 - truth[:, 0], tr.y_px[:, 0] - 80 - truth[:, 1])
+    valid = np.isfinite(err)
+    assert valid.sum() >= 36 and err[valid].max() < 0.5
+    assert valid[-15:].all()  # followed again once the occluder has gone
+    assert (tr.flags[~valid, 0] & INCONSISTENT).all()

@@ -382,9 +382,11 @@ def test_dic_follows_the_tacoma_deck():
     """The 1940 film: camera moving, deck rolling, 16–28 px of motion, 21 px subsets and an
     incremental reference. Two textured deck points stay valid in every frame; the third,
     at the tower base (139, 95), which the far deck's roll covers in frames 113–173, in
-    46 % (measured; it was 100 %, and 17 of its samples lay up to 16 px from where its first
+    7 % (measured; it was 100 %, and 17 of its samples lay up to 16 px from where its first
     reference matched frame 0 again at ZNCC ≥ 0.95 — the incremental reference had
-    followed the occluder). Every valid sample lies within 2 px of the drift-free
+    followed the occluder; then 46 %, 97 samples still 3–16 px from that first
+    reference's matches, now withdrawn as `inconsistent` once the two references
+    disagree). Every valid sample lies within 2 px of the drift-free
     first-reference match wherever that matches with ZNCC ≥ 0.95 (measured within 1.8 px;
     was up to 16 px), and none jumps by a search window (nothing pinned at the window's
     edge)."""
@@ -397,7 +399,7 @@ def test_dic_follows_the_tacoma_deck():
     opts = DicOptions(subset_px=21, reference="incremental", min_zncc=0.7, search_px=10)
     tr = track_dic(frames, rois, options=opts)
     valid = np.isfinite(tr.x_px) & np.isfinite(tr.y_px)
-    assert (valid.mean(axis=0)[[0, 2]] == 1.0).all() and valid.mean(axis=0)[1] >= 0.4
+    assert (valid.mean(axis=0)[[0, 2]] == 1.0).all() and 0.03 <= valid.mean(axis=0)[1] <= 0.2
     facets = [Facet(i, x - 10, y - 10, 21) for i, (x, y) in enumerate(pts)]
     first = DicOptions(subset_px=21, min_zncc=0.7)
     d, zncc, _ = dic_displacements(frames[0][1], [f for _, f in frames], facets, options=first)
@@ -409,7 +411,7 @@ def test_dic_follows_the_tacoma_deck():
     jumps = np.hypot(np.diff(tr.x_px, axis=0), np.diff(tr.y_px, axis=0))
     assert np.nanmax(jumps) < opts.search_px
     moved = np.nanmax(tr.y_px, axis=0) - np.nanmin(tr.y_px, axis=0)
-    assert (moved > 10).all()  # the deck moved (16–28 px), and was followed
+    assert (moved[[0, 2]] > 10).all()  # the deck moved (16–28 px), and was followed
 
 
 def test_a_marker_lost_in_the_first_frame_keeps_its_record():

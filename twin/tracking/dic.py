@@ -57,6 +57,7 @@ from twin.errors import TwinError
 from twin.tracking.centroid import AMBIGUOUS, ILL_CONDITIONED, INCONSISTENT
 from twin.tracking.dic_options import DicOptions
 from twin.tracking.dic_subset import (
+    CONTRADICTION_PX,
     RETRY_FLAGS,
     SubsetState,
     advance,
@@ -243,8 +244,10 @@ def dic_displacements(
     guided = groups is not None and opt.guided
     near = grid_neighbours(facets, groups, min_members=2) if guided else []
     rank = [st.subset.conditioning if st.subset is not None else -1.0 for st in states]
-    for frame in frames:
+    for k, frame in enumerate(frames):
         img = np.asarray(frame)
+        for st in states:
+            st.frame = k
         whole = img.size <= WHOLE_FRAME_PX_PER_SUBSET * len(states)
         with frame_splines(img, opt.prefilter_sigma_px) if whole else nullcontext():
             row = _frame_row(states, ref, img, opt, full_scale, guided, near, rank, groups)
@@ -253,7 +256,28 @@ def dic_displacements(
         d_rows.append([(r[0], r[1]) for r in row])
         f_rows.append([r[2] for r in row])
         s_rows.append([r[3] for r in row])
+        _withdraw(states, d_rows, f_rows, opt.min_zncc)
     return _assembled(d_rows, s_rows, f_rows, facets, groups)
+
+
+def _withdraw(states: list[SubsetState], d_rows: list, f_rows: list, min_zncc: float) -> None:
+    """Flag ``inconsistent`` the accepted samples a subset's references no longer agree
+    on: where an incremental reference's answer contradicts the first reference's good
+    match (:func:`~twin.tracking.dic_subset.sample`), each sample since the first last
+    confirmed the track (it may have followed something that passed in front) unless the
+    first reference's own trial that frame put the point within
+    :data:`~twin.tracking.dic_subset.CONTRADICTION_PX` of it with a ZNCC ≥ ``min_zncc``."""
+    for i, st in enumerate(states):
+        if st.withdraw_from is None:
+            continue
+        for k in range(st.withdraw_from, st.frame):
+            if f_rows[k][i] != 0:
+                continue
+            u, v, z = st.trials.get(k, (np.nan, np.nan, 0.0))
+            du, dv = d_rows[k][i][0] - u, d_rows[k][i][1] - v
+            if not (z >= min_zncc and np.hypot(du, dv) <= CONTRADICTION_PX):
+                d_rows[k][i], f_rows[k][i] = (np.nan, np.nan), INCONSISTENT
+        st.withdraw_from = None
 
 
 def _frame_row(states, ref, img, opt, full_scale, guided, near, rank, groups) -> list[tuple]:

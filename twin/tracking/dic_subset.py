@@ -6,7 +6,7 @@ that measurement changes (the next search's start, an incremental reference's re
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -82,6 +82,17 @@ class SubsetState:
     #: The first reference (subset, patch, frame), kept once an incremental reference
     #: replaced it: tried first in every frame, and taken back wherever it matches
     first: tuple | None = None
+    #: The frame being measured (set by the caller), the last frame whose accepted answer
+    #: the first reference confirmed (measured with it, or its ZNCC ≥ ``update_below``
+    #: match within :data:`CONTRADICTION_PX`), and — after a contradiction — the first
+    #: frame whose accepted samples the caller withdraws (:func:`sample`)
+    frame: int = 0
+    confirmed: int = -1
+    confirmed_at: tuple[float, float] = (0.0, 0.0)
+    withdraw_from: int | None = None
+    #: Since then, where the first reference's trial put the point in each frame it
+    #: converged in, and its ZNCC: frame → (u, v, zncc) (a sample it agrees with is kept)
+    trials: dict = field(default_factory=dict)
 
 
 def subset_reference(image: np.ndarray, facet: Facet, x: int, y: int, sigma_px: float) -> tuple:
@@ -145,6 +156,7 @@ def sample(
     out, against = (
         _from_first(st, image, opt, full_scale) if incremental and st.first else (None, None)
     )
+    confirmed = out is not None or st.first is None  # measured with the first reference
     if out is None:
         out = measure(st, image, opt, full_scale)
         if incremental and out.flags & RETRY_FLAGS and st.good is not None:
@@ -152,9 +164,16 @@ def sample(
                 out = measure(st, image, opt, full_scale)
         if against is not None and not out.flags:
             if np.hypot(out.u - against[0], out.v - against[1]) > CONTRADICTION_PX:
-                # the first reference matches well elsewhere: neither answer is believed
+                # the first reference matches well elsewhere: neither answer is believed,
+                # nor what the current reference answered since the first last agreed
                 out = replace(out, u=np.nan, v=np.nan, flags=INCONSISTENT, point=None,
                               rebase=None, seen=(out.u, out.v))  # fmt: skip
+                st.withdraw_from = st.confirmed + 1
+            else:
+                confirmed = True
+    if incremental and confirmed and not out.flags:
+        st.confirmed, st.confirmed_at = st.frame, (out.u, out.v)
+        st.trials.clear()
     advance(st, out, image, opt.min_conditioning)
     return out.sample
 
@@ -180,12 +199,16 @@ def _from_first(
     frame 0 at ZNCC 0.96 where it had started)."""
     sub, patch, img0 = st.first
     zero = (0.0, 0.0)
-    trial = replace(
-        st, subset=sub, patch=patch, image=img0, offset=zero, anchor=zero, last=st.valid,
-        gradients=(0.0, 0.0, 0.0, 0.0), good=None, first=None,
-    )  # fmt: skip
-    out = measure(trial, image, opt, full_scale)
-    if out.flags & ~AMBIGUOUS or out.zncc < opt.update_below:
+    out = _first_trial(st, image, opt, full_scale, st.valid)
+    good = not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
+    if not good and np.hypot(*np.subtract(st.valid, st.confirmed_at)) > opt.search_px / 2:
+        # the track has left the place the first reference last confirmed: look there too
+        # (a textured occluder can carry an incremental reference away with it)
+        out = _first_trial(st, image, opt, full_scale, st.confirmed_at)
+        good = not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
+        if good:
+            st.withdraw_from = st.confirmed + 1  # what the track did since is in question
+    if not good:
         return None, None  # no match good enough to stand against the current reference's
     if out.flags:  # a good match the jump rules reject: what the current one must agree with
         return None, out.seen
@@ -193,6 +216,27 @@ def _from_first(
     st.offset = st.anchor = zero
     st.last, st.gradients, st.good = st.valid, (0.0, 0.0, 0.0, 0.0), None
     return out, None
+
+
+def _first_trial(
+    st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int, start: tuple
+) -> _Outcome:
+    """The frame measured against the first reference, its search centred on ``start``
+    (a displacement from it), the jump rules judged from the last accepted sample; where
+    it put the point is kept in ``st.trials``."""
+    sub, patch, img0 = st.first
+    zero = (0.0, 0.0)
+    trial = replace(
+        st, subset=sub, patch=patch, image=img0, offset=zero, anchor=zero, last=start,
+        gradients=(0.0, 0.0, 0.0, 0.0), good=None, first=None,
+    )  # fmt: skip
+    out = measure(trial, image, opt, full_scale)
+    seen = (out.u, out.v) if not out.flags else out.seen
+    if seen is not None and np.isfinite(seen).all():
+        known = st.trials.get(st.frame)
+        if known is None or out.zncc > known[2]:
+            st.trials[st.frame] = (*seen, out.zncc)
+    return out
 
 
 def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning: float) -> None:
