@@ -71,8 +71,8 @@ def test_a_textured_occluder_does_not_carry_the_point_away():
     the first reference was also looked for where it last confirmed the track, 26 of the
     60 samples were accepted up to 64 px from the truth. Now the first reference, found
     there again at ZNCC ≥ 0.95 once the occluder has passed, withdraws what the current
-    reference answered since it last agreed: measured 42 valid, all within 0.41 px, the
-    18 frames in between ``inconsistent``, and the point followed again after."""
+    reference answered since it last agreed: measured 40 valid, all within 0.12 px, the
+    20 frames in between ``inconsistent``, and the point followed again after."""
     from scipy import ndimage
 
     from twin.render.frames import fourier_shift

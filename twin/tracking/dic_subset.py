@@ -52,6 +52,11 @@ REBASE_GRADIENT = 0.1
 #: (Against matches ≥ ``min_zncc`` it left 61 % of the Tacoma grid's samples valid, not
 #: 75 %: flagged against first-reference matches of 0.80–0.95, no better founded.)
 CONTRADICTION_PX = 2.0
+#: Every this many frames, where the track has left the place the first reference last
+#: confirmed, the first reference is looked for there too (:func:`_from_first`): a check
+#: whose finding withdraws every sample since, whichever frame it comes in — on the
+#: Tacoma grid 1.4 % of such looks find it, so looking every frame cost 40 % of the time.
+SECOND_LOOK_EVERY = 3
 #: cos 20°: an edge this close to an image axis leaves the other axis observable.
 _AXIS_ALIGNED = float(np.cos(np.radians(20.0)))
 
@@ -201,7 +206,8 @@ def _from_first(
     zero = (0.0, 0.0)
     out = _first_trial(st, image, opt, full_scale, st.valid)
     good = not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
-    if not good and np.hypot(*np.subtract(st.valid, st.confirmed_at)) > opt.search_px / 2:
+    away = np.hypot(*np.subtract(st.valid, st.confirmed_at)) > opt.search_px / 2
+    if not good and away and st.frame % SECOND_LOOK_EVERY == 0:
         # the track has left the place the first reference last confirmed: look there too
         # (a textured occluder can carry an incremental reference away with it)
         out = _first_trial(st, image, opt, full_scale, st.confirmed_at)
