@@ -61,6 +61,7 @@ from twin.tracking.dic_subset import (
     RETRY_FLAGS,
     SubsetState,
     advance,
+    confirm,
     measure,
     sample,
     subset_reference,
@@ -123,6 +124,8 @@ def _group_restart(
             if out.flags & ~ILL_CONDITIONED:
                 st.last = kept
                 continue
+            if st.first is None and not out.flags:  # measured with the first reference
+                confirm(st, out)
             advance(st, out, img, opt.min_conditioning)
             row[i] = out.sample
 
@@ -146,6 +149,8 @@ def _from_neighbour(st, nb, nb_sample, img, opt, full_scale) -> tuple:
     st.last = _neighbour_guess(st, nb, nb_sample)
     out = measure(st, img, opt, full_scale)
     if not out.flags & ~ILL_CONDITIONED:
+        if st.first is None and not out.flags:  # measured with the first reference
+            confirm(st, out)
         advance(st, out, img, opt.min_conditioning)
         return out.sample
     st.last = kept
@@ -278,6 +283,8 @@ def _withdraw(states: list[SubsetState], d_rows: list, f_rows: list, min_zncc: f
             if not (z >= min_zncc and np.hypot(du, dv) <= CONTRADICTION_PX):
                 d_rows[k][i], f_rows[k][i] = (np.nan, np.nan), INCONSISTENT
         st.withdraw_from = None
+        if st.confirmed == st.frame:  # the first reference taken back: a fresh start
+            st.trials.clear()
 
 
 def _frame_row(states, ref, img, opt, full_scale, guided, near, rank, groups) -> list[tuple]:

@@ -176,11 +176,19 @@ def sample(
                 st.withdraw_from = st.confirmed + 1
             else:
                 confirmed = True
-    if incremental and confirmed and not out.flags:
-        st.confirmed, st.confirmed_at = st.frame, (out.u, out.v)
-        st.trials.clear()
+    if confirmed and not out.flags:
+        confirm(st, out)
     advance(st, out, image, opt.min_conditioning)
     return out.sample
+
+
+def confirm(st: SubsetState, out: _Outcome) -> None:
+    """Note that this frame's accepted answer was measured with the first reference (or
+    agrees with its good match): the place later contradictions withdraw samples back to,
+    and where the first reference is looked for when the track leaves it."""
+    st.confirmed, st.confirmed_at = st.frame, (out.u, out.v)
+    if st.withdraw_from is None:  # else the caller still needs the trials (dic._withdraw)
+        st.trials.clear()
 
 
 def _from_first(
@@ -212,7 +220,7 @@ def _from_first(
         # (a textured occluder can carry an incremental reference away with it)
         out = _first_trial(st, image, opt, full_scale, st.confirmed_at)
         good = not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
-        if good:
+        if good and not out.flags:  # taken back where the track had left
             st.withdraw_from = st.confirmed + 1  # what the track did since is in question
     if not good:
         return None, None  # no match good enough to stand against the current reference's
