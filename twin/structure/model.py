@@ -14,6 +14,14 @@ from twin.structure.sections import Material, Section
 
 DOF_PER_NODE = 6
 
+DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
+SUPPORTS = {
+    "fixed": (True,) * 6,
+    "pinned": (True, True, True, False, False, False),
+    "roller": (True, True, False, False, False, False),  # free to slide along the bridge axis
+    "free": (False,) * 6,
+}
+
 
 @lru_cache(maxsize=8192)
 def _element_matrices(
@@ -27,15 +35,6 @@ def _element_matrices(
     k, m = element(np.array(p1), np.array(p2), section, material, **dict(options))
     k.flags.writeable = m.flags.writeable = False
     return k, m
-
-
-DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
-SUPPORTS = {
-    "fixed": (True,) * 6,
-    "pinned": (True, True, True, False, False, False),
-    "roller": (True, True, False, False, False, False),  # free to slide along the bridge axis
-    "free": (False,) * 6,
-}
 
 
 @dataclass(frozen=True)

@@ -209,7 +209,13 @@ def _from_first(
     ``inconsistent`` by :func:`sample` — two references of one point disagree, and neither
     is believed (on the Tacoma film a railing-end point went 14 px along the railing in
     steps each under half its look-alike spacing, while its first reference still matched
-    frame 0 at ZNCC 0.96 where it had started)."""
+    frame 0 at ZNCC 0.96 where it had started).
+
+    Where that search finds no such match and the track has moved more than half the
+    search range from where the first reference last confirmed it, the first reference is
+    also looked for there (every :data:`SECOND_LOOK_EVERY` frames): an occluder with a
+    texture of its own can carry an incremental reference away. Taken back there, it asks
+    the caller to withdraw the samples since that confirmation (``st.withdraw_from``)."""
     sub, patch, img0 = st.first
     zero = (0.0, 0.0)
     out = _first_trial(st, image, opt, full_scale, st.valid)
