@@ -384,9 +384,9 @@ def test_dic_follows_the_tacoma_deck():
     at the tower base (139, 95), which the far deck's roll covers in frames 113–173, in
     7 % (measured; it was 100 %, and 17 of its samples lay up to 16 px from where its first
     reference matched frame 0 again at ZNCC ≥ 0.95 — the incremental reference had
-    followed the occluder; then 46 %, 97 samples still 3–16 px from that first
-    reference's matches, now withdrawn as `inconsistent` once the two references
-    disagree). Every valid sample lies within 2 px of the drift-free
+    followed the occluder; then 46 %: 96 samples, where the first reference matched the
+    same frame (73) a median 12.7 px from it, are now withdrawn as `inconsistent` once the
+    two references disagree). Every valid sample lies within 2 px of the drift-free
     first-reference match wherever that matches with ZNCC ≥ 0.95 (measured within 1.8 px;
     was up to 16 px), and none jumps by a search window (nothing pinned at the window's
     edge)."""
