@@ -131,32 +131,35 @@ def classify_modes(model: FEModel, shapes: np.ndarray, m_diag: np.ndarray) -> tu
     mass = m6[:, :3].mean(axis=1)
     stations = np.round(xyz[:, axis], 3)
     groups = [np.flatnonzero(stations == s) for s in np.unique(stations)]
-    kinds = []
-    for phi in shapes.T:
-        u, rot = phi.reshape(-1, 6)[:, :3], phi.reshape(-1, 6)[:, 3:]
-        energy = dict.fromkeys(KINDS, 0.0)
-        energy["torsional"] = float(m6[:, 3 + axis] @ rot[:, axis] ** 2)
-        energy[bending[t2]] += float(m6[:, 3 + t1] @ rot[:, t1] ** 2)
-        energy[bending[t1]] += float(m6[:, 3 + t2] @ rot[:, t2] ** 2)
-        for idx in groups:
-            m = mass[idx]
-            if m.sum() <= 0:
-                continue
-            mean = (m / m.sum()) @ u[idx]
-            d = xyz[idx] - (m / m.sum()) @ xyz[idx]
-            r2 = d[:, t1] ** 2 + d[:, t2] ** 2
-            rel = u[idx] - mean
-            twist = m @ (d[:, t1] * rel[:, t2] - d[:, t2] * rel[:, t1])
-            theta = twist / (m @ r2) if m @ r2 > 0 else 0.0
-            rigid = np.zeros_like(rel)
-            rigid[:, t1], rigid[:, t2] = -theta * d[:, t2], theta * d[:, t1]
-            for t in (t1, t2):
-                energy[bending[t]] += m.sum() * mean[t] ** 2
-            energy["axial"] += m.sum() * mean[axis] ** 2
-            energy["torsional"] += theta**2 * (m @ r2)
-            energy["local"] += m @ np.sum((rel - rigid) ** 2, axis=1)
-        kinds.append(max(energy, key=energy.get))
-    return tuple(kinds)
+    n_modes = shapes.shape[1]
+    modes = shapes.reshape(-1, 6, n_modes)  # every mode at once: (node, DOF, mode)
+    u, rot = modes[:, :3, :], modes[:, 3:, :]
+    energy = {k: np.zeros(n_modes) for k in KINDS}
+    energy["torsional"] = m6[:, 3 + axis] @ rot[:, axis] ** 2
+    energy[bending[t2]] += m6[:, 3 + t1] @ rot[:, t1] ** 2
+    energy[bending[t1]] += m6[:, 3 + t2] @ rot[:, t2] ** 2
+    for idx in groups:
+        m = mass[idx]
+        total = m.sum()
+        if total <= 0:
+            continue
+        mean = np.einsum("i,ijk->jk", m / total, u[idx])  # (axis, mode)
+        d = xyz[idx] - (m / total) @ xyz[idx]
+        r2 = d[:, t1] ** 2 + d[:, t2] ** 2
+        rel = u[idx] - mean[None]
+        twist = m @ (d[:, t1, None] * rel[:, t2] - d[:, t2, None] * rel[:, t1])
+        inertia = m @ r2
+        theta = twist / inertia if inertia > 0 else np.zeros(n_modes)
+        rigid = np.zeros_like(rel)
+        rigid[:, t1], rigid[:, t2] = -theta * d[:, t2, None], theta * d[:, t1, None]
+        for t in (t1, t2):
+            energy[bending[t]] += total * mean[t] ** 2
+        energy["axial"] += total * mean[axis] ** 2
+        energy["torsional"] += theta**2 * inertia
+        energy["local"] += m @ np.sum((rel - rigid) ** 2, axis=1)
+    # the part with the most energy, the first of KINDS on a tie (as max() over the dict)
+    table = np.stack([energy[k] for k in KINDS])
+    return tuple(KINDS[i] for i in np.argmax(table, axis=0))
 
 
 def modal_analysis(
