@@ -15,7 +15,7 @@ from twin.tracking.centroid import AMBIGUOUS, INCONSISTENT
 from twin.tracking.dic import DicOptions, track_dic
 from twin.tracking.facets import Facet, grid_neighbours, median_outliers
 from twin.tracking.rois import Roi
-from twin.tracking.zncc_search import rival_distance
+from twin.tracking.zncc_search import nearest_px, rival_offsets
 
 SPACING_PX, RADIUS_PX, SS = 160.0, 14.0, 8
 
@@ -46,9 +46,9 @@ def test_the_spacing_of_look_alikes_is_measured(row):
     c = int(base[2])
     tpl = img[60 - 40 : 60 + 41, c - 40 : c + 41]
     # the nearest place where the neighbour's correlation peak rises above 0.8 again
-    assert SPACING_PX - 8 <= rival_distance(img, tpl, c, 60, 200, 0.8) <= SPACING_PX
+    assert SPACING_PX - 8 <= nearest_px(rival_offsets(img, tpl, c, 60, 200, 0.8)) <= SPACING_PX
     speckle = np.random.default_rng(0).random((200, 200)).astype(np.float32)
-    assert rival_distance(speckle, speckle[80:121, 80:121], 100, 100, 60, 0.8) == np.inf
+    assert nearest_px(rival_offsets(speckle, speckle[80:121, 80:121], 100, 100, 60, 0.8)) == np.inf
 
 
 @pytest.mark.parametrize("reference", ["first", "incremental"])

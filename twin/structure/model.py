@@ -13,7 +13,6 @@ from twin.structure.elements import bar_element, frame_element
 from twin.structure.sections import Material, Section
 
 DOF_PER_NODE = 6
-
 DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
 SUPPORTS = {
     "fixed": (True,) * 6,

@@ -61,7 +61,6 @@ from twin.tracking.dic_subset import (
     RETRY_FLAGS,
     SubsetState,
     advance,
-    confirm,
     measure,
     sample,
     subset_reference,
@@ -124,8 +123,6 @@ def _group_restart(
             if out.flags & ~ILL_CONDITIONED:
                 st.last = kept
                 continue
-            if st.first is None and not out.flags:  # measured with the first reference
-                confirm(st, out)
             advance(st, out, img, opt.min_conditioning)
             row[i] = out.sample
 
@@ -149,8 +146,6 @@ def _from_neighbour(st, nb, nb_sample, img, opt, full_scale) -> tuple:
     st.last = _neighbour_guess(st, nb, nb_sample)
     out = measure(st, img, opt, full_scale)
     if not out.flags & ~ILL_CONDITIONED:
-        if st.first is None and not out.flags:  # measured with the first reference
-            confirm(st, out)
         advance(st, out, img, opt.min_conditioning)
         return out.sample
     st.last = kept

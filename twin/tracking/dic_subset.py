@@ -155,13 +155,12 @@ def sample(
     """(dx, dy) from the first reference, flags and ZNCC of one subset in one frame; with
     an incremental reference, the first reference is tried first (:func:`_from_first`), and
     a frame that does not match is tried once more against the last frame that did (which
-    then becomes the reference). The only function here that changes the subset's state
-    (through :func:`advance` and :func:`_rebase_at`)."""
+    then becomes the reference). :func:`measure` reads the subset's state; this changes it
+    (through :func:`_from_first`, :func:`confirm`, :func:`advance` and :func:`_rebase_at`)."""
     incremental = opt.reference == "incremental"
     out, against = (
         _from_first(st, image, opt, full_scale) if incremental and st.first else (None, None)
     )
-    confirmed = out is not None or st.first is None  # measured with the first reference
     if out is None:
         out = measure(st, image, opt, full_scale)
         if incremental and out.flags & RETRY_FLAGS and st.good is not None:
@@ -175,9 +174,7 @@ def sample(
                               rebase=None, seen=(out.u, out.v))  # fmt: skip
                 st.withdraw_from = st.confirmed + 1
             else:
-                confirmed = True
-    if confirmed and not out.flags:
-        confirm(st, out)
+                confirm(st, out)  # the first reference's good match agrees
     advance(st, out, image, opt.min_conditioning)
     return out.sample
 
@@ -216,26 +213,28 @@ def _from_first(
     also looked for there (every :data:`SECOND_LOOK_EVERY` frames): an occluder with a
     texture of its own can carry an incremental reference away. Taken back there, it asks
     the caller to withdraw the samples since that confirmation (``st.withdraw_from``)."""
-    sub, patch, img0 = st.first
-    zero = (0.0, 0.0)
     out = _first_trial(st, image, opt, full_scale, st.valid)
-    good = not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
     away = np.hypot(*np.subtract(st.valid, st.confirmed_at)) > opt.search_px / 2
-    if not good and away and st.frame % SECOND_LOOK_EVERY == 0:
+    if not _stands(out, opt) and away and st.frame % SECOND_LOOK_EVERY == 0:
         # the track has left the place the first reference last confirmed: look there too
         # (a textured occluder can carry an incremental reference away with it)
         out = _first_trial(st, image, opt, full_scale, st.confirmed_at)
-        good = not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
-        if good and not out.flags:  # taken back where the track had left
+        if _stands(out, opt) and not out.flags:  # taken back where the track had left
             st.withdraw_from = st.confirmed + 1  # what the track did since is in question
-    if not good:
+    if not _stands(out, opt):
         return None, None  # no match good enough to stand against the current reference's
     if out.flags:  # a good match the jump rules reject: what the current one must agree with
         return None, out.seen
-    st.subset, st.patch, st.image, st.first = sub, patch, img0, None
-    st.offset = st.anchor = zero
+    (st.subset, st.patch, st.image), st.first = st.first, None
+    st.offset = st.anchor = (0.0, 0.0)
     st.last, st.gradients, st.good = st.valid, (0.0, 0.0, 0.0, 0.0), None
     return out, None
+
+
+def _stands(out: _Outcome, opt: DicOptions) -> bool:
+    """Whether a first-reference trial matched well enough (ZNCC ≥ ``update_below``,
+    flagged at most ``ambiguous``) to stand against the current reference's answer."""
+    return not out.flags & ~AMBIGUOUS and out.zncc >= opt.update_below
 
 
 def _first_trial(
@@ -260,7 +259,8 @@ def _first_trial(
 
 
 def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning: float) -> None:
-    """Apply what a frame's outcome asks of the subset's state."""
+    """Apply what a frame's outcome asks of the subset's state; an accepted sample
+    measured with the first reference confirms the track (:func:`confirm`)."""
     if out.follow is not None:
         st.last = out.follow
     if out.gradients is not None:
@@ -268,6 +268,8 @@ def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning:
     if out.point is not None:
         st.good = (image, *out.point)
         st.valid = (out.u, out.v)
+        if st.first is None:
+            confirm(st, out)
     if out.rebase is not None:
         _rebase(st, image, *out.rebase, min_conditioning)
 

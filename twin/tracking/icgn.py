@@ -405,7 +405,6 @@ def register(
         free = {"x": [0], "y": [3]}.get(only or "", [0, 3])
     else:
         free = {"x": [0, 1, 2], "y": [3, 4, 5]}.get(only or "", list(range(6)))
-    sd = subset.steepest[:, free]
     h_inv = subset.inverse_for(tuple(free))
     kernels = _bspline_kernel()
     if kernels is not None:
@@ -414,6 +413,7 @@ def register(
         return _register_compiled(
             img, subset, p, full, kernels[1], max_iterations, tolerance_px, reach
         )
+    sd = subset.steepest[:, free]
     return _register_numpy(img, subset, p, free, sd, h_inv, max_iterations, tolerance_px, reach)
 
 

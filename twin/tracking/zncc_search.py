@@ -176,15 +176,6 @@ def rival_offsets(
     return np.column_stack([xs - own[1], ys - own[0]]).astype(float)
 
 
-def rival_distance(
-    image: np.ndarray, template: np.ndarray, cx: int, cy: int, reach_px: int, min_zncc: float
-) -> float:
-    """How far (px) the nearest of a subset's :func:`rival_offsets` lies — one target
-    spacing of identical printed dots, a railing's period; ``inf`` when nothing within
-    ±``reach_px`` looks alike."""
-    return nearest_px(rival_offsets(image, template, cx, cy, reach_px, min_zncc))
-
-
 def nearest_px(offsets: np.ndarray) -> float:
     """The shortest of (N, 2) offsets, px (``inf`` for none)."""
     return float(np.hypot(*offsets.T).min()) if len(offsets) else float("inf")
