@@ -13,13 +13,16 @@ import matplotlib.pyplot as plt
 from rich.console import Console
 from rich.table import Table
 
+from twin.allocator import keep_freed_memory
 from twin.fileio import atomic_write, write_csv_rows
 
 console = Console(width=120)
 
 
 def output_dir(description: str, default: str) -> Path:
-    """Parse ``--out DIR`` (default ``out/<default>``) and create the folder."""
+    """Parse ``--out DIR`` (default ``out/<default>``) and create the folder (and keep
+    freed memory for reuse, :mod:`twin.allocator`, as ``twin`` does)."""
+    keep_freed_memory()
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--out", type=Path, default=Path("out") / default, help="output folder")
     out = parser.parse_args().out
@@ -30,7 +33,8 @@ def output_dir(description: str, default: str) -> Path:
 def placement_parser(description: str, *, modes: int, ambient_s: float | None, out: str):
     """The options the placement experiments share: ``--scene``, ``--n``, ``--modes``,
     ``--spp``, ``--out`` and the ambient load (``--ambient-s``, ``--ambient-prefix``,
-    ``--ambient-rms-n``)."""
+    ``--ambient-rms-n``); freed memory kept for reuse (:mod:`twin.allocator`)."""
+    keep_freed_memory()
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--scene", default="dual_side_truss")
     parser.add_argument("--n", type=int, default=8)

@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from _common import console, print_table, save_figure, write_csv
 
+from twin.allocator import keep_freed_memory
 from twin.backend import choose_variant, load_mitsuba
 from twin.errors import TwinError
 from twin.render.appearance import render_appearances, virtual_position
@@ -82,6 +83,7 @@ def _args() -> tuple[Path, str]:
 
 
 def main() -> None:
+    keep_freed_memory()  # as twin does (twin.allocator)
     out, variant = _args()
     mi = load_mitsuba(variant)
     console.print(f"variant: {variant}")

@@ -26,6 +26,7 @@ import numpy as np
 from _common import console, print_table, save_figure, write_csv
 from rich.progress import Progress
 
+from twin.allocator import keep_freed_memory
 from twin.analysis.field import differential_displacement, span_markers
 from twin.scene import load_scene
 from twin.structure.simulate import simulate
@@ -89,6 +90,7 @@ def dic_check(scene, gt, events, n_events, spp=64):
 
 
 def main() -> None:
+    keep_freed_memory()  # as twin does (twin.allocator)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out") / "field_35min")
     parser.add_argument("--minutes", type=float, default=35.0)

@@ -28,6 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from _common import console, save_figure, write_csv
 
+from twin.allocator import keep_freed_memory
 from twin.plan.planner import plan, predictions
 from twin.scene import save_scene
 from twin.validate.random_scenes import random_scene
@@ -120,6 +121,7 @@ def plot(scored: list[dict], scenes: int, path: Path) -> None:
 
 
 def main() -> None:
+    keep_freed_memory()  # as twin does (twin.allocator)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out") / "noise_holdout")
     parser.add_argument("--scenes", type=int, default=30, help="scenes to measure")

@@ -24,6 +24,7 @@ import numpy as np
 from _common import console, write_csv
 
 import twin.analysis.ssi as ssi
+from twin.allocator import keep_freed_memory
 from twin.analysis.identify import identify_modes
 from twin.validate.oma import ambient_record, score_identification
 
@@ -56,6 +57,7 @@ def score(case: str, seed: int) -> tuple[int, int]:
 
 
 def main() -> None:
+    keep_freed_memory()  # as twin does (twin.allocator)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out") / "oma_hard_cases")
     parser.add_argument("--seeds", type=int, default=10)

@@ -8,8 +8,14 @@ from pathlib import Path
 
 import pytest
 
+from twin.allocator import keep_freed_memory
 from twin.cli.main import main
 from twin.scene.io import SCENES_DIR
+
+
+def pytest_configure(config) -> None:
+    """Each test process keeps freed memory for reuse, as ``twin`` does (twin.allocator)."""
+    keep_freed_memory()
 
 
 @dataclass

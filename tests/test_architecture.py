@@ -12,9 +12,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1] / "twin"
 
 #: Packages from the bottom up: a package may import only those listed before it.
-#: The first entry is the foundation (errors, fileio, backend, data, the version).
+#: The first entry is the foundation (errors, fileio, backend, allocator, data, the
+#: version).
 LAYERS = [
-    {"__init__", "errors", "fileio", "backend", "data"},
+    {"__init__", "errors", "fileio", "backend", "allocator", "data"},
     {"scene"},
     {"structure"},
     {"optics"},
@@ -124,7 +125,7 @@ def test_every_package_has_a_layer():
 
 def test_top_level_holds_only_packages_and_the_foundation():
     loose = {p.stem for p in ROOT.glob("*.py")} - {"__init__", "__main__"}
-    assert loose == {"errors", "fileio", "backend"}
+    assert loose == {"errors", "fileio", "backend", "allocator"}
 
 
 def test_no_import_cycle():

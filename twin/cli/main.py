@@ -205,6 +205,9 @@ def main(argv: list[str] | None = None) -> None:
     """Run the CLI; user errors print one line and exit with code 2."""
     from rich.markup import escape
 
+    from twin.allocator import keep_freed_memory
+
+    keep_freed_memory()  # freed arrays reused, not faulted in again (twin.allocator)
     try:
         app(args=argv, prog_name="twin")
     except TwinError as exc:
