@@ -4,18 +4,19 @@ glibc serves an allocation above its mmap threshold (128 KiB at start, raised as
 blocks are freed) with a fresh ``mmap`` and gives it back with ``munmap`` when it is
 freed, and it returns the top of the heap to the system once more than the trim
 threshold lies free there. The twin's numerical work allocates and frees arrays of
-0.1–30 MB thousands of times (an FE model's dense matrices per modal analysis, a frame
-and its filtered copies per tracking step), so each of them is faulted in page by page
-again. Measured here (2 cores): ``experiments/table_3_4.py`` (610 modal analyses of a
-372-DOF truss) 21.5 s with 6.9 s in the kernel → 14.1–16.3 s with 0.3 s once freed
-blocks are kept (the peak memory the same, 190 MB); ``twin run`` of the guide's scene
-12.7 → 11.0 s (peak 468 MB either way); work that allocates its arrays once (DIC
-tracking, the traffic counter) is unchanged.
+0.1–30 MB thousands of times (an FE model's dense matrices and the eigensolver's work
+arrays per modal analysis), so each of them is faulted in page by page again. Measured
+here (2 cores): ``experiments/table_3_4.py`` (610 modal analyses of a 372-DOF truss)
+21.5 s with 6.9 s in the kernel → 14.1–16.3 s with 0.3 s once freed blocks are kept (the
+peak memory the same, 190 MB); ``twin run`` of the guide's scene 12.7 → 11.0 s (peak
+468 MB either way); work that allocates its arrays once (DIC tracking, the traffic
+counter) is unchanged.
 
 :func:`keep_freed_memory` sets the mmap threshold to 32 MiB (glibc's largest) and the trim
-threshold to 256 MiB; the twin's entry points call it (``twin`` itself, the test suite,
-the experiment and benchmark scripts), importing this module does nothing. A user's own
-``MALLOC_*`` or ``GLIBC_TUNABLES`` malloc settings are left as they are, and where the C
+threshold to 256 MiB; the twin's entry points call it (``twin`` itself, the test
+processes, the experiment scripts; ``benchmarks/bench_allocator.py`` times it against
+glibc's defaults), importing this module does nothing. A user's own settings
+(:data:`USER_SETTINGS`, a ``glibc.malloc`` tunable) are left as they are, and where the C
 library is not glibc nothing is changed.
 """
 
