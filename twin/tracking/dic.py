@@ -57,13 +57,13 @@ from twin.errors import TwinError
 from twin.tracking.centroid import AMBIGUOUS, ILL_CONDITIONED, INCONSISTENT
 from twin.tracking.dic_options import DicOptions
 from twin.tracking.dic_subset import (
-    CONTRADICTION_PX,
     RETRY_FLAGS,
     SubsetState,
     advance,
     measure,
     sample,
     subset_reference,
+    withdrawn,
 )
 from twin.tracking.facets import (
     Facet,
@@ -261,25 +261,12 @@ def dic_displacements(
 
 
 def _withdraw(states: list[SubsetState], d_rows: list, f_rows: list, min_zncc: float) -> None:
-    """Flag ``inconsistent`` the accepted samples a subset's references no longer agree
-    on: where an incremental reference's answer contradicts the first reference's good
-    match (:func:`~twin.tracking.dic_subset.sample`), each sample since the first last
-    confirmed the track (it may have followed something that passed in front) unless the
-    first reference's own trial that frame put the point within
-    :data:`~twin.tracking.dic_subset.CONTRADICTION_PX` of it with a ZNCC ≥ ``min_zncc``."""
+    """Flag ``inconsistent`` the accepted samples a subset's references no longer agree on
+    (:func:`~twin.tracking.dic_subset.withdrawn`)."""
     for i, st in enumerate(states):
-        if st.withdraw_from is None:
-            continue
-        for k in range(st.withdraw_from, st.frame):
-            if f_rows[k][i] != 0:
-                continue
-            u, v, z = st.trials.get(k, (np.nan, np.nan, 0.0))
-            du, dv = d_rows[k][i][0] - u, d_rows[k][i][1] - v
-            if not (z >= min_zncc and np.hypot(du, dv) <= CONTRADICTION_PX):
-                d_rows[k][i], f_rows[k][i] = (np.nan, np.nan), INCONSISTENT
-        st.withdraw_from = None
-        if st.confirmed == st.frame:  # the first reference taken back: a fresh start
-            st.trials.clear()
+        # the subset's accepted sample in frame k (None: flagged)
+        for k in withdrawn(st, lambda k, i=i: d_rows[k][i] if not f_rows[k][i] else None, min_zncc):
+            d_rows[k][i], f_rows[k][i] = (np.nan, np.nan), INCONSISTENT
 
 
 def _frame_row(states, ref, img, opt, full_scale, guided, near, rank, groups) -> list[tuple]:

@@ -6,6 +6,7 @@ that measurement changes (the next search's start, an incremental reference's re
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -184,8 +185,33 @@ def confirm(st: SubsetState, out: _Outcome) -> None:
     agrees with its good match): the place later contradictions withdraw samples back to,
     and where the first reference is looked for when the track leaves it."""
     st.confirmed, st.confirmed_at = st.frame, (out.u, out.v)
-    if st.withdraw_from is None:  # else the caller still needs the trials (dic._withdraw)
+    if st.withdraw_from is None:  # else the withdrawal still needs them (:func:`withdrawn`)
         st.trials.clear()
+
+
+def withdrawn(
+    st: SubsetState, accepted: Callable[[int], tuple[float, float] | None], min_zncc: float
+) -> list[int]:
+    """The frames whose accepted samples a contradiction withdraws, the mark cleared:
+    where an incremental reference's answer contradicts the first reference's good match
+    (:func:`sample`), each sample since the first last confirmed the track (it may have
+    followed something that passed in front) unless the first reference's own trial that
+    frame put the point within :data:`CONTRADICTION_PX` of it with a ZNCC ≥ ``min_zncc``.
+    ``accepted(k)``: the subset's sample (dx, dy) in frame k, None where it was flagged."""
+    if st.withdraw_from is None:
+        return []
+    frames = []
+    for k in range(st.withdraw_from, st.frame):
+        uv = accepted(k)
+        if uv is None:
+            continue
+        u, v, z = st.trials.get(k, (np.nan, np.nan, 0.0))
+        if not (z >= min_zncc and np.hypot(uv[0] - u, uv[1] - v) <= CONTRADICTION_PX):
+            frames.append(k)
+    st.withdraw_from = None
+    if st.confirmed == st.frame:  # the first reference taken back: a fresh start
+        st.trials.clear()
+    return frames
 
 
 def _from_first(
