@@ -24,11 +24,12 @@ HALF, CENTRE = 10, (167.0, 240.0)
 def test_the_film_rolled_and_panned_is_tracked_without_a_silent_error():
     """60 frames (12 pictures) of ±5° roll and ±12 / ±8 px pan. Measured: 79 of the 83
     points keep their subset inside the picture; of those, 73 are valid in ≥ 90 % of the
-    frames and no valid sample is off by more than 1 px (the others RMS 0.043 px; the
-    points that leave the picture can still be matched 9 px off as they go). Before the
-    look-alike test looked at the jump's direction, the search's rival peak was registered
-    too and the first reference was taken back where it matches (issue 29): 66 of them,
-    and 35 of their samples off by up to 25 px."""
+    frames and no valid sample is off by more than 1 px, at any point (the others RMS
+    0.043 px). Before the look-alike test looked at the jump's direction, the search's
+    rival peak was registered too and the first reference was taken back where it matches
+    (issue 29): 66 of them, and 35 of their samples off by up to 25 px; before a look-alike
+    outside the picture made a match after a ``search_edge`` loss ambiguous, the point
+    leaving the picture at the left was matched 8.9 px off in 5 frames."""
     picture = next(iter(iter_frames(FILM)))[1]
     points = np.array([(x, y) for x, y, _ in textured_points(picture, half_px=HALF)], float)
     assert len(points) == 83
@@ -45,7 +46,7 @@ def test_the_film_rolled_and_panned_is_tracked_without_a_silent_error():
     err = np.hypot(tr.x_px - truth[..., 0], tr.y_px - truth[..., 1])
     valid = np.isfinite(err)
     assert inside.sum() == 79
-    assert not (valid & (err > 1.0))[:, inside].any()
+    assert not (valid & (err > 1.0)).any()
     assert (valid.mean(axis=0)[inside] >= 0.9).sum() >= 72
     assert np.sqrt(np.mean(err[valid & (err <= 1.0)] ** 2)) < 0.06
 

@@ -83,6 +83,9 @@ class SubsetState:
     #: its distance) is ambiguous, never silent
     look_alike: LookAlike | None = None
     valid: tuple[float, float] = (0.0, 0.0)
+    #: Whether the subset was lost since that sample with its motion outrunning the
+    #: search (``search_edge``; :meth:`LookAlike.outside_picture` is asked then)
+    outran: bool = False
     #: The current reference frame (for the round trip, :mod:`twin.tracking.round_trip`)
     image: np.ndarray | None = None
     #: The first reference (subset, patch, frame), kept once an incremental reference
@@ -293,9 +296,11 @@ def advance(st: SubsetState, out: _Outcome, image: np.ndarray, min_conditioning:
         st.gradients = out.gradients
     if out.point is not None:
         st.good = (image, *out.point)
-        st.valid = (out.u, out.v)
+        st.valid, st.outran = (out.u, out.v), False
         if st.first is None:
             confirm(st, out)
+    elif out.flags & SEARCH_EDGE:
+        st.outran = True
     if out.rebase is not None:
         _rebase(st, image, *out.rebase, min_conditioning)
 
@@ -331,8 +336,14 @@ def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
     pu, pv = _tracked_point(reg, st.anchor)  # from the point's place in this reference
     u = st.offset[0] + st.anchor[0] + pu
     v = st.offset[1] + st.anchor[1] + pv
-    if st.look_alike is not None and st.look_alike.makes_ambiguous(
-        (u - st.valid[0], v - st.valid[1]), window
+    jump = (u - st.valid[0], v - st.valid[1])
+    look = st.look_alike
+    if look is not None and (
+        look.makes_ambiguous(jump, window)
+        or (
+            st.outran
+            and look.outside_picture(jump, (cx + reg.u, cy + reg.v), sub.half, image.shape)
+        )
     ):
         flags |= AMBIGUOUS  # a look-alike could as well have made this jump
     if sub.conditioning < opt.min_conditioning:

@@ -302,3 +302,28 @@ class LookAlike:
         (rows, cols), (ix, iy) = window
         ax, ay = np.rint(ix - p[:, 0]), np.rint(iy - p[:, 1])
         return bool(((ax < 0) | (ax >= cols) | (ay < 0) | (ay >= rows)).any())
+
+    def outside_picture(
+        self,
+        jump_px: tuple[float, float],
+        match_px: tuple[float, float],
+        half: int,
+        shape: tuple[int, int],
+    ) -> bool:
+        """For a subset lost since its last accepted sample because its motion outran the
+        search (``search_edge``): whether a look-alike at offset p, whose other explanation
+        of ``jump_px`` (the subset moved by jump − p) lies within the tracker's reach
+        (±radius · 2^``pyramid_levels``), puts the subset there partly outside the picture
+        (of ``shape``; the match's centre at ``match_px``, the subset ``half`` px either
+        side). There neither search nor registration can tell it from the match. (On the
+        Tacoma film's frame moved by a known motion, a railing point leaving the picture
+        was lost for five frames and then matched 8.9 px from the truth, on the panel
+        beside it, as the smaller motion.)"""
+        jump = np.asarray(jump_px, float)
+        if float(np.hypot(*jump)) <= 1.0 or not np.isfinite(self.distance_px):
+            return False
+        reach = self.radius * 2**self.options.pyramid_levels
+        p = self.offsets_px[np.hypot(*(jump - self.offsets_px).T) <= reach]
+        x, y = match_px[0] - p[:, 0], match_px[1] - p[:, 1]
+        h, w = shape
+        return bool(((x < half) | (x > w - 1 - half) | (y < half) | (y > h - 1 - half)).any())
