@@ -18,7 +18,8 @@ Per subset and frame:
    registered by IC-GN as the match is, it converges to the match or to a clearly worse
    ZNCC; a jump from the last accepted sample that a look-alike of the subset's first
    reference (:class:`~twin.tracking.zncc_search.LookAlike`) explains as the smaller
-   motion, where that place was not searched, flags it too;
+   motion, where that place was not searched, flags it too, and so — once the subset was
+   lost with ``search_edge`` — does one whose place lies partly outside the picture;
 3. IC-GN from the integer peak gives the sub-pixel displacement (both images smoothed by
    a Gaussian of ``prefilter_sigma_px`` first); a ZNCC below ``min_zncc``, or a solution
    further from the integer peak than a quarter of the subset (at least 3 px), flags
