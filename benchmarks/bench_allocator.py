@@ -1,9 +1,9 @@
 """Benchmark: glibc's malloc kept from giving freed arrays back (:mod:`twin.allocator`).
 
-Run: ``bin/bench allocator``. Each workload runs in two fresh processes, one with
+Run: ``bin/bench allocator``. Each workload runs in fresh processes, three with
 :func:`twin.allocator.keep_freed_memory` (what ``twin``, the tests and the experiments
-do) and one with glibc's defaults (the baseline), each timed as the best of five after a
-warm-up:
+do) and three with glibc's defaults (the baseline), alternating, each timed as the best
+of five after a warm-up, the best process of each kind reported:
 
 - ``modal_analysis_dual_side_truss``: :func:`twin.structure.build.scene_modes` of the
   shipped truss (dense generalised eigenproblem, mode kinds);
@@ -72,7 +72,9 @@ def _timed(name: str, mode: str) -> tuple[float, int]:
 
 def main() -> None:
     for name in _SETUP:
-        (t, f), (t0, f0) = _timed(name, "tuned"), _timed(name, "default")
+        # three processes of each, alternating (this machine's speed drifts within minutes)
+        runs = [_timed(name, mode) for _ in range(3) for mode in ("tuned", "default")]
+        (t, f), (t0, f0) = min(runs[0::2]), min(runs[1::2])
         print(
             f"{name}: {1e3 * t:.1f} ms, {f} page faults (baseline: {1e3 * t0:.1f} ms, "
             f"{f0} page faults with glibc's defaults, ratio: {t0 / t:.2f}x)"
