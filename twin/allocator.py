@@ -27,6 +27,7 @@ import ctypes.util
 import os
 import platform
 from collections.abc import Mapping
+from functools import cache
 
 #: Blocks below this many bytes come from the heap and are reused when freed (glibc's
 #: maximum on 64-bit systems: a larger value is refused).
@@ -53,10 +54,12 @@ def user_malloc_settings(environ: Mapping[str, str] | None = None) -> bool:
     return "glibc.malloc." in env.get("GLIBC_TUNABLES", "") or any(k in env for k in USER_SETTINGS)
 
 
+@cache
 def keep_freed_memory() -> bool:
     """Set glibc's mmap and trim thresholds so that freed arrays are reused (see the
-    module's text). Returns whether the settings were made: False where the C library is
-    not glibc, or where the user's environment already sets malloc."""
+    module's text), once per process (``twin``'s ``main`` runs it on every call, and the
+    tests call ``main`` in-process). Returns whether the settings were made: False where
+    the C library is not glibc, or where the user's environment already sets malloc."""
     if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
         return False
     if user_malloc_settings():

@@ -274,6 +274,11 @@ class LookAlike:
         """|p|² / 2 of every look-alike offset p (the test in :meth:`makes_ambiguous`)."""
         return 0.5 * (self.offsets_px**2).sum(axis=1)
 
+    def _asks(self, jump: np.ndarray) -> bool:
+        """Whether a jump is worth asking about: longer than 1 px (a look-alike lies at
+        least 2 px away), with any look-alike at all."""
+        return float(np.hypot(*jump)) > 1.0 and np.isfinite(self.distance_px)
+
     def makes_ambiguous(
         self, jump_px: tuple[float, float], window: tuple[tuple[int, int], tuple[int, int]] | None
     ) -> bool:
@@ -291,10 +296,9 @@ class LookAlike:
         (outside the 8-connected region of its own peak), so a jump of 1 px or less never
         asks."""
         jump = np.asarray(jump_px, float)
-        size = float(np.hypot(*jump))
-        if size <= 1.0 or not np.isfinite(self.distance_px):
+        if not self._asks(jump):
             return False
-        if size > self.radius:
+        if float(np.hypot(*jump)) > self.radius:
             return True
         p = self.offsets_px[self.offsets_px @ jump >= self._half_square_px2]
         if not len(p) or window is None:
@@ -320,9 +324,9 @@ class LookAlike:
         was lost for five frames and then matched 8.9 px from the truth, on the panel
         beside it, as the smaller motion.)"""
         jump = np.asarray(jump_px, float)
-        if float(np.hypot(*jump)) <= 1.0 or not np.isfinite(self.distance_px):
+        if not self._asks(jump):
             return False
-        reach = self.radius * 2**self.options.pyramid_levels
+        reach = self.radius * 2**self.options.pyramid_levels  # pyramid_search's
         p = self.offsets_px[np.hypot(*(jump - self.offsets_px).T) <= reach]
         x, y = match_px[0] - p[:, 0], match_px[1] - p[:, 1]
         h, w = shape
