@@ -84,7 +84,7 @@ class SubsetState:
     look_alike: LookAlike | None = None
     valid: tuple[float, float] = (0.0, 0.0)
     #: Whether the subset was lost since that sample with its motion outrunning the
-    #: search (``search_edge``; :meth:`LookAlike.outside_picture` is asked then)
+    #: search (``search_edge``: :meth:`LookAlike.makes_ambiguous` is told where the match is)
     outran: bool = False
     #: The current reference frame (for the round trip, :mod:`twin.tracking.round_trip`)
     image: np.ndarray | None = None
@@ -338,13 +338,8 @@ def measure(st: SubsetState, image: np.ndarray, opt: DicOptions, full_scale: int
     v = st.offset[1] + st.anchor[1] + pv
     jump = (u - st.valid[0], v - st.valid[1])
     look = st.look_alike
-    if look is not None and (
-        look.makes_ambiguous(jump, window)
-        or (
-            st.outran
-            and look.outside_picture(jump, (cx + reg.u, cy + reg.v), sub.half, image.shape)
-        )
-    ):
+    lost_at = ((cx + reg.u, cy + reg.v), sub.half, image.shape) if st.outran else None
+    if look is not None and look.makes_ambiguous(jump, window, lost_at):
         flags |= AMBIGUOUS  # a look-alike could as well have made this jump
     if sub.conditioning < opt.min_conditioning:
         return _edge_outcome(sub, u, v, flags | ILL_CONDITIONED, reg.zncc)

@@ -106,6 +106,12 @@ def search_template(
     )
 
 
+def one_frame_reach_px(radius: int, levels: int) -> int:
+    """How far :func:`pyramid_search` follows a subset in one frame: its ±``radius``
+    search on the image halved ``levels`` times, ±radius · 2^levels px."""
+    return radius * 2**levels
+
+
 def pyramid_search(
     image: np.ndarray, template: np.ndarray, cx: int, cy: int, radius: int, levels: int
 ) -> tuple[tuple, float] | None:
@@ -186,8 +192,11 @@ MAX_RIVAL_REACH_PX = 512
 
 
 def subset_rivals(image: np.ndarray, patch: tuple, subset, radius: int, options) -> np.ndarray:
-    """:func:`rival_offsets` of a DIC subset in its reference frame, searched as far as
-    the tracker can move in one frame (twice its pyramid's reach) and 2.5 subsets.
+    """:func:`rival_offsets` of a DIC subset in its reference frame, searched four times
+    as far as the tracker follows a subset in one frame (:func:`one_frame_reach_px`: a
+    jump within that reach explained by a look-alike as another within it puts the
+    look-alike at most twice as far; the search goes twice that) and at least 2.5
+    subsets.
 
     Parameters
     ----------
@@ -207,8 +216,8 @@ def subset_rivals(image: np.ndarray, patch: tuple, subset, radius: int, options)
     (N, 2) ndarray
         The look-alikes' (dx, dy) from the subset's centre, px.
     """
-    levels = 2**options.pyramid_levels
-    reach = min(max(4 * radius * levels, 5 * subset.half), MAX_RIVAL_REACH_PX)
+    far = 4 * one_frame_reach_px(radius, options.pyramid_levels)
+    reach = min(max(far, 5 * subset.half), MAX_RIVAL_REACH_PX)
     tpl = search_template(*patch, subset.half, (0.0, 0.0, 0.0, 0.0))
     return rival_offsets(image, tpl, *subset.centre, reach, options.min_zncc)
 
@@ -274,13 +283,11 @@ class LookAlike:
         """|p|² / 2 of every look-alike offset p (the test in :meth:`makes_ambiguous`)."""
         return 0.5 * (self.offsets_px**2).sum(axis=1)
 
-    def _asks(self, jump: np.ndarray) -> bool:
-        """Whether a jump is worth asking about: longer than 1 px (a look-alike lies at
-        least 2 px away), with any look-alike at all."""
-        return float(np.hypot(*jump)) > 1.0 and np.isfinite(self.distance_px)
-
     def makes_ambiguous(
-        self, jump_px: tuple[float, float], window: tuple[tuple[int, int], tuple[int, int]] | None
+        self,
+        jump_px: tuple[float, float],
+        window: tuple[tuple[int, int], tuple[int, int]] | None,
+        lost_at: tuple[tuple[float, float], int, tuple[int, int]] | None = None,
     ) -> bool:
         """Whether a jump ``jump_px`` = (du, dv) from the last accepted sample could as well
         be a look-alike's: longer than the search range (found by the coarse-to-fine
@@ -292,12 +299,26 @@ class LookAlike:
         correlation there was measured, and a rival peak nearly as high as the match flags
         ``ambiguous`` by itself (:func:`second_peak`). So a parapet whose panels repeat
         along x is not made ambiguous by a vertical jump, nor by a horizontal one its
-        correlation tells from the panel beside. A look-alike lies at least 2 px away
-        (outside the 8-connected region of its own peak), so a jump of 1 px or less never
-        asks."""
+        correlation tells from the panel beside.
+
+        ``lost_at`` = (the match's centre, the subset's half-size, the picture's shape) is
+        given for a subset lost since its last accepted sample because its motion outran
+        the search (``search_edge``): then also a look-alike whose other explanation lies
+        within the tracker's reach (:func:`one_frame_reach_px`), whatever its length,
+        makes the jump ambiguous where it puts the subset partly outside the picture —
+        there neither search nor registration can tell it from the match. (On the Tacoma
+        film's frame
+        moved by a known motion, a railing point leaving the picture was lost for five
+        frames and then matched 8.9 px from the truth, on the panel beside it, as the
+        smaller motion.)
+
+        A look-alike lies at least 2 px away (outside the 8-connected region of its own
+        peak), so a jump of 1 px or less never asks."""
         jump = np.asarray(jump_px, float)
-        if not self._asks(jump):
+        if float(np.hypot(*jump)) <= 1.0 or not np.isfinite(self.distance_px):
             return False
+        if lost_at is not None and self._outside_picture(jump, *lost_at):
+            return True
         if float(np.hypot(*jump)) > self.radius:
             return True
         p = self.offsets_px[self.offsets_px @ jump >= self._half_square_px2]
@@ -307,26 +328,13 @@ class LookAlike:
         ax, ay = np.rint(ix - p[:, 0]), np.rint(iy - p[:, 1])
         return bool(((ax < 0) | (ax >= cols) | (ay < 0) | (ay >= rows)).any())
 
-    def outside_picture(
-        self,
-        jump_px: tuple[float, float],
-        match_px: tuple[float, float],
-        half: int,
-        shape: tuple[int, int],
+    def _outside_picture(
+        self, jump: np.ndarray, match_px: tuple[float, float], half: int, shape: tuple[int, int]
     ) -> bool:
-        """For a subset lost since its last accepted sample because its motion outran the
-        search (``search_edge``): whether a look-alike at offset p, whose other explanation
-        of ``jump_px`` (the subset moved by jump − p) lies within the tracker's reach
-        (±radius · 2^``pyramid_levels``), puts the subset there partly outside the picture
-        (of ``shape``; the match's centre at ``match_px``, the subset ``half`` px either
-        side). There neither search nor registration can tell it from the match. (On the
-        Tacoma film's frame moved by a known motion, a railing point leaving the picture
-        was lost for five frames and then matched 8.9 px from the truth, on the panel
-        beside it, as the smaller motion.)"""
-        jump = np.asarray(jump_px, float)
-        if not self._asks(jump):
-            return False
-        reach = self.radius * 2**self.options.pyramid_levels  # pyramid_search's
+        """Whether a look-alike whose other explanation of ``jump`` lies within the
+        tracker's reach puts the subset (``half`` px either side of ``match_px`` − p) partly
+        outside a picture of ``shape`` (:meth:`makes_ambiguous`)."""
+        reach = one_frame_reach_px(self.radius, self.options.pyramid_levels)
         p = self.offsets_px[np.hypot(*(jump - self.offsets_px).T) <= reach]
         x, y = match_px[0] - p[:, 0], match_px[1] - p[:, 1]
         h, w = shape
