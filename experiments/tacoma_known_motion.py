@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 from _common import console, output_dir, write_csv
 
+from twin.tracking.borders import picture_box
 from twin.tracking.dic import DicOptions, track_dic
-from twin.tracking.known_motion import roll_and_pan, true_positions
+from twin.tracking.known_motion import roll_and_pan, stays_inside, true_positions
 from twin.tracking.rois import Roi
 from twin.tracking.sources import iter_frames
 from twin.tracking.textured import textured_points
@@ -48,13 +49,7 @@ def main() -> None:
     roll, pan = motion()
     frames = roll_and_pan(picture, roll, pan, CENTRE_PX)
     truth = true_positions(points, roll, pan, CENTRE_PX)
-    h, w = picture.shape
-    inside = (
-        (truth[..., 0].min(axis=0) > HALF)
-        & (truth[..., 0].max(axis=0) < w - HALF - 1)
-        & (truth[..., 1].min(axis=0) > HALF)
-        & (truth[..., 1].max(axis=0) < h - HALF - 1)
-    )
+    inside = stays_inside(truth, picture_box(picture), HALF)
     rois = [Roi(i, int(x) - HALF, int(y) - HALF, 2 * HALF + 1, 2 * HALF + 1)
             for i, (x, y) in enumerate(points)]  # fmt: skip
     rows = []

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from twin.errors import TwinError
+from twin.tracking.borders import picture_box
 from twin.tracking.dic import DicOptions, track_dic
-from twin.tracking.known_motion import roll_and_pan, true_positions
+from twin.tracking.known_motion import roll_and_pan, stays_inside, true_positions
 from twin.tracking.rois import Roi
 from twin.tracking.sources import iter_frames
 from twin.tracking.textured import textured_points
@@ -22,30 +23,31 @@ HALF, CENTRE = 10, (167.0, 240.0)
 
 
 def test_the_film_rolled_and_panned_is_tracked_without_a_silent_error():
-    """60 frames (12 pictures) of ±5° roll and ±12 / ±8 px pan. Measured: 79 of the 83
-    points keep their subset inside the picture; of those, 73 are valid in ≥ 90 % of the
-    frames and no valid sample is off by more than 1 px, at any point (the others RMS
-    0.043 px). Before the look-alike test looked at the jump's direction, the search's
-    rival peak was registered too and the first reference was taken back where it matches
-    (issue 29): 66 of them, and 35 of their samples off by up to 25 px; before a look-alike
-    outside the picture made a match after a ``search_edge`` loss ambiguous, the point
-    leaving the picture at the left was matched 8.9 px off in 5 frames."""
+    """60 frames (12 pictures) of ±5° roll and ±12 / ±8 px pan. Measured: 75 of the 79 points keep
+    their subset inside the picture (inside the film's black borders, as the tracker measures:
+    rows 15–234); of those, 73 are valid in ≥ 90 % of the frames and no valid sample is off by
+    more than 1 px, at any point (the others RMS 0.040 px; before the borders were found, 79 of
+    83 points in the frame, 73 valid, RMS 0.043 px). Before the look-alike test looked at the
+    jump's direction, the search's rival peak was registered too and the first reference was
+    taken back where it matches (issue 29): 66 of them, and 35 of their samples off by up to 25
+    px; before a look-alike outside the picture made a match after a ``search_edge`` loss
+    ambiguous, the point leaving the picture at the left was matched 8.9 px off in 5 frames."""
     picture = next(iter(iter_frames(FILM)))[1]
     points = np.array([(x, y) for x, y, _ in textured_points(picture, half_px=HALF)], float)
-    assert len(points) == 83
+    assert len(points) == 79  # every subset, with the 2 px its gradient needs, in rows 15–234
     k = np.arange(60) // 5 * 5
     roll = np.radians(5.0) * np.sin(2 * np.pi * k / 80.0)
     pan = np.column_stack([12 * np.sin(2 * np.pi * k / 110), 8 * np.sin(2 * np.pi * k / 80 + 0.7)])
     truth = true_positions(points, roll, pan, CENTRE)
-    h, w = picture.shape
-    inside = (truth.min(axis=0) > HALF).all(axis=1) & (truth[..., 0].max(axis=0) < w - HALF - 1)
-    inside &= truth[..., 1].max(axis=0) < h - HALF - 1
+    box = picture_box(picture)
+    assert box == (15, 235, 0, picture.shape[1])
+    inside = stays_inside(truth, box, HALF)
     rois = [Roi(i, int(x) - HALF, int(y) - HALF, 21, 21) for i, (x, y) in enumerate(points)]
     frames = enumerate(roll_and_pan(picture, roll, pan, CENTRE))
     tr = track_dic(frames, rois, options=DicOptions(reference="incremental"))
     err = np.hypot(tr.x_px - truth[..., 0], tr.y_px - truth[..., 1])
     valid = np.isfinite(err)
-    assert inside.sum() == 79
+    assert inside.sum() == 75
     assert not (valid & (err > 1.0)).any()
     assert (valid.mean(axis=0)[inside] >= 0.9).sum() >= 72
     assert np.sqrt(np.mean(err[valid & (err <= 1.0)] ** 2)) < 0.06

@@ -368,7 +368,15 @@ def _track_external(
     saturation_dn = 2**bits - 1
     console.print(f"read {describe_source(source)}: {bits}-bit (saturation at {saturation_dn} DN)")
     if dic is not None:
+        from twin.tracking.borders import describe_borders, picture_box
+
         dic = replace(dic, saturation_dn=saturation_dn)
+        borders = describe_borders(picture_box(first[1]), first[1].shape)
+        if borders:
+            console.print(
+                f"black borders around the picture ({borders}): DIC measures inside them; "
+                "a subset that reaches them is lost"
+            )
 
     def chained():
         yield first

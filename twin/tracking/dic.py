@@ -55,6 +55,7 @@ from dataclasses import replace
 import numpy as np
 
 from twin.errors import TwinError
+from twin.tracking.borders import picture_box
 from twin.tracking.centroid import AMBIGUOUS, ILL_CONDITIONED, INCONSISTENT
 from twin.tracking.dic_options import DicOptions
 from twin.tracking.dic_subset import (
@@ -330,7 +331,9 @@ def track_dic(
     -------
     Tracks
         Subset centres in frame pixels; flagged samples NaN (the observable axis of an
-        ill-conditioned subset kept), the flag says why.
+        ill-conditioned subset kept), the flag says why. Frames with black borders (a
+        scanned film, a letterbox: :func:`twin.tracking.borders.picture_box` of the first
+        frame) are measured inside them: a subset that reaches a border is ``lost``.
     """
     opt = options or DicOptions()
     opt.check()
@@ -341,15 +344,19 @@ def track_dic(
     k0, ref = first
     facets = [f for r in rois for f in roi_facets(r, opt.subset_px, opt.step_px)]
     idx = [k0]
+    # inside a film's or a letterbox's black borders: a subset holding their static edge
+    # follows neither it nor the picture (twin.tracking.borders)
+    r0, r1, c0, c1 = picture_box(ref)
 
     def rest() -> Iterator[np.ndarray]:
-        yield ref
+        yield ref[r0:r1, c0:c1]
         for k, f in frames:
             idx.append(k)
-            yield f
+            yield f[r0:r1, c0:c1]
 
     groups = [g for g, r in enumerate(rois) for _ in roi_facets(r, opt.subset_px, opt.step_px)]
-    d, _, flags = dic_displacements(ref, rest(), facets, options=opt, groups=groups)
+    inside = [replace(f, x0=f.x0 - c0, y0=f.y0 - r0) for f in facets]
+    d, _, flags = dic_displacements(ref[r0:r1, c0:c1], rest(), inside, options=opt, groups=groups)
     rigid = [r.group for r in rois for _ in roi_facets(r, opt.subset_px, opt.step_px)]
     if any(g is not None for g in rigid):  # a member that left its declared rigid group
         odd = rigid_outliers(d, rigid, opt.rigid_tolerance_px)

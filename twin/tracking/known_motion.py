@@ -99,3 +99,14 @@ def true_positions(
         r, t = _affine(theta, s, centre_px)
         out.append(material @ r.T + t)
     return np.array(out)
+
+
+def stays_inside(truth: np.ndarray, box: tuple[int, int, int, int], half_px: int) -> np.ndarray:
+    """(N,) whether each point's (2·half_px + 1)² subset stays inside ``box`` = (row0,
+    row1, col0, col1) — the picture inside the frame's black borders
+    (:func:`twin.tracking.borders.picture_box`) — at its true positions ``truth`` (T, N, 2)
+    in every frame."""
+    r0, r1, c0, c1 = box
+    x, y = truth[..., 0], truth[..., 1]
+    inside = (x.min(axis=0) > c0 + half_px) & (x.max(axis=0) < c1 - half_px - 1)
+    return inside & (y.min(axis=0) > r0 + half_px) & (y.max(axis=0) < r1 - half_px - 1)

@@ -8,6 +8,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 from twin.errors import TwinError
+from twin.tracking.borders import picture_box
 
 
 def patch_conditioning(grad_x: np.ndarray, grad_y: np.ndarray, x: int, y: int, half: int) -> float:
@@ -34,7 +35,10 @@ def textured_points(
     downwards) whose (2·half_px + 1)² patch spreads more than ``min_spread_dn`` (standard
     deviation) and whose gradient structure tensor (Gaussian σ = 1 px, as the DIC
     pre-filter) has a smaller-over-larger eigenvalue ratio of at least
-    ``min_conditioning`` — a two-dimensional texture, not an edge or a brightness ramp.
+    ``min_conditioning`` — a two-dimensional texture, not an edge or a brightness ramp —
+    and which lie, with the two pixels DIC's gradient needs, inside the picture's black
+    borders (:func:`twin.tracking.borders.picture_box`: a film's black rows are no texture
+    of the scene, nor its static edge).
 
     Returns
     -------
@@ -44,10 +48,11 @@ def textured_points(
     if img.ndim != 2:
         raise TwinError(f"textured_points: a grey (H, W) picture is needed (got shape {img.shape})")
     gy, gx = np.gradient(gaussian_filter(img, 1.0))
-    h, w = img.shape
+    r0, r1, c0, c1 = picture_box(img)
+    m = half_px + 2
     points = []
-    for y in range(origin_px[1], h - half_px - 4, step_px):
-        for x in range(origin_px[0], w - half_px, step_px):
+    for y in range(max(origin_px[1], r0 + m), r1 - m, step_px):
+        for x in range(max(origin_px[0], c0 + m), c1 - m, step_px):
             patch = img[y - half_px : y + half_px + 1, x - half_px : x + half_px + 1]
             if patch.std() <= min_spread_dn:
                 continue
