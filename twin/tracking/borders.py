@@ -3,9 +3,10 @@
 Such a border is part of the frame, not of the scene: it stays where it is while the
 picture moves inside it, so a DIC subset that holds the border's edge and the picture
 follows neither. On the Tacoma film (rows 0–12 and 237–249 black) the four grid points
-whose 21 px subsets reached row 235 read a vertical motion of 0.0–0.6 px in frames where
-the road 30 px above them moved 4–9 px: the static edge held the affine warp. The DIC
-tracker (:func:`twin.tracking.dic.track_dic`) measures inside :func:`picture_box` only.
+whose 21 px subsets reached row 235 read a vertical motion of a median 0.2–0.5 px (90th
+percentile 1.6–1.9 px) in the 149 frames where the road 30 px above them moved 4.0–9.8 px:
+the static edge held the affine warp. The DIC tracker
+(:func:`twin.tracking.dic.track_dic`) measures inside :func:`picture_box` only.
 """
 
 from __future__ import annotations
