@@ -51,8 +51,10 @@ def textured_points(
     r0, r1, c0, c1 = picture_box(img)
     m = half_px + 2
     points = []
-    for y in range(max(origin_px[1], r0 + m), r1 - m, step_px):
-        for x in range(max(origin_px[0], c0 + m), c1 - m, step_px):
+    for y in range(origin_px[1], r1 - m, step_px):
+        for x in range(origin_px[0], c1 - m, step_px):
+            if y < r0 + m or x < c0 + m:
+                continue  # the grid keeps its origin; its points in the border are left out
             patch = img[y - half_px : y + half_px + 1, x - half_px : x + half_px + 1]
             if patch.std() <= min_spread_dn:
                 continue
